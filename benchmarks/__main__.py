@@ -1,0 +1,45 @@
+"""Command line: ``python -m benchmarks SUITE [--json PATH] [suite options]``."""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import json
+import pkgutil
+import sys
+from pathlib import Path
+
+import benchmarks
+
+_NOT_SUITES = {"common"}
+
+
+def suite_names() -> list[str]:
+    """Names of the benchmark suites shipped in this package."""
+    return sorted(
+        m.name
+        for m in pkgutil.iter_modules(benchmarks.__path__)
+        if not m.name.startswith("_") and m.name not in _NOT_SUITES
+    )
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m benchmarks", description=__doc__)
+    sub = parser.add_subparsers(dest="suite", required=True, metavar="SUITE")
+    for name in suite_names():
+        module = importlib.import_module(f"benchmarks.{name}")
+        suite_parser = sub.add_parser(name, help=(module.__doc__ or "").strip().splitlines()[0])
+        suite_parser.add_argument("--json", type=Path, help="write the full report to this file")
+        module.add_arguments(suite_parser)
+        suite_parser.set_defaults(module=module)
+    args = parser.parse_args(argv)
+    report = args.module.run(args)
+    if args.json is not None:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(report, indent=1))
+        print(f"report written to {args.json}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
