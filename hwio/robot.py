@@ -1,0 +1,95 @@
+"""The one interface of the whole robot, real or simulated.
+
+Controllers and estimators talk to a :class:`Robot`: wheel speeds go in, odometry (step counts), UWB
+fixes and anchor ranges come out, and :meth:`Robot.sleep` lets time pass, which on the real robot is
+wall-clock time and on the simulated one advances the simulation. Code written against this class
+runs unchanged on both.
+"""
+
+from __future__ import annotations
+
+import abc
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class OdometryReading:
+    """Cumulative wheel step counts at time ``t_s`` (seconds); forward steps count up."""
+
+    t_s: float
+    left_steps: int
+    right_steps: int
+
+
+@dataclass(frozen=True)
+class UwbFix:
+    """A UWB position fix in metres at time ``t_s`` (seconds), as the tag reports it."""
+
+    t_s: float
+    x: float
+    y: float
+
+
+@dataclass(frozen=True)
+class AnchorRange:
+    """Distance in metres from the tag to the anchor ``anchor_id`` at time ``t_s``."""
+
+    t_s: float
+    anchor_id: int
+    range_m: float
+
+
+class Robot(abc.ABC):
+    """A differential-drive robot: wheel speeds in, odometry and UWB out.
+
+    Attributes
+    ----------
+    track_width_m : float
+        Distance between the wheel contact points, metres.
+    wheel_diameter_m : float
+        Wheel diameter, metres.
+    steps_per_rev : int
+        Stepper steps per wheel revolution (200 for 1.8 degree steppers).
+    """
+
+    track_width_m: float
+    wheel_diameter_m: float
+    steps_per_rev: int
+
+    @abc.abstractmethod
+    def set_wheel_speeds(self, left_mps: float, right_mps: float) -> None:
+        """Command the left and right wheel surface speeds in m/s (forward positive)."""
+
+    @abc.abstractmethod
+    def read_odometry(self) -> OdometryReading:
+        """The latest cumulative step counts."""
+
+    @abc.abstractmethod
+    def read_uwb(self) -> UwbFix | None:
+        """The newest UWB fix not yet read, or None when none arrived since the last call."""
+
+    @abc.abstractmethod
+    def read_ranges(self) -> list[AnchorRange]:
+        """Anchor ranges measured since the last call (empty when none)."""
+
+    @abc.abstractmethod
+    def time(self) -> float:
+        """The robot's clock in seconds."""
+
+    @abc.abstractmethod
+    def sleep(self, seconds: float) -> None:
+        """Let ``seconds`` pass: wall-clock on hardware, simulated time in a simulator."""
+
+    def stop(self) -> None:
+        """Stop both wheels."""
+        self.set_wheel_speeds(0.0, 0.0)
+
+    def close(self) -> None:  # noqa: B027 - optional hook, nothing to release by default
+        """Release the robot's ports; stops the wheels first."""
+        self.stop()
+
+    def __enter__(self) -> Robot:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
