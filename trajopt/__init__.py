@@ -1,6 +1,73 @@
-"""Route to trajectory (work in progress).
+"""Route to trajectory for the thesis robot.
 
-This package will hold the thesis cubic spline (section 4.3, eq. 4.22), time parametrisation under
-wheel limits, CasADi minimum-time smoothing, QP corridor smoothing with OSQP, and in
-``trajopt.control`` the tracking controllers (thesis point and segment following, and stronger ones).
+A coverage route (waypoints in metres, e.g. ``grid.to_world(result.path)``) becomes something a
+differential drive can follow:
+
+- :func:`thesis_spline`: the thesis cubic spline with eq. 4.22 headings, sampled as in section 4.3;
+- :class:`Trajectory`: a callable of time (pose, v, w, accelerations, wheel speeds), any builder's
+  output and any controller's input;
+- robot geometry and assumed drive limits (:data:`TRACK_WIDTH_M`, :class:`Limits`).
+
+``trajopt.control`` holds the tracking controllers.
+
+Examples
+--------
+>>> import numpy as np, trajopt
+>>> sp = trajopt.thesis_spline([[0.67, 0.67], [1.34, 0.67], [1.34, 1.34]])
+>>> len(sp.samples)
+20
 """
+
+import logging
+
+from trajopt.corridor import cells_of, in_boxes, on_free_cells, segment_boxes
+from trajopt.errors import InfeasibleError, InvalidLimitsError, InvalidWaypointsError, TrajoptError
+from trajopt.path import Path, wrap_angle
+from trajopt.robot_model import (
+    ROBOT_LENGTH_M,
+    ROBOT_WIDTH_M,
+    STEPS_PER_REV,
+    THESIS_SPEED_MPS,
+    TRACK_WIDTH_M,
+    WHEEL_ACCEL_MAX_MPS2,
+    WHEEL_DIAMETER_M,
+    WHEEL_SPEED_MAX_MPS,
+    Limits,
+    body_velocity,
+    wheel_speeds,
+)
+from trajopt.spline import THESIS_SPACING_M, ThesisSpline, thesis_headings, thesis_spline
+from trajopt.trajectory import Spin, Trajectory, TrajectoryPoint
+
+logging.getLogger(__name__).addHandler(logging.NullHandler())
+
+__all__ = [
+    "InfeasibleError",
+    "InvalidLimitsError",
+    "InvalidWaypointsError",
+    "Limits",
+    "Path",
+    "ROBOT_LENGTH_M",
+    "ROBOT_WIDTH_M",
+    "STEPS_PER_REV",
+    "Spin",
+    "THESIS_SPACING_M",
+    "THESIS_SPEED_MPS",
+    "TRACK_WIDTH_M",
+    "ThesisSpline",
+    "Trajectory",
+    "TrajectoryPoint",
+    "TrajoptError",
+    "WHEEL_ACCEL_MAX_MPS2",
+    "WHEEL_DIAMETER_M",
+    "WHEEL_SPEED_MAX_MPS",
+    "body_velocity",
+    "cells_of",
+    "in_boxes",
+    "on_free_cells",
+    "segment_boxes",
+    "thesis_headings",
+    "thesis_spline",
+    "wheel_speeds",
+    "wrap_angle",
+]
