@@ -1,0 +1,48 @@
+"""covplan: coverage planning on a room's connectivity grid.
+
+A walk from a fixed start to a fixed goal that visits every free waypoint of a 4-connected grid,
+with the fewest waypoints (thesis section 4.2): an open TSP with fixed end points on the grid's
+shortest-path metric. One front door, :func:`solve`, runs any registered method and returns a
+:class:`CoverageResult` with a proven lower bound.
+
+Examples
+--------
+>>> import covplan
+>>> problem = covplan.load_instance("thesis-8x8A")
+>>> result = covplan.solve(problem, method="exact")
+>>> result.cost, result.lower_bound, result.optimal
+(65, 65, True)
+"""
+
+import logging
+
+from covplan.bounds import lower_bound
+from covplan.errors import (
+    CovplanError,
+    InvalidGridError,
+    InvalidPathError,
+    InvalidProblemError,
+    UnknownMethodError,
+)
+from covplan.grid import Grid
+from covplan.instances import instance_info, instances, load_instance
+from covplan.problem import CoverageProblem, CoverageResult, Status, validate_path
+from covplan.solvers import exact, heuristic  # noqa: F401 - importing registers the methods
+from covplan.solvers.registry import methods, register, solve
+
+logging.getLogger(__name__).addHandler(logging.NullHandler())
+
+
+def plot(result, ax=None, **kwargs):  # type: ignore[no-untyped-def]
+    """Draw a result like the thesis's Figure 5.2; see :func:`covplan.plotting.plot_result`."""
+    from covplan.plotting import plot_result
+
+    return plot_result(result, ax=ax, **kwargs)
+
+
+__all__ = [
+    "CoverageProblem", "CoverageResult", "CovplanError", "Grid", "InvalidGridError",
+    "InvalidPathError", "InvalidProblemError", "Status", "UnknownMethodError", "instance_info",
+    "instances", "load_instance", "lower_bound", "methods", "plot", "register", "solve",
+    "validate_path",
+]

@@ -1,0 +1,109 @@
+"""Proven lower bounds on the cost of a cover walk."""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from covplan.graph import GridGraph
+from covplan.problem import CoverageProblem
+
+
+def lower_bound(problem: CoverageProblem) -> int:
+    """A proven lower bound on the cost (waypoints, revisits counted) of any cover walk.
+
+    The argument, in two steps.
+
+    1. *Forced visits per cell (dead ends, articulation points).* Read a walk from s to g as a
+       connected multigraph on the cells in which every cell has even degree except s and g (odd;
+       both even when s = g), and in which cell u occurs ``(deg(u) + [u=s] + [u=g]) / 2`` times.
+       Remove u: for each component C of what is left, the walk's edges between C and u form the
+       cut of C, whose size is at least 1 (C must be reached) and has the parity of the number of
+       terminals in C (sum of degrees in C). So each component without a terminal, or with both,
+       costs u at least 2 edges, one with a single terminal at least 1, and
+       ``visits(u) >= L(u) = (sum_C (2 - t_C mod 2) + [u=s] + [u=g]) / 2``. A dead-end corridor of
+       k cells gives each of its cells and its entrance one extra visit: k revisits.
+    2. *Colour (parity).* Colour the cells like a chessboard. Each step changes colour, so a walk
+       from s to g visits s's colour exactly once more than the other when s and g share a colour,
+       and both colours equally often when they do not. With ``L_s``, ``L_o`` the sums of L over the
+       two colours, the cost is at least ``2 max(L_o, L_s - 1) + 1`` in the first case and
+       ``2 max(L_s, L_o)`` in the second. On the 8x8 grid with opposite corners (same colour, 32
+       cells each) this gives 65, not 64.
+
+    The per-cell bounds come from one depth-first search (Tarjan's articulation points), so the
+    bound costs O(n).
+
+    Examples
+    --------
+    >>> import covplan
+    >>> covplan.lower_bound(covplan.load_instance("thesis-8x8A"))
+    65
+    """
+    graph = problem.graph
+    forced = forced_visits(graph, problem.start_index, problem.goal_index)
+    colour = graph.colour()
+    own = int(colour[problem.start_index])
+    l_own = int(forced[colour == own].sum())
+    l_other = int(forced[colour != own].sum())
+    if colour[problem.goal_index] == own:
+        return 2 * max(l_other, l_own - 1) + 1
+    return 2 * max(l_own, l_other)
+
+
+def forced_visits(graph: GridGraph, start: int, goal: int) -> NDArray[np.int64]:
+    """L(u) of :func:`lower_bound` for every cell: visits that any cover walk makes to u."""
+    n = graph.n
+    terminals = np.zeros(n, dtype=np.int64)
+    terminals[start] += 1
+    terminals[goal] += 1
+    order, parent, low = _dfs_low(graph, start)
+    disc = np.empty(n, dtype=np.int64)
+    disc[order] = np.arange(n)
+    subtree_terminals = terminals.copy()
+    for v in order[::-1]:  # children before parents
+        if parent[v] >= 0:
+            subtree_terminals[parent[v]] += subtree_terminals[v]
+    # cut edges needed around u: 2 - (terminals in the component) mod 2 per component of G - u
+    cut_edges = np.zeros(n, dtype=np.int64)
+    separated_terminals = np.zeros(n, dtype=np.int64)
+    for v in order[1:]:
+        u = parent[v]
+        if u == start or low[v] >= disc[u]:  # v's subtree is a component of G - u
+            cut_edges[u] += 2 - subtree_terminals[v] % 2
+            separated_terminals[u] += subtree_terminals[v]
+    rest = 2 - terminals - separated_terminals  # terminals in the component that holds the root
+    not_root = np.arange(n) != start
+    cut_edges[not_root] += 2 - rest[not_root] % 2
+    return (cut_edges + terminals) // 2
+
+
+def _dfs_low(graph: GridGraph, root: int) -> tuple[NDArray[np.int64], ...]:
+    """Iterative DFS from ``root``: visit order, DFS parent and low-link of every cell."""
+    n = graph.n
+    neighbor = graph.neighbor
+    disc = np.full(n, -1, dtype=np.int64)
+    low = np.zeros(n, dtype=np.int64)
+    parent = np.full(n, -1, dtype=np.int64)
+    order = []
+    disc[root] = low[root] = 0
+    order.append(root)
+    stack = [(root, 0)]
+    while stack:
+        u, k = stack[-1]
+        if k < 4:
+            stack[-1] = (u, k + 1)
+            v = int(neighbor[u, k])
+            if v < 0:
+                continue
+            if disc[v] < 0:
+                parent[v] = u
+                disc[v] = low[v] = len(order)
+                order.append(v)
+                stack.append((v, 0))
+            elif v != parent[u]:
+                low[u] = min(low[u], disc[v])
+        else:
+            stack.pop()
+            if parent[u] >= 0:
+                low[parent[u]] = min(low[parent[u]], low[u])
+    return np.array(order, dtype=np.int64), parent, low

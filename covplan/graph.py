@@ -1,0 +1,98 @@
+"""The sparse graph of a problem's cells: index maps, 4-neighbour edges, CSR adjacency.
+
+Solvers work on cell indices 0..n-1 (row-major order of the covered cells) instead of (row, col).
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+# Von Neumann moves as (d_row, d_col): north (up a row), east, south, west.
+MOVES = np.array([(1, 0), (0, 1), (-1, 0), (0, -1)], dtype=np.int64)
+
+
+@dataclass(frozen=True, eq=False)
+class GridGraph:
+    """Cells to cover and their 4-adjacency.
+
+    Attributes
+    ----------
+    cells : (n, 2) int array of (row, col), row-major.
+    index : int array of the grid's shape: the index of each cell, -1 where not covered.
+    edges : (m, 2) int array of index pairs (u < v) of 4-adjacent cells.
+    neighbor : (n, 4) int array: the index of the neighbour in each direction of ``MOVES``, or -1.
+    """
+
+    cells: NDArray[np.int64]
+    index: NDArray[np.int64]
+    edges: NDArray[np.int64]
+    neighbor: NDArray[np.int64]
+
+    @classmethod
+    def from_mask(cls, mask: NDArray[np.bool_]) -> GridGraph:
+        rows, cols = mask.shape
+        cells = np.argwhere(mask).astype(np.int64)
+        index = np.full(mask.shape, -1, dtype=np.int64)
+        index[cells[:, 0], cells[:, 1]] = np.arange(len(cells))
+        neighbor = np.full((len(cells), 4), -1, dtype=np.int64)
+        for k, (dr, dc) in enumerate(MOVES):
+            r, c = cells[:, 0] + dr, cells[:, 1] + dc
+            inside = (r >= 0) & (r < rows) & (c >= 0) & (c < cols)
+            neighbor[inside, k] = index[r[inside], c[inside]]
+        # east and north neighbours give each edge once, with u < v
+        pairs = [np.column_stack([np.arange(len(cells)), neighbor[:, k]]) for k in (1, 0)]
+        edges = np.concatenate(pairs)
+        edges = edges[edges[:, 1] >= 0]
+        return cls(cells=cells, index=index, edges=edges, neighbor=neighbor)
+
+    @property
+    def n(self) -> int:
+        return len(self.cells)
+
+    def colour(self) -> NDArray[np.int64]:
+        """Chessboard colour (row + col) mod 2 of each cell."""
+        return (self.cells.sum(axis=1) % 2).astype(np.int64)
+
+    def bfs_distances(self, source: int) -> NDArray[np.int64]:
+        """Steps from ``source`` to every cell (-1 where unreachable)."""
+        dist = np.full(self.n, -1, dtype=np.int64)
+        dist[source] = 0
+        queue = deque([source])
+        while queue:
+            u = queue.popleft()
+            for v in self.neighbor[u]:
+                if v >= 0 and dist[v] < 0:
+                    dist[v] = dist[u] + 1
+                    queue.append(v)
+        return dist
+
+    def shortest_path(self, source: int, target: int) -> list[int]:
+        """A shortest list of cell indices from ``source`` to ``target``, both included."""
+        dist = self.bfs_distances(target)
+        if dist[source] < 0:
+            raise ValueError(f"cell {target} is unreachable from cell {source}")
+        path = [source]
+        while path[-1] != target:
+            u = path[-1]
+            path.append(next(int(v) for v in self.neighbor[u] if v >= 0 and dist[v] == dist[u] - 1))
+        return path
+
+
+def reachable_mask(free: NDArray[np.bool_], start: tuple[int, int]) -> NDArray[np.bool_]:
+    """Free cells 4-connected to ``start``."""
+    rows, cols = free.shape
+    seen = np.zeros_like(free)
+    seen[start] = True
+    queue = deque([start])
+    while queue:
+        r, c = queue.popleft()
+        for dr, dc in MOVES:
+            nr, nc = r + int(dr), c + int(dc)
+            if 0 <= nr < rows and 0 <= nc < cols and free[nr, nc] and not seen[nr, nc]:
+                seen[nr, nc] = True
+                queue.append((nr, nc))
+    return seen

@@ -1,0 +1,198 @@
+"""Coverage problems, their results, and the validity check of a cover walk."""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass, field
+from functools import cached_property
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from covplan.errors import InvalidPathError, InvalidProblemError
+from covplan.graph import GridGraph, reachable_mask
+from covplan.grid import Cell, Grid
+
+_MAX_LISTED = 12
+
+
+class CoverageProblem:
+    """Visit every free cell reachable from ``start``, from ``start`` to ``goal`` (section 4.2.1).
+
+    Parameters
+    ----------
+    grid : Grid
+    start, goal : (row, col)
+        Free cells. They may coincide (a closed tour); the thesis uses distinct corners.
+    skip_unreachable : bool
+        Free cells that no 4-connected walk from ``start`` reaches make the problem infeasible and
+        raise :class:`InvalidProblemError` listing them; with True they are left out instead.
+
+    Examples
+    --------
+    >>> p = CoverageProblem(Grid.from_room(), start=(0, 0), goal=(4, 4))
+    >>> p.n_cells
+    25
+    """
+
+    def __init__(self, grid: Grid, start: Cell, goal: Cell, *,
+                 skip_unreachable: bool = False) -> None:
+        if not isinstance(grid, Grid):
+            raise InvalidProblemError(f"grid must be a covplan.Grid, got {type(grid).__name__}")
+        self.grid = grid
+        self.start = _checked_cell(grid, "start", start)
+        self.goal = _checked_cell(grid, "goal", goal)
+        self.cover_mask = reachable_mask(grid.free, self.start)
+        if not self.cover_mask[self.goal]:
+            raise InvalidProblemError(f"goal {self.goal} is unreachable from start {self.start}")
+        unreachable = np.argwhere(grid.free & ~self.cover_mask)
+        if len(unreachable) and not skip_unreachable:
+            listed = ", ".join(str(tuple(map(int, c))) for c in unreachable[:_MAX_LISTED])
+            more = f" and {len(unreachable) - _MAX_LISTED} more" if len(unreachable) > _MAX_LISTED else ""
+            raise InvalidProblemError(
+                f"{len(unreachable)} free cells are unreachable from start {self.start}: "
+                f"{listed}{more}; pass skip_unreachable=True to leave them out"
+            )
+        self.cover_mask.setflags(write=False)
+        self.skipped = [tuple(map(int, c)) for c in unreachable]
+
+    @cached_property
+    def graph(self) -> GridGraph:
+        """The cells to cover and their adjacency, indexed 0..n-1."""
+        return GridGraph.from_mask(self.cover_mask)
+
+    @property
+    def n_cells(self) -> int:
+        """Number of cells the walk must visit."""
+        return int(self.cover_mask.sum())
+
+    @property
+    def start_index(self) -> int:
+        return int(self.graph.index[self.start])
+
+    @property
+    def goal_index(self) -> int:
+        return int(self.graph.index[self.goal])
+
+    def length_m(self, path: ArrayLike) -> float:
+        """Metres driven along a walk of 4-adjacent cells: dx per column step, dy per row step."""
+        steps = np.abs(np.diff(np.asarray(path).reshape(-1, 2), axis=0))
+        return float(steps[:, 1].sum() * self.grid.dx + steps[:, 0].sum() * self.grid.dy)
+
+    def __repr__(self) -> str:
+        return f"CoverageProblem({self.grid!r}, start={self.start}, goal={self.goal})"
+
+
+class Status(enum.Enum):
+    """How a solver ended."""
+
+    OPTIMAL = "optimal"        # cost proven equal to the lower bound
+    FEASIBLE = "feasible"      # a valid walk, optimality not proven, the method ran to its end
+    TIME_LIMIT = "time_limit"  # a valid walk, the time limit stopped the method
+
+
+@dataclass
+class CoverageResult:
+    """What :func:`covplan.solve` returns, whatever the method.
+
+    ``cost`` is ``len(path)``, the thesis metric (waypoints visited, revisits counted);
+    ``lower_bound`` is proven; ``gap = (cost - lower_bound) / lower_bound``.
+    """
+
+    problem: CoverageProblem = field(repr=False)
+    path: NDArray[np.int64]
+    lower_bound: int
+    optimal: bool
+    status: Status
+    runtime_s: float
+    method: str
+    history: list[tuple[float, int]] = field(default_factory=list)
+    info: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def cost(self) -> int:
+        return int(len(self.path))
+
+    @property
+    def length_m(self) -> float:
+        return self.problem.length_m(self.path)
+
+    @property
+    def gap(self) -> float:
+        return (self.cost - self.lower_bound) / self.lower_bound
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready summary, the path included as a list of [row, col]."""
+        return {
+            "method": self.method, "cost": self.cost, "length_m": self.length_m,
+            "lower_bound": self.lower_bound, "optimal": self.optimal, "gap": self.gap,
+            "status": self.status.value, "runtime_s": self.runtime_s,
+            "start": list(self.problem.start), "goal": list(self.problem.goal),
+            "path": self.path.tolist(), "history": [list(h) for h in self.history],
+            "info": self.info,
+        }
+
+
+def validate_path(problem: CoverageProblem, path: ArrayLike) -> None:
+    """Raise :class:`InvalidPathError` unless ``path`` is a valid cover walk of ``problem``.
+
+    A valid walk starts at ``problem.start``, ends at ``problem.goal``, moves in 4-adjacent steps,
+    stays on free cells inside the grid and visits every cell of the problem.
+
+    Examples
+    --------
+    >>> p = CoverageProblem(Grid.from_ascii("..\\n.."), start=(0, 0), goal=(1, 0))
+    >>> validate_path(p, [(0, 0), (0, 1), (1, 1), (1, 0)])
+    >>> validate_path(p, [(0, 0), (1, 0)])
+    Traceback (most recent call last):
+    ...
+    covplan.errors.InvalidPathError: path misses 2 cells: (0, 1), (1, 1)
+    """
+    cells = np.asarray(path)
+    if cells.ndim != 2 or cells.shape[1:] != (2,) or len(cells) == 0:
+        raise InvalidPathError(f"path must be a non-empty (k, 2) array of (row, col), "
+                               f"got shape {cells.shape}")
+    if cells.dtype.kind not in "iu":
+        raise InvalidPathError(f"path cells must be integers, got dtype {cells.dtype}")
+    if tuple(cells[0]) != problem.start:
+        raise InvalidPathError(f"path must start at {problem.start}, starts at {tuple(cells[0])}")
+    if tuple(cells[-1]) != problem.goal:
+        raise InvalidPathError(f"path must end at {problem.goal}, ends at {tuple(cells[-1])}")
+    rows, cols = problem.grid.shape
+    outside = (cells[:, 0] < 0) | (cells[:, 0] >= rows) | (cells[:, 1] < 0) | (cells[:, 1] >= cols)
+    if outside.any():
+        k = int(np.argmax(outside))
+        raise InvalidPathError(f"path leaves the {rows}x{cols} grid at step {k}: {tuple(cells[k])}")
+    blocked = ~problem.grid.free[cells[:, 0], cells[:, 1]]
+    if blocked.any():
+        k = int(np.argmax(blocked))
+        raise InvalidPathError(f"path steps on an obstacle at step {k}: {tuple(cells[k])}")
+    jumps = np.abs(np.diff(cells, axis=0)).sum(axis=1) != 1
+    if jumps.any():
+        k = int(np.argmax(jumps))
+        raise InvalidPathError(f"path jumps from {tuple(cells[k])} to {tuple(cells[k + 1])} at "
+                               f"step {k + 1}: consecutive cells must be 4-adjacent")
+    seen = np.zeros(problem.grid.shape, dtype=bool)
+    seen[cells[:, 0], cells[:, 1]] = True
+    missed = np.argwhere(problem.cover_mask & ~seen)
+    if len(missed):
+        listed = ", ".join(str(tuple(map(int, c))) for c in missed[:_MAX_LISTED])
+        raise InvalidPathError(f"path misses {len(missed)} cells: {listed}")
+
+
+def _checked_cell(grid: Grid, name: str, cell: Any) -> Cell:
+    try:
+        values = tuple(cell)
+    except TypeError:
+        values = ()
+    if len(values) != 2 or not all(isinstance(v, (int, np.integer)) and not isinstance(v, bool)
+                                   for v in values):
+        raise InvalidProblemError(f"{name} must be a (row, col) pair of integers, got {cell!r}")
+    result = (int(values[0]), int(values[1]))
+    if not grid.contains(result):
+        raise InvalidProblemError(f"{name} {result} lies outside the {grid.shape[0]}x"
+                                  f"{grid.shape[1]} grid")
+    if not grid.free[result]:
+        raise InvalidProblemError(f"{name} {result} is on an obstacle")
+    return result

@@ -1,0 +1,1 @@
+"""Solver methods; each module registers itself with :mod:`covplan.solvers.registry`."""

@@ -1,0 +1,78 @@
+"""The thesis heuristic (section 4.2.3, Figure 4.5, appendix C)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from covplan.errors import CovplanError
+from covplan.graph import GridGraph
+from covplan.problem import CoverageProblem
+from covplan.solvers.registry import SolverOutput, register
+
+# Directions index covplan.graph.MOVES: 0 north (up a row), 1 east, 2 south, 3 west.
+# The thesis draws eight direction priorities (Figure 4.5) but does not list them in the text. We
+# take the eight symmetries of the square applied to N > E > S > W: the clockwise order and the
+# anticlockwise order, each starting from each of the four directions. They include the two
+# boustrophedon-friendly orders E > N > W > S and N > E > S > W from the start corner.
+PRIORITIES: tuple[tuple[int, int, int, int], ...] = (
+    (0, 1, 2, 3), (1, 2, 3, 0), (2, 3, 0, 1), (3, 0, 1, 2),  # clockwise
+    (0, 3, 2, 1), (3, 2, 1, 0), (2, 1, 0, 3), (1, 0, 3, 2),  # anticlockwise
+)
+
+
+def least_visited_walk(graph: GridGraph, start: int, goal: int,
+                       priority: tuple[int, ...]) -> NDArray[np.int64]:
+    """One run of the thesis rule with one direction priority.
+
+    From the current cell step to the 4-neighbour visited least often so far; among equally visited
+    neighbours the first in ``priority`` wins. The walk ends on reaching ``goal`` once every cell
+    has been visited. This is the vertex ant walk of Wagner, Lindenbaum and Bruckstein (1996),
+    which covers a connected graph, and keeps covering it, in at most n * diameter steps; the step
+    cap below only guards that theorem.
+    """
+    n = graph.n
+    visits = np.zeros(n, dtype=np.int64)
+    visits[start] = 1
+    unvisited = n - 1
+    walk = [start]
+    current = start
+    cap = 4 * n * n + 8
+    neighbor = graph.neighbor
+    while unvisited or current != goal:
+        best, best_visits = -1, np.iinfo(np.int64).max
+        for k in priority:
+            v = neighbor[current, k]
+            if v >= 0 and visits[v] < best_visits:
+                best, best_visits = int(v), int(visits[v])
+        if best_visits == 0:
+            unvisited -= 1
+        visits[best] += 1
+        walk.append(best)
+        current = best
+        if len(walk) > cap:
+            raise CovplanError(f"the least-visited walk passed {cap} steps without finishing")
+    return np.asarray(walk, dtype=np.int64)
+
+
+@register("heuristic")
+def solve_heuristic(problem: CoverageProblem, *, time_limit: float, rng: np.random.Generator,
+                    priorities: tuple[tuple[int, ...], ...] = PRIORITIES,
+                    **options: Any) -> SolverOutput:
+    """Run the least-visited rule once per direction priority and keep the shortest walk.
+
+    Deterministic: ``rng`` and ``time_limit`` are not used (eight runs take milliseconds).
+    ``info["costs"]`` lists the cost of each priority's walk.
+    """
+    if options:
+        raise CovplanError(f"method 'heuristic' takes no options {sorted(options)}")
+    for p in priorities:
+        if sorted(p) != [0, 1, 2, 3]:
+            raise CovplanError(f"each priority must order the directions 0..3, got {p}")
+    walks = [least_visited_walk(problem.graph, problem.start_index, problem.goal_index, p)
+             for p in priorities]
+    costs = [len(w) for w in walks]
+    best = int(np.argmin(costs))
+    return SolverOutput(path=walks[best], info={"costs": costs, "priority": list(priorities[best])})
