@@ -41,6 +41,13 @@ def point_to_polyline_sq(points: ArrayLike, polyline: ArrayLike) -> NDArray[np.f
 
 
 def _polyline_sq(p: NDArray[np.float64], q: NDArray[np.float64]) -> NDArray[np.float64]:
+    # Chunk the points so the (points x segments) work arrays stay a few MB on long drives.
+    chunk = max(1, 2**20 // max(len(q), 1))
+    blocks = [_polyline_sq_block(p[i : i + chunk], q) for i in range(0, len(p), chunk)]
+    return np.concatenate(blocks)
+
+
+def _polyline_sq_block(p: NDArray[np.float64], q: NDArray[np.float64]) -> NDArray[np.float64]:
     if len(q) == 1:
         return np.sum((p - q[0]) ** 2, axis=1)
     a, b = q[:-1], q[1:]
@@ -83,3 +90,103 @@ def path_error(reference: ArrayLike, driven: ArrayLike) -> float:
     ref = _points("reference", reference)
     drv = _points("driven", driven)
     return float(np.sum(_polyline_sq(ref, drv)))
+
+
+def rmse(estimate: ArrayLike, truth: ArrayLike) -> float:
+    """Root-mean-square position error between two (k, 2) position sequences, metres.
+
+    Examples
+    --------
+    >>> rmse([[0, 0], [3, 4]], [[0, 0], [0, 0]])
+    3.5355339059327378
+    """
+    e = _points("estimate", estimate)
+    t = _points("truth", truth)
+    if e.shape != t.shape:
+        raise InvalidInputError(f"estimate and truth must match in shape, got {e.shape}, {t.shape}")
+    return float(np.sqrt(np.mean(np.sum((e - t) ** 2, axis=1))))
+
+
+def _quadratic(err: NDArray[np.float64], cov: NDArray[np.float64]) -> NDArray[np.float64]:
+    if err.ndim != 2 or cov.shape != (*err.shape, err.shape[1]):
+        raise InvalidInputError(
+            f"errors must be (k, n) and covariances (k, n, n), got {err.shape}, {cov.shape}"
+        )
+    return np.einsum("ki,ki->k", err, np.linalg.solve(cov, err[..., None])[..., 0])
+
+
+def nees(
+    estimate: ArrayLike, truth: ArrayLike, covariance: ArrayLike, angle_index: int | None = 2
+) -> NDArray[np.float64]:
+    """Normalised estimation error squared per step: ``e^T P^-1 e`` with ``e = estimate - truth``.
+
+    Parameters
+    ----------
+    estimate, truth : array_like, shape (k, n)
+    covariance : array_like, shape (k, n, n)
+    angle_index : int or None
+        Component whose error is wrapped to (-pi, pi] (the heading); None for none.
+
+    Examples
+    --------
+    >>> nees([[1.0, 0.0]], [[0.0, 0.0]], [np.eye(2) * 0.25], angle_index=None)
+    array([4.])
+    """
+    err = np.atleast_2d(np.asarray(estimate, dtype=float) - np.asarray(truth, dtype=float))
+    if angle_index is not None:
+        err[:, angle_index] = np.pi - np.mod(np.pi - err[:, angle_index], 2 * np.pi)
+    return _quadratic(err, np.asarray(covariance, dtype=float))
+
+
+def nis(innovation: ArrayLike, innovation_cov: ArrayLike) -> NDArray[np.float64]:
+    """Normalised innovation squared per step: ``y^T S^-1 y``.
+
+    Examples
+    --------
+    >>> nis([[0.2, 0.0]], [np.eye(2) * 0.01])
+    array([4.])
+    """
+    y = np.atleast_2d(np.asarray(innovation, dtype=float))
+    return _quadratic(y, np.asarray(innovation_cov, dtype=float))
+
+
+def chi2_band(dof: int, n_runs: int = 1, probability: float = 0.95) -> tuple[float, float]:
+    """Two-sided band for the mean of ``n_runs`` independent chi-square(dof) values (NEES, NIS).
+
+    The sum of ``n_runs`` such values is chi-square with ``n_runs * dof`` degrees of freedom, so the
+    mean lies in the returned band with the given probability when the filter is consistent.
+
+    Examples
+    --------
+    >>> [round(b, 3) for b in chi2_band(3, n_runs=50)]
+    [2.36, 3.716]
+    """
+    from scipy.stats import chi2
+
+    if dof < 1 or n_runs < 1 or not 0 < probability < 1:
+        raise InvalidInputError(
+            f"need dof >= 1, n_runs >= 1, 0 < probability < 1; got {dof}, {n_runs}, {probability}"
+        )
+    tail = (1 - probability) / 2
+    k = dof * n_runs
+    return float(chi2.ppf(tail, k) / n_runs), float(chi2.ppf(1 - tail, k) / n_runs)
+
+
+def calibrate_uwb_bias(fixes: ArrayLike, truth: ArrayLike) -> tuple[float, float]:
+    """Mean error of UWB fixes against ground truth (laser), as eq. 3.8-3.9 were obtained.
+
+    The median per axis, so outliers among the fixes do not move it. Pass it as
+    ``EkfConfig(uwb_bias=...)``.
+
+    Examples
+    --------
+    >>> bx, by = calibrate_uwb_bias([[1.1, 2.0], [2.1, 3.0], [9.0, 9.0]], [[1, 2], [2, 3], [3, 4]])
+    >>> round(bx, 9), round(by, 9)
+    (0.1, 0.0)
+    """
+    f = _points("fixes", fixes)
+    t = _points("truth", truth)
+    if f.shape != t.shape:
+        raise InvalidInputError(f"fixes and truth must have equal shapes, got {f.shape}, {t.shape}")
+    bx, by = np.median(f - t, axis=0)
+    return float(bx), float(by)
