@@ -1,0 +1,30 @@
+// Message types and payload layouts of the motor-board link (little-endian), as in
+// hwio/motorboard.py.
+#ifndef RADSCAN_MESSAGES_H
+#define RADSCAN_MESSAGES_H
+
+#include <stdint.h>
+
+namespace radscan {
+
+enum MsgType {
+  kSetSpeed = 0x01,   // host -> board: int16 left, int16 right (steps/s)
+  kHeartbeat = 0x02,  // host -> board: empty
+  kAck = 0x80,        // board -> host: uint8 seq, uint8 status
+  kOdometry = 0x81,   // board -> host: uint32 t_ms, int32 left, int32 right (steps)
+  kBattery = 0x82,    // board -> host: uint32 t_ms, uint16 mV, int16 mA
+  kStatus = 0x83,     // board -> host: uint32 t_ms, uint8 flags, uint8 rx errors
+  kGeiger = 0x84,     // board -> host: uint32 t_ms, uint32 counts
+};
+
+enum AckStatus { kAckOk = 0, kAckBadLength = 1, kAckUnknownType = 2, kAckOutOfRange = 3 };
+
+const uint8_t kFlagWatchdogStop = 0x01;
+const uint16_t kWatchdogMs = 500;
+const int16_t kMaxStepsPerS = 4000;
+const uint16_t kOdometryPeriodMs = 50;
+const uint16_t kSlowPeriodMs = 1000;  // battery, status, Geiger
+
+}  // namespace radscan
+
+#endif  // RADSCAN_MESSAGES_H

@@ -1,0 +1,78 @@
+"""MotorBoard against the fake board over a pty and a socket, and its message parsing."""
+
+from __future__ import annotations
+
+import time
+
+import pytest
+import serial
+
+from hwio import MotorBoard
+from hwio.errors import DeviceTimeoutError, ProtocolError
+from hwio.fakes import FakeMotorBoard
+from hwio.framing import Frame, encode_frame
+from hwio.motorboard import Ack, AckStatus, MsgType, Odometry, parse_message, speed_payload
+
+
+@pytest.mark.parametrize("transport", ["pty", "socket"])
+def test_speeds_odometry_and_watchdog_end_to_end(transport: str) -> None:
+    with FakeMotorBoard(transport=transport) as fake, MotorBoard(fake.url) as board:
+        assert board.set_speeds(200, -100) == Ack(1, AckStatus.OK)
+        assert (fake.left_sps, fake.right_sps) == (200, -100)
+        first = board.wait_odometry()
+        time.sleep(0.15)
+        later = board.wait_odometry()
+        assert later.t_ms > first.t_ms
+        assert later.left_steps > first.left_steps and later.right_steps < first.right_steps
+        time.sleep(0.6)  # no command for longer than the watchdog
+        assert fake.watchdog_stopped and (fake.left_sps, fake.right_sps) == (0, 0)
+        assert board.heartbeat().seq == 2
+        assert board.lost_frames == 0 and board.bad_frames == 0
+
+
+def test_lost_ack_is_resent_with_the_same_sequence_number() -> None:
+    with FakeMotorBoard(drop_acks=1) as fake, MotorBoard(fake.url, ack_timeout_s=0.05) as board:
+        assert board.set_speeds(10, 10).seq == 1
+        sent = [f.seq for f in fake.commands if f.msg_type == MsgType.SET_SPEED]
+        assert sent == [1, 1]
+
+
+def test_silent_board_times_out() -> None:
+    with FakeMotorBoard(drop_acks=10**6) as fake:
+        board = MotorBoard(fake.url, ack_timeout_s=0.02, retries=2)
+        with pytest.raises(DeviceTimeoutError, match="no ACK for SET_SPEED after 2 tries"):
+            board.set_speeds(1, 1)
+    with pytest.raises(DeviceTimeoutError, match="no odometry report from the motor board within"):
+        MotorBoard("loop://").wait_odometry(timeout_s=0.05)
+
+
+def test_gaps_and_garbage_are_counted() -> None:
+    port = serial.serial_for_url("loop://", timeout=0.01)
+    odo = encode_frame(0, MsgType.ODOMETRY, b"\x05\0\0\0\1\0\0\0\2\0\0\0")
+    later = encode_frame(4, MsgType.ODOMETRY, b"\x09\0\0\0\3\0\0\0\4\0\0\0")
+    port.write(odo + b"\x13\x37\x00" + later)
+    board = MotorBoard(port)
+    board.poll()
+    assert board.odometry == Odometry(9, 3, 4)
+    assert board.lost_frames == 3  # seq 1, 2, 3 never came
+    assert board.bad_frames == 1
+
+
+def test_parse_message_errors() -> None:
+    with pytest.raises(ProtocolError, match="msg_type 0x01 is not a board-to-host message"):
+        parse_message(Frame(0, 0x01, b""))
+    with pytest.raises(ProtocolError, match="ODOMETRY payload must be 12 bytes, got 3"):
+        parse_message(Frame(0, 0x81, b"abc"))
+    with pytest.raises(ProtocolError, match="ACK payload invalid"):
+        parse_message(Frame(0, 0x80, b"\x01\x09"))
+
+
+def test_speed_and_constructor_validation() -> None:
+    with pytest.raises(ProtocolError, match=r"right_sps must be within \+-4000 steps/s, got -4001"):
+        speed_payload(0, -4001)
+    with pytest.raises(ValueError, match="ack_timeout_s must be > 0, got 0"):
+        MotorBoard("loop://", ack_timeout_s=0)
+    with pytest.raises(ValueError, match="retries must be >= 1, got 0"):
+        MotorBoard("loop://", retries=0)
+    with pytest.raises(TypeError, match="port must be a pyserial URL or a serial-like object"):
+        MotorBoard(42)  # type: ignore[arg-type]
