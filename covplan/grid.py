@@ -98,7 +98,7 @@ class Grid:
         Examples
         --------
         >>> g = Grid.from_room(4.0, 4.0, 0.67, 0.67)
-        >>> g.shape, [round(x, 2) for x in g.to_world([(0, 0), (4, 4)]).ravel()]
+        >>> g.shape, g.to_world([(0, 0), (4, 4)]).round(2).ravel().tolist()
         ((5, 5), [0.67, 0.67, 3.35, 3.35])
         """
         for name, size in (("width", width), ("height", height)):

@@ -102,7 +102,7 @@ def multiplicity(graph: GridGraph, walk: NDArray[np.int64] | list[int]) -> NDArr
     """Edge multiplicities of a walk given as cell indices, reduced to 1 or 2 per used edge."""
     ids = edge_ids(graph)
     x = np.zeros(len(graph.edges), dtype=np.int64)
-    for u, v in zip(walk[:-1], walk[1:]):
+    for u, v in zip(walk[:-1], walk[1:], strict=True):
         x[ids[(min(u, v), max(u, v))]] += 1
     x[x >= 3] = 2 - x[x >= 3] % 2
     return x

@@ -48,14 +48,15 @@ class CoverageProblem:
             raise InvalidProblemError(f"goal {self.goal} is unreachable from start {self.start}")
         unreachable = np.argwhere(grid.free & ~self.cover_mask)
         if len(unreachable) and not skip_unreachable:
-            listed = ", ".join(str(tuple(map(int, c))) for c in unreachable[:_MAX_LISTED])
-            more = f" and {len(unreachable) - _MAX_LISTED} more" if len(unreachable) > _MAX_LISTED else ""
+            listed = ", ".join(str(_cell(c)) for c in unreachable[:_MAX_LISTED])
+            extra = len(unreachable) - _MAX_LISTED
+            more = f" and {extra} more" if extra > 0 else ""
             raise InvalidProblemError(
                 f"{len(unreachable)} free cells are unreachable from start {self.start}: "
                 f"{listed}{more}; pass skip_unreachable=True to leave them out"
             )
         self.cover_mask.setflags(write=False)
-        self.skipped = [tuple(map(int, c)) for c in unreachable]
+        self.skipped = [_cell(c) for c in unreachable]
 
     @cached_property
     def graph(self) -> GridGraph:
@@ -155,29 +156,29 @@ def validate_path(problem: CoverageProblem, path: ArrayLike) -> None:
                                f"got shape {cells.shape}")
     if cells.dtype.kind not in "iu":
         raise InvalidPathError(f"path cells must be integers, got dtype {cells.dtype}")
-    if tuple(cells[0]) != problem.start:
-        raise InvalidPathError(f"path must start at {problem.start}, starts at {tuple(cells[0])}")
-    if tuple(cells[-1]) != problem.goal:
-        raise InvalidPathError(f"path must end at {problem.goal}, ends at {tuple(cells[-1])}")
+    if _cell(cells[0]) != problem.start:
+        raise InvalidPathError(f"path must start at {problem.start}, starts at {_cell(cells[0])}")
+    if _cell(cells[-1]) != problem.goal:
+        raise InvalidPathError(f"path must end at {problem.goal}, ends at {_cell(cells[-1])}")
     rows, cols = problem.grid.shape
     outside = (cells[:, 0] < 0) | (cells[:, 0] >= rows) | (cells[:, 1] < 0) | (cells[:, 1] >= cols)
     if outside.any():
         k = int(np.argmax(outside))
-        raise InvalidPathError(f"path leaves the {rows}x{cols} grid at step {k}: {tuple(cells[k])}")
+        raise InvalidPathError(f"path leaves the {rows}x{cols} grid at step {k}: {_cell(cells[k])}")
     blocked = ~problem.grid.free[cells[:, 0], cells[:, 1]]
     if blocked.any():
         k = int(np.argmax(blocked))
-        raise InvalidPathError(f"path steps on an obstacle at step {k}: {tuple(cells[k])}")
+        raise InvalidPathError(f"path steps on an obstacle at step {k}: {_cell(cells[k])}")
     jumps = np.abs(np.diff(cells, axis=0)).sum(axis=1) != 1
     if jumps.any():
         k = int(np.argmax(jumps))
-        raise InvalidPathError(f"path jumps from {tuple(cells[k])} to {tuple(cells[k + 1])} at "
+        raise InvalidPathError(f"path jumps from {_cell(cells[k])} to {_cell(cells[k + 1])} at "
                                f"step {k + 1}: consecutive cells must be 4-adjacent")
     seen = np.zeros(problem.grid.shape, dtype=bool)
     seen[cells[:, 0], cells[:, 1]] = True
     missed = np.argwhere(problem.cover_mask & ~seen)
     if len(missed):
-        listed = ", ".join(str(tuple(map(int, c))) for c in missed[:_MAX_LISTED])
+        listed = ", ".join(str(_cell(c)) for c in missed[:_MAX_LISTED])
         raise InvalidPathError(f"path misses {len(missed)} cells: {listed}")
 
 
@@ -196,3 +197,7 @@ def _checked_cell(grid: Grid, name: str, cell: Any) -> Cell:
     if not grid.free[result]:
         raise InvalidProblemError(f"{name} {result} is on an obstacle")
     return result
+
+
+def _cell(values: Any) -> Cell:
+    return (int(values[0]), int(values[1]))

@@ -7,7 +7,8 @@ Model (see :mod:`covplan.multigraph`): an integer ``x_e`` in {0, 1, 2} per grid 
 gets the cut ``x(delta(S)) >= 2 - t_S mod 2`` (t_S = terminals in S), and the loop repeats until
 the solution is connected, which is then optimal. The cuts of every 2-cell and 2x2-cell set are
 added up front. Each round's disconnected solution, patched at no cost where unit squares allow
-and joined by doubled paths otherwise, is a feasible walk, so the method is anytime: on the time limit it returns the best walk with the MIP's dual bound.
+and joined by doubled paths otherwise, is a feasible walk, so the method is anytime: on the time
+limit it returns the best walk with the MIP's dual bound.
 """
 
 from __future__ import annotations
@@ -140,7 +141,8 @@ class _CoverModel:
         h.run()
         status = h.getModelStatus()
         info = h.getInfo()
-        dual = int(np.ceil(info.mip_dual_bound - 1e-6)) + 1 if np.isfinite(info.mip_dual_bound) else 0
+        finite = np.isfinite(info.mip_dual_bound)
+        dual = int(np.ceil(info.mip_dual_bound - 1e-6)) + 1 if finite else 0
         if info.primal_solution_status == 0:
             return None, dual, False
         values = np.asarray(h.getSolution().col_value[: self.m])

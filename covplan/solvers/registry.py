@@ -43,7 +43,7 @@ _REGISTRY: dict[str, Solver] = {}
 
 
 def register(name: str) -> Callable[[Solver], Solver]:
-    """Decorator: make ``fn(problem, *, time_limit, rng, **options)`` available as ``method=name``."""
+    """Decorator: make ``fn(problem, *, time_limit, rng, **options)`` a method ``name``."""
 
     def add(fn: Solver) -> Solver:
         if name in _REGISTRY:

@@ -26,14 +26,15 @@ def problems(draw: st.DrawFn, max_side: int = 8, max_cells: int | None = None,
         cells = np.argwhere(free)
     start = tuple(int(v) for v in cells[draw(st.integers(0, len(cells) - 1))])
     grid = covplan.Grid(free)
-    reach = covplan.CoverageProblem(grid, start, start, skip_unreachable=True).graph.cells
+    component = covplan.CoverageProblem(grid, start, start, skip_unreachable=True)
+    reach = component.graph.cells
     if max_cells is not None and len(reach) > max_cells:
-        reach = reach[:max_cells]
+        # the cells nearest the start by BFS distance: a connected ball around it
+        near = np.argsort(component.graph.bfs_distances(component.start_index), kind="stable")
+        reach = reach[near[:max_cells]]
         free = np.zeros_like(free)
         free[reach[:, 0], reach[:, 1]] = True
-        # keep only what stays connected to the start after truncation
         grid = covplan.Grid(free)
-        reach = covplan.CoverageProblem(grid, start, start, skip_unreachable=True).graph.cells
     goal = tuple(int(v) for v in reach[draw(st.integers(0, len(reach) - 1))])
     return covplan.CoverageProblem(grid, start, goal, skip_unreachable=True)
 

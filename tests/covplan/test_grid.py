@@ -1,0 +1,78 @@
+"""The grid model: conventions of DESIGN.md, thesis numbering, instances."""
+
+from __future__ import annotations
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
+
+import covplan
+
+
+def test_room_grid_matches_the_thesis_figure_3_3() -> None:
+    grid = covplan.Grid.from_room(4.0, 4.0, 0.67, 0.67)
+    assert grid.shape == (5, 5)
+    xy = grid.to_world([(0, c) for c in range(5)])
+    assert np.allclose(xy[:, 0], [0.67, 1.34, 2.01, 2.68, 3.35]) and np.allclose(xy[:, 1], 0.67)
+
+
+def test_row_zero_is_the_bottom() -> None:
+    grid = covplan.Grid.from_ascii("#.\n..", dx=2.0, dy=3.0, origin=(1.0, 1.0))
+    assert not grid.free[1, 0] and grid.free[0, 0]
+    assert grid.to_world([(1, 1)]).tolist() == [[3.0, 4.0]]
+
+
+def test_length_with_unequal_spacing() -> None:
+    problem = covplan.CoverageProblem(covplan.Grid(np.ones((2, 2), dtype=bool), dx=0.5, dy=2.0),
+                                      (0, 0), (1, 0))
+    result = covplan.solve(problem, method="exact")
+    assert result.cost == 4 and result.length_m == 0.5 + 2.0 + 0.5
+
+
+def test_thesis_numbers_follow_figure_5_8a() -> None:
+    problem = covplan.load_instance("thesis-8x8C")
+    grid = problem.grid
+    # obstacles {50..53}, {34..37}, {47, 48, 49, 64} of the reconstruction
+    blocked = sorted(grid.thesis_number(tuple(c)) for c in np.argwhere(~grid.free))
+    assert blocked == [34, 35, 36, 37, 47, 48, 49, 50, 51, 52, 53, 64]
+
+
+@settings(max_examples=50, deadline=None)
+@given(st.integers(1, 9), st.integers(1, 9), st.data())
+def test_thesis_numbering_round_trips(rows: int, cols: int, data: st.DataObject) -> None:
+    grid = covplan.Grid(np.ones((rows, cols), dtype=bool))
+    number = data.draw(st.integers(1, rows * cols))
+    cell = grid.cell_of_thesis_number(number)
+    assert grid.thesis_number(cell) == number
+
+
+@settings(max_examples=50, deadline=None)
+@given(arrays(bool, st.tuples(st.integers(1, 7), st.integers(1, 7))))
+def test_ascii_round_trips(free: np.ndarray) -> None:
+    if not free.any():
+        free[0, 0] = True
+    grid = covplan.Grid(free)
+    assert covplan.Grid.from_ascii(grid.to_ascii()) == grid
+
+
+def test_shipped_instances() -> None:
+    assert covplan.instances() == ["thesis-5x5", "thesis-8x8A", "thesis-8x8B", "thesis-8x8C"]
+    for name in covplan.instances():
+        info = covplan.instance_info(name)
+        assert covplan.load_instance(name).n_cells == info["free_cells"]
+
+
+def test_methods_registered() -> None:
+    assert {"heuristic", "exact"} <= set(covplan.methods())
+
+
+def test_plot_draws_the_walk() -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    result = covplan.solve(covplan.load_instance("thesis-8x8C"), method="exact")
+    ax = covplan.plot(result)
+    walk_line = ax.get_lines()[0]
+    assert len(walk_line.get_xdata()) == result.cost
+    assert "optimal" in ax.get_title()
