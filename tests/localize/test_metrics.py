@@ -37,3 +37,19 @@ def test_path_error_bad_shape():
 def test_path_error_non_finite():
     with pytest.raises(InvalidInputError, match="reference must be finite"):
         path_error([[np.nan, 0]], [[0, 0]])
+
+
+def test_rmse_nees_nis_and_band():
+    from localize import chi2_band, nees, nis, rmse
+
+    assert rmse([[1, 0], [0, 1]], [[0, 0], [0, 0]]) == pytest.approx(1.0)
+    # Heading error across the wrap: 3.1 vs -3.1 is 0.083 rad, not 6.2.
+    e = nees([[0, 0, 3.1]], [[0, 0, -3.1]], [np.eye(3)])
+    assert e[0] == pytest.approx((2 * np.pi - 6.2) ** 2)
+    assert nis([[1.0, 1.0]], [np.diag([1.0, 4.0])])[0] == pytest.approx(1.25)
+    lo, hi = chi2_band(2, n_runs=1, probability=0.95)
+    assert (lo, hi) == pytest.approx((0.0506, 7.3778), abs=1e-4)
+    with pytest.raises(InvalidInputError, match="need dof >= 1"):
+        chi2_band(0)
+    with pytest.raises(InvalidInputError, match="errors must be"):
+        nis([[1.0, 1.0]], [np.eye(3)])
