@@ -110,8 +110,8 @@ class SimParams:
     left_diameter_scale: float = 1.0
     right_diameter_scale: float = 1.0
     slip_std: float = 0.0
-    max_wheel_speed_mps: float = 0.3
-    max_wheel_accel_mps2: float = 1.0
+    max_wheel_speed_mps: float = 0.20
+    max_wheel_accel_mps2: float = 0.50
     dt_s: float = 0.005
     uwb_rate_hz: float = 10.0
     uwb_bias_m: tuple[float, float] = THESIS_UWB_BIAS_M

@@ -9,13 +9,17 @@ from path points driven at a constant speed (:meth:`from_points`).
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from trajopt._checks import as_waypoints, positive
 from trajopt.errors import InvalidWaypointsError
+
+if TYPE_CHECKING:
+    from trajopt.path import Path
+    from trajopt.trajectory import Trajectory
 
 Array = NDArray[np.float64]
 
@@ -26,18 +30,19 @@ class Reference:
     Parameters
     ----------
     t : array_like, shape (n,)
-        Strictly increasing sample times, seconds, starting anywhere.
+        Strictly increasing sample times from 0, seconds.
     xy : array_like, shape (n, 2)
-        Positions at those times, metres; consecutive positions must differ.
+        Positions at those times, metres.
+    heading, speed, turn_rate : array_like, shape (n,), optional
+        Reference heading (rad), body speed (m/s) and turn rate (rad/s); by default from finite
+        differences of ``xy`` and ``t``.
 
     Attributes
     ----------
     t, xy, s : ndarray
         Times, positions and cumulative arc length of the samples.
-    heading : ndarray
-        Tangent direction at each sample (unwrapped, radians).
-    speed, turn_rate : ndarray
-        Path speed ds/dt and heading rate dheading/dt at each sample.
+    heading, speed, turn_rate : ndarray
+        As given (heading unwrapped).
 
     Examples
     --------
@@ -48,20 +53,42 @@ class Reference:
     [0.5, 0.0, 0.0, 0.5, 0.0]
     """
 
-    def __init__(self, t: ArrayLike, xy: ArrayLike) -> None:
-        self.xy = as_waypoints(xy, "xy")
-        self.t = np.asarray(t, dtype=float)
-        if self.t.shape != (len(self.xy),) or np.any(np.diff(self.t) <= 0):
+    def __init__(
+        self,
+        t: ArrayLike,
+        xy: ArrayLike,
+        heading: ArrayLike | None = None,
+        speed: ArrayLike | None = None,
+        turn_rate: ArrayLike | None = None,
+    ) -> None:
+        self.xy = np.array(xy, dtype=float)
+        self.t = np.array(t, dtype=float)
+        n = len(self.xy)
+        if self.xy.ndim != 2 or self.xy.shape[1] != 2 or n < 2 or not np.all(np.isfinite(self.xy)):
             raise InvalidWaypointsError(
-                f"t must be strictly increasing with one time per point ({len(self.xy)}), "
+                f"xy must be a finite (n, 2) array with n >= 2, got shape {self.xy.shape}"
+            )
+        if self.t.shape != (n,) or self.t[0] != 0.0 or np.any(np.diff(self.t) <= 0):
+            raise InvalidWaypointsError(
+                f"t must be strictly increasing from 0 with one time per point ({n}), "
                 f"got shape {self.t.shape}"
             )
-        seg = np.hypot(*np.diff(self.xy, axis=0).T)
-        self.s = np.concatenate([[0.0], np.cumsum(seg)])
-        d = np.gradient(self.xy, axis=0)
-        self.heading = np.unwrap(np.arctan2(d[:, 1], d[:, 0]))
-        self.speed = np.gradient(self.s, self.t)
-        self.turn_rate = np.gradient(self.heading, self.t)
+        self.s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(self.xy, axis=0).T))])
+        if heading is None:
+            d = np.gradient(self.xy, axis=0)
+            heading = np.arctan2(d[:, 1], d[:, 0])
+        self.heading = np.unwrap(np.asarray(heading, dtype=float))
+        self.speed = np.gradient(self.s, self.t) if speed is None else np.asarray(speed, float)
+        self.turn_rate = (
+            np.gradient(self.heading, self.t) if turn_rate is None else np.asarray(turn_rate, float)
+        )
+        for name in ("heading", "speed", "turn_rate"):
+            if getattr(self, name).shape != (n,):
+                raise InvalidWaypointsError(
+                    f"{name} must have one value per point ({n}), got {getattr(self, name).shape}"
+                )
+        if self.length <= 0:
+            raise InvalidWaypointsError("xy must not stand still: the path has zero length")
 
     @classmethod
     def from_points(cls, points: ArrayLike, speed: float, spacing: float = 0.002) -> Reference:
@@ -82,31 +109,42 @@ class Reference:
         return cls(grid / speed, xy)
 
     @classmethod
-    def from_trajectory(
-        cls, trajectory: Callable[[float], ArrayLike], duration: float, dt: float = 0.02
-    ) -> Reference:
-        """Sample a trajectory (a callable of time returning ``[x, y, ...]``) every ``dt`` seconds.
-
-        Samples where the trajectory stands still are dropped, so its time law is kept while the
-        path table stays well defined.
+    def from_path(cls, path: Path, speed: float) -> Reference:
+        """A :class:`trajopt.Path` driven at constant ``speed`` (heading and curvature kept).
 
         Examples
         --------
-        >>> ref = Reference.from_trajectory(lambda t: [0.1 * t, 0.0], duration=10.0)
-        >>> round(ref.length, 6)
+        >>> from trajopt import thesis_spline
+        >>> ref = Reference.from_path(thesis_spline([[0, 0], [1, 0]]).path(), speed=0.05)
+        >>> round(ref.duration, 6)
+        20.0
+        """
+        speed = positive(speed, "speed")
+        if np.any(path.spin != 0.0):
+            raise InvalidWaypointsError(
+                "path turns in place; build a Trajectory for it and use Reference.from_trajectory"
+            )
+        return cls(path.s / speed, path.points, path.theta, np.full(len(path.s), speed),
+                   path.kappa * speed)
+
+    @classmethod
+    def from_trajectory(cls, trajectory: Trajectory, dt: float = 0.02) -> Reference:
+        """Sample a :class:`trajopt.Trajectory` every ``dt`` seconds, its time law kept.
+
+        Examples
+        --------
+        >>> from trajopt import Trajectory
+        >>> traj = Trajectory([0, 10], [0, 1], [0, 0], [0, 0], [0.1, 0.1], [0, 0])
+        >>> round(Reference.from_trajectory(traj).length, 6)
         1.0
         """
-        duration = positive(duration, "duration")
-        dt = positive(dt, "dt")
-        times = np.linspace(0.0, duration, max(2, math.ceil(duration / dt) + 1))
-        xy = np.array([np.asarray(trajectory(float(t)), dtype=float)[:2] for t in times])
-        keep = np.concatenate([[True], np.hypot(*np.diff(xy, axis=0).T) > 1e-9])
-        return cls(times[keep], xy[keep])
+        p = trajectory.sample(1.0 / positive(dt, "dt"))
+        return cls(p.t, np.column_stack([p.x, p.y]), p.theta, p.v, p.w)
 
     @property
     def duration(self) -> float:
         """Time from the first to the last sample, seconds."""
-        return float(self.t[-1] - self.t[0])
+        return float(self.t[-1])
 
     @property
     def length(self) -> float:
@@ -120,7 +158,7 @@ class Reference:
 
     def state(self, t: float) -> Array:
         """Reference ``[x, y, heading, speed, turn_rate]`` at time ``t`` (clamped to the ends)."""
-        tau = self.t[0] + min(max(t, 0.0), self.duration)
+        tau = min(max(t, 0.0), self.duration)
         i = int(np.clip(np.searchsorted(self.t, tau) - 1, 0, len(self.t) - 2))
         a = (tau - self.t[i]) / (self.t[i + 1] - self.t[i])
         row = [self.xy[:, 0], self.xy[:, 1], self.heading, self.speed, self.turn_rate]
@@ -158,7 +196,8 @@ class Reference:
             return float(min(max(s_lo, 0.0), self.length))
         ab = b - a
         len2 = np.sum(ab**2, axis=1)
-        u = np.clip(np.sum((p - a) * ab, axis=1) / len2, 0.0, 1.0)
+        # Samples of a turn in place coincide: treat those pieces as points.
+        u = np.clip(np.sum((p - a) * ab, axis=1) / np.maximum(len2, 1e-300), 0.0, 1.0)
         d2 = np.sum((a + u[:, None] * ab - p) ** 2, axis=1)
         k = int(np.argmin(d2))
         return float(self.s[lo + k] + u[k] * (self.s[lo + k + 1] - self.s[lo + k]))
