@@ -2,5 +2,6 @@
 
 from hwio.fakes.base import FakeDevice
 from hwio.fakes.motorboard import FakeMotorBoard
+from hwio.fakes.urg import FakeURG, URGFaults
 
-__all__ = ["FakeDevice", "FakeMotorBoard"]
+__all__ = ["FakeDevice", "FakeMotorBoard", "FakeURG", "URGFaults"]

@@ -1,0 +1,356 @@
+"""Driver of the Hokuyo URG-04LX laser range finder over SCIP 2.0 (pure pyserial).
+
+The driver switches the sensor to SCIP 2.0, reads its parameters (PP) for the step geometry, takes
+single scans (GD/GS) and continuous scans (MD/MS), and turns every error status into a
+:class:`~hwio.errors.DeviceStatusError` that says what it means. Check characters are verified on
+every line. The thesis uses the URG-04LX as the ground truth of the localisation tests (3.4.3).
+
+Example
+-------
+>>> from hwio.fakes import FakeURG
+>>> with FakeURG() as fake, URG(fake.url) as urg:
+...     urg.laser_on()
+...     scan = urg.scan()
+>>> scan.ranges_m.shape
+(682,)
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from hwio.errors import DeviceTimeoutError, ProtocolError
+from hwio.scip import (
+    decode_block,
+    decode_values,
+    line_is_valid,
+    raise_for_status,
+    split_reply,
+)
+from hwio.serialport import SerialLike, open_port
+
+log = logging.getLogger(__name__)
+
+ENCODINGS = {"D": 3, "S": 2}
+"""Scan encodings: 'D' three characters (18 bits), 'S' two characters (12 bits, at most 4095 mm)."""
+
+
+@dataclass(frozen=True)
+class SensorParameters:
+    """The PP record: model, range limits (mm) and step geometry."""
+
+    model: str
+    dmin_mm: int
+    dmax_mm: int
+    ares: int
+    amin: int
+    amax: int
+    afrt: int
+    scan_rpm: int
+
+    def angle(self, step: np.ndarray | float) -> np.ndarray:
+        """Beam angle in radians of ``step``: ``(step - AFRT) * 2 pi / ARES``, 0 straight ahead."""
+        return (np.asarray(step, dtype=float) - self.afrt) * (2.0 * math.pi / self.ares)
+
+
+URG_04LX = SensorParameters(
+    "URG-04LX(Hokuyo Automatic Co.,Ltd.)", 20, 5600, 1024, 44, 725, 384, 600
+)
+"""The PP values of an URG-04LX (HARDWARE.md)."""
+
+
+@dataclass(frozen=True)
+class VersionInfo:
+    """The VV record."""
+
+    vendor: str
+    product: str
+    firmware: str
+    protocol: str
+    serial: str
+
+
+@dataclass(frozen=True)
+class SensorState:
+    """The II record."""
+
+    model: str
+    laser: str
+    scan_speed: str
+    measure_mode: str
+    bit_rate: str
+    time: int
+    status: str
+
+
+@dataclass(frozen=True)
+class Scan:
+    """One scan.
+
+    Attributes
+    ----------
+    timestamp_ms : int
+        The sensor's 24-bit millisecond clock at the scan (wraps after about 4.66 h).
+    steps : ndarray of int
+        First step of each value's cluster.
+    angles_rad : ndarray of float
+        Angle of each value's beam (the cluster's centre), 0 straight ahead, counter-clockwise.
+    ranges_m : ndarray of float
+        Distances in metres; NaN where the sensor sent an error code (below DMIN).
+    codes : ndarray of int
+        The raw values as sent (millimetres or error codes).
+    """
+
+    timestamp_ms: int
+    steps: np.ndarray = field(repr=False)
+    angles_rad: np.ndarray = field(repr=False)
+    ranges_m: np.ndarray = field(repr=False)
+    codes: np.ndarray = field(repr=False)
+
+    def points(self) -> np.ndarray:
+        """Valid returns as an (n, 2) array of x, y in metres in the sensor frame."""
+        ok = ~np.isnan(self.ranges_m)
+        r, a = self.ranges_m[ok], self.angles_rad[ok]
+        return np.column_stack((r * np.cos(a), r * np.sin(a)))
+
+
+def decode_scan(
+    lines: list[bytes], params: SensorParameters, start: int, cluster: int, chars: int
+) -> Scan:
+    """Decode the time-stamp line and data lines of a GD/GS/MD/MS reply (after the status line).
+
+    Raises
+    ------
+    ChecksumError, ProtocolError
+        On a bad check character, a malformed line or a value count that does not match the request.
+    """
+    if not lines or len(lines[0]) != 5 or not line_is_valid(lines[0]):
+        raise ProtocolError(
+            f"time-stamp line must be 4 chars and a valid check char, got {lines[:1]}"
+        )
+    timestamp = int(decode_values(lines[0][:4], 4)[0])
+    payload = decode_block(b"\n".join(lines[1:]) + b"\n" if len(lines) > 1 else b"")
+    codes = decode_values(payload, chars)
+    steps = start + cluster * np.arange(codes.size)
+    ranges = codes / 1000.0
+    ranges[codes < params.dmin_mm] = np.nan
+    angles = params.angle(steps + (cluster - 1) / 2.0)
+    return Scan(timestamp, steps, angles, ranges, codes)
+
+
+class URG:
+    """A Hokuyo URG-04LX on a serial port (or ``socket://`` URL), speaking SCIP 2.0.
+
+    Parameters
+    ----------
+    port : str or serial-like
+        A pyserial URL or an already-open port.
+    baudrate : int
+        Serial rate; ignored over USB.
+    timeout_s : float
+        How long to wait for a whole reply before :class:`DeviceTimeoutError`.
+    """
+
+    def __init__(
+        self, port: str | SerialLike, *, baudrate: int = 19200, timeout_s: float = 1.0
+    ) -> None:
+        if timeout_s <= 0:
+            raise ValueError(f"timeout_s must be > 0, got {timeout_s}")
+        self._port = open_port(port, baudrate=baudrate, timeout=0.01)
+        self._timeout_s = timeout_s
+        self._buf = bytearray()
+        self._port.write(b"SCIP2.0\n")
+        self._drain(0.1)  # the reply of a sensor already in SCIP 2.0 is not documented: ignore it
+        self.params = self.parameters()
+        """The sensor's PP record, read on connection."""
+
+    # --- information -----------------------------------------------------------------------------
+    def parameters(self) -> SensorParameters:
+        """Read PP: model, range limits and step geometry."""
+        d = self._info("PP")
+        return SensorParameters(
+            d["MODL"],
+            *(int(d[k]) for k in ("DMIN", "DMAX", "ARES", "AMIN", "AMAX", "AFRT", "SCAN")),
+        )
+
+    def version(self) -> VersionInfo:
+        """Read VV: vendor, product, firmware, protocol and serial number."""
+        d = self._info("VV")
+        return VersionInfo(d["VEND"], d["PROD"], d["FIRM"], d["PROT"], d["SERI"])
+
+    def state(self) -> SensorState:
+        """Read II: model, laser state, speeds, the sensor's time and its status."""
+        d = self._info("II")
+        return SensorState(
+            d["MODL"],
+            d["LASR"],
+            d["SCSP"],
+            d["MESM"],
+            d["SBPS"],
+            int(decode_values(d["TIME"].encode("ascii"), len(d["TIME"]))[0]),
+            d["STAT"],
+        )
+
+    # --- control ---------------------------------------------------------------------------------
+    def laser_on(self) -> None:
+        """BM: switch the laser on (no error when it is already on)."""
+        self._simple("BM", ok=("00", "02"))
+
+    def laser_off(self) -> None:
+        """QT: switch the laser off (and stop continuous scanning)."""
+        self._simple("QT")
+
+    def reset(self) -> None:
+        """RS: reset the sensor's settings and switch the laser off."""
+        self._simple("RS")
+
+    # --- scans -----------------------------------------------------------------------------------
+    def scan(
+        self,
+        start: int | None = None,
+        end: int | None = None,
+        cluster: int = 1,
+        encoding: str = "D",
+    ) -> Scan:
+        """Take one scan (GD, or GS with ``encoding="S"``) of steps ``start..end``.
+
+        The laser must be on (:meth:`laser_on`); ``start`` and ``end`` default to AMIN and AMAX.
+
+        Raises
+        ------
+        DeviceStatusError
+            With the meaning of the status, e.g. status 10 when the laser is off.
+        """
+        start, end, chars = self._check_range(start, end, cluster, encoding)
+        command = f"G{encoding}{start:04d}{end:04d}{cluster:02d}"
+        status, lines = split_reply(self._ask(command), command)
+        raise_for_status(command, status)
+        return decode_scan(lines, self.params, start, cluster, chars)
+
+    def scans(
+        self,
+        start: int | None = None,
+        end: int | None = None,
+        cluster: int = 1,
+        encoding: str = "D",
+        interval: int = 0,
+        count: int = 0,
+    ) -> Iterator[Scan]:
+        """Continuous scanning (MD/MS): yield scans as they arrive; ``count=0`` runs until stopped.
+
+        Closing the iterator (``break`` out of a ``for`` loop, or ``close()``) sends QT and reads
+        the sensor quiet. ``interval`` skips that many scans between two sent ones.
+
+        Raises
+        ------
+        DeviceStatusError
+            On an error status in the first reply or in any scan.
+        """
+        start, end, chars = self._check_range(start, end, cluster, encoding)
+        if not 0 <= interval <= 9:
+            raise ValueError(f"interval must be in 0..9, got {interval}")
+        if not 0 <= count <= 99:
+            raise ValueError(f"count must be in 0..99 (0 = until stopped), got {count}")
+        command = f"M{encoding}{start:04d}{end:04d}{cluster:02d}{interval}{count:02d}"
+        status, _ = split_reply(self._ask(command), command)
+        raise_for_status(command, status)
+        return self._stream(command, start, cluster, chars, count)
+
+    def close(self) -> None:
+        """Close the port."""
+        self._port.close()
+
+    def __enter__(self) -> URG:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    # --- internals -------------------------------------------------------------------------------
+    def _stream(
+        self, command: str, start: int, cluster: int, chars: int, count: int
+    ) -> Iterator[Scan]:
+        done = 0
+        try:
+            while count == 0 or done < count:
+                status, lines = split_reply(self._read_reply(), command)
+                raise_for_status(command, status, ok=("99",))
+                done += 1
+                yield decode_scan(lines, self.params, start, cluster, chars)
+        finally:
+            if count == 0 or done < count:
+                self._stop_stream()
+
+    def _stop_stream(self) -> None:
+        self._port.write(b"QT\n")
+        deadline = time.monotonic() + self._timeout_s
+        while time.monotonic() < deadline:  # a scan may still arrive before the QT echo
+            reply = self._read_reply()
+            if reply.startswith(b"QT\n"):
+                return
+        raise DeviceTimeoutError(f"URG did not answer QT within {self._timeout_s} s")
+
+    def _check_range(
+        self, start: int | None, end: int | None, cluster: int, encoding: str
+    ) -> tuple[int, int, int]:
+        p = self.params
+        start = p.amin if start is None else start
+        end = p.amax if end is None else end
+        if encoding not in ENCODINGS:
+            raise ValueError(f"encoding must be one of {sorted(ENCODINGS)}, got {encoding!r}")
+        if not p.amin <= start <= end <= p.amax:
+            raise ValueError(
+                f"steps must satisfy {p.amin} <= start <= end <= {p.amax}, got {start}..{end}"
+            )
+        if not 1 <= cluster <= 99:
+            raise ValueError(f"cluster must be in 1..99, got {cluster}")
+        return start, end, ENCODINGS[encoding]
+
+    def _info(self, command: str) -> dict[str, str]:
+        status, lines = split_reply(self._ask(command), command)
+        raise_for_status(command, status)
+        out = {}
+        for line in lines:
+            if not line_is_valid(line):
+                raise ProtocolError(f"check character wrong on {command} line {line!r}")
+            key, sep, value = line[:-1].decode("ascii", "replace").partition(":")
+            if not sep:
+                raise ProtocolError(f"{command} line {line!r} is not KEY:value")
+            out[key] = value.removesuffix(";")
+        return out
+
+    def _simple(self, command: str, ok: tuple[str, ...] = ("00",)) -> None:
+        status, _ = split_reply(self._ask(command), command)
+        raise_for_status(command, status, ok)
+
+    def _ask(self, command: str) -> bytes:
+        self._buf.clear()
+        self._port.write(command.encode("ascii") + b"\n")
+        return self._read_reply()
+
+    def _read_reply(self) -> bytes:
+        deadline = time.monotonic() + self._timeout_s
+        while True:
+            end = self._buf.find(b"\n\n")
+            if end >= 0:
+                reply = bytes(self._buf[: end + 2])
+                del self._buf[: end + 2]
+                return reply
+            if time.monotonic() > deadline:
+                got = bytes(self._buf[:40])
+                raise DeviceTimeoutError(
+                    f"URG sent no whole reply within {self._timeout_s} s (got {got!r})"
+                )
+            self._buf += self._port.read(self._port.in_waiting or 1)
+
+    def _drain(self, quiet_s: float) -> None:
+        deadline = time.monotonic() + quiet_s
+        while time.monotonic() < deadline:
+            self._port.read(self._port.in_waiting or 1)
+        self._buf.clear()

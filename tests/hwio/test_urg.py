@@ -1,0 +1,129 @@
+"""The URG driver end to end against the fake URG-04LX over a pty and a socket, faults included."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterator
+
+import numpy as np
+import pytest
+
+from hwio.errors import ChecksumError, DeviceStatusError, DeviceTimeoutError, ProtocolError
+from hwio.fakes import FakeURG
+from hwio.urg import URG, URG_04LX
+
+
+@pytest.fixture(params=["pty", "socket"])
+def rig(request: pytest.FixtureRequest) -> Iterator[tuple[FakeURG, URG]]:
+    fake = FakeURG(transport=request.param, scan_period_s=0.02).start()
+    urg = URG(fake.url, timeout_s=0.3)
+    yield fake, urg
+    urg.close()
+    fake.stop()
+
+
+def test_info_records(rig: tuple[FakeURG, URG]) -> None:
+    fake, urg = rig
+    assert urg.params == URG_04LX
+    assert urg.version().protocol == "SCIP 2.0"
+    assert urg.state().laser == "OFF"
+    assert fake.received[0] == "SCIP2.0"
+
+
+def test_scan_sees_the_robot_circle(rig: tuple[FakeURG, URG]) -> None:
+    fake, urg = rig
+    urg.laser_on()
+    urg.laser_on()  # status 02, already on, is not an error
+    scan = urg.scan()
+    assert scan.codes.size == 682 and scan.steps[0] == 44 and scan.steps[-1] == 725
+    assert scan.angles_rad[-1] - scan.angles_rad[0] == pytest.approx(681 * 2 * math.pi / 1024)
+    # the robot's circle is straight ahead (45 degrees into the room) at 1.5 * sqrt(2) m
+    ahead = scan.ranges_m[scan.steps == 384][0]
+    assert ahead == pytest.approx(1.5 * math.sqrt(2) - 0.125, abs=0.05)
+    # rays that leave the room through the sensor's corner report "nothing" (code 0) as NaN
+    assert np.isnan(scan.ranges_m[0]) and scan.codes[0] == 0
+    pts = scan.points()
+    assert pts.shape[1] == 2 and len(pts) == np.count_nonzero(~np.isnan(scan.ranges_m))
+
+
+def test_gs_and_clusters(rig: tuple[FakeURG, URG]) -> None:
+    _, urg = rig
+    urg.laser_on()
+    scan = urg.scan(start=100, end=199, cluster=4, encoding="S")
+    assert scan.codes.size == 25 and scan.steps.tolist() == list(range(100, 200, 4))
+    assert scan.codes.max() <= 4095
+
+
+def test_continuous_scans_stop_cleanly(rig: tuple[FakeURG, URG]) -> None:
+    fake, urg = rig
+    stamps = []
+    for scan in urg.scans():
+        stamps.append(scan.timestamp_ms)
+        if len(stamps) == 3:
+            break
+    assert stamps == sorted(stamps)
+    assert fake._stream is None and not fake.laser_on  # QT was sent and answered
+    assert [s.codes.size for s in urg.scans(start=44, end=143, count=2)] == [100, 100]
+    urg.laser_on()
+    assert urg.scan().codes.size == 682  # the link is in step after the stream
+
+
+def test_laser_off_gives_status_10(rig: tuple[FakeURG, URG]) -> None:
+    _, urg = rig
+    urg.reset()
+    with pytest.raises(DeviceStatusError, match="status '10': laser is off"):
+        urg.scan()
+
+
+def test_fault_bad_check_char(rig: tuple[FakeURG, URG]) -> None:
+    fake, urg = rig
+    urg.laser_on()
+    fake.faults.bad_check = True
+    with pytest.raises(ChecksumError, match="check character wrong on data line"):
+        urg.scan()
+
+
+def test_fault_truncated_reply(rig: tuple[FakeURG, URG]) -> None:
+    fake, urg = rig
+    urg.laser_on()
+    fake.faults.truncate = True
+    with pytest.raises(ProtocolError):
+        urg.scan()
+
+
+def test_fault_error_status(rig: tuple[FakeURG, URG]) -> None:
+    fake, urg = rig
+    fake.faults.status["GD"] = "55"
+    with pytest.raises(DeviceStatusError, match="hardware fault \\(code 55\\)") as err:
+        urg.scan()
+    assert err.value.command == "GD0044072501"
+
+
+def test_fault_error_status_in_continuous_scan(rig: tuple[FakeURG, URG]) -> None:
+    fake, urg = rig
+    fake.faults.status["MD"] = "06"
+    with pytest.raises(DeviceStatusError, match="scan interval is not numeric"):
+        urg.scans()
+
+
+def test_fault_silent_sensor(rig: tuple[FakeURG, URG]) -> None:
+    fake, urg = rig
+    fake.faults.silent = True
+    with pytest.raises(DeviceTimeoutError, match="no whole reply within 0.3 s"):
+        urg.laser_on()
+
+
+def test_bad_arguments(rig: tuple[FakeURG, URG]) -> None:
+    _, urg = rig
+    with pytest.raises(ValueError, match="44 <= start <= end <= 725, got 10..725"):
+        urg.scan(start=10)
+    with pytest.raises(ValueError, match="cluster must be in 1..99, got 0"):
+        urg.scan(cluster=0)
+    with pytest.raises(ValueError, match="encoding must be one of"):
+        urg.scan(encoding="X")
+    with pytest.raises(ValueError, match="interval must be in 0..9, got 10"):
+        urg.scans(interval=10)
+    with pytest.raises(ValueError, match="count must be in 0..99"):
+        urg.scans(count=100)
+    with pytest.raises(ValueError, match="timeout_s must be > 0"):
+        URG("loop://", timeout_s=0)
