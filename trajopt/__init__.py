@@ -6,6 +6,8 @@ differential drive can follow:
 - :func:`thesis_spline`: the thesis cubic spline with eq. 4.22 headings, sampled as in section 4.3;
 - :class:`Trajectory`: a callable of time (pose, v, w, accelerations, wheel speeds), any builder's
   output and any controller's input;
+- :func:`time_parametrize`: the fastest drive along a path within wheel speed and acceleration
+  limits, with optional stops or slow zones at the waypoints (:class:`Dwell`);
 - robot geometry and assumed drive limits (:data:`TRACK_WIDTH_M`, :class:`Limits`).
 
 ``trajopt.control`` holds the tracking controllers.
@@ -37,11 +39,13 @@ from trajopt.robot_model import (
     wheel_speeds,
 )
 from trajopt.spline import THESIS_SPACING_M, ThesisSpline, thesis_headings, thesis_spline
+from trajopt.timing import Dwell, time_parametrize
 from trajopt.trajectory import Spin, Trajectory, TrajectoryPoint
 
 logging.getLogger(__name__).addHandler(logging.NullHandler())
 
 __all__ = [
+    "Dwell",
     "InfeasibleError",
     "InvalidLimitsError",
     "InvalidWaypointsError",
@@ -62,6 +66,7 @@ __all__ = [
     "WHEEL_DIAMETER_M",
     "WHEEL_SPEED_MAX_MPS",
     "body_velocity",
+    "time_parametrize",
     "cells_of",
     "in_boxes",
     "on_free_cells",

@@ -8,9 +8,10 @@ parameter the spline is C1 at every waypoint (and a straight segment is driven a
 Each segment is sampled with ``k_s = round(D_n / spacing)`` points equidistant in arc length (the
 thesis room: 24 segments of 0.67 m, 10 points each, 240 samples 0.067 m apart; section 5.3.3).
 
-Where eq. 4.22 is undefined (the route turns straight back, ``P_{n-1} == P_{n+1}``) or, given a
-grid, a segment would leave its free cells, the spline cannot take the corner: the segment is driven
-straight and the robot turns in place at its ends (the waypoint's ``spin`` is then non-zero).
+Where eq. 4.22 is undefined (the route turns straight back, ``P_{n-1} == P_{n+1}``) the robot
+arrives along the incoming chord, turns in place by pi and leaves along the outgoing one. Given a
+grid, a segment that would leave its free cells is driven straight, with turns in place at its
+ends. The waypoint's ``spin`` is non-zero exactly where the robot turns in place.
 """
 
 from __future__ import annotations
@@ -226,7 +227,8 @@ def thesis_spline(
     h_in, h_out = heading.copy(), heading.copy()
     u_turn = np.zeros(len(p), dtype=bool)
     u_turn[1:-1] = np.all(p[2:] == p[:-2], axis=1)
-    _straighten(p, h_in, h_out, u_turn[1:] | u_turn[:-1])
+    chord = np.diff(p, axis=0)
+    h_out[:-1][u_turn[:-1]] = np.arctan2(chord[:, 1], chord[:, 0])[u_turn[:-1]]
     spline = _build(p, h_in, h_out, spacing)
     if grid is not None:
         leaves = np.array(

@@ -109,7 +109,16 @@ class Trajectory:
     @property
     def knots(self) -> TrajectoryPoint:
         """The knots themselves (accelerations are those of the interval after each knot)."""
-        return self(self._t)
+        return TrajectoryPoint(
+            t=self._t.copy(),
+            x=self._x.copy(),
+            y=self._y.copy(),
+            theta=wrap_angle(self._theta),
+            v=self._v.copy(),
+            w=self._w.copy(),
+            a=np.append(self._a, 0.0),
+            alpha=np.append(self._alpha, 0.0),
+        )
 
     def __call__(self, t: ArrayLike) -> TrajectoryPoint:
         """The reference state at time(s) ``t``, clamped to ``[0, duration]``."""
