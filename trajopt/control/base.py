@@ -47,7 +47,7 @@ def saturate(v: float, w: float, limits: Limits) -> tuple[float, float]:
     if peak > limits.wheel_speed:
         scale = limits.wheel_speed / peak
         left, right = left * scale, right * scale
-    return left, right
+    return float(left), float(right)
 
 
 class Controller(abc.ABC):

@@ -41,7 +41,7 @@ class PointFollower(Controller):
     spacing : float
         Arc-length spacing of the followed points, m (0.067 m as in section 5.3.3).
     stop_tol : float
-        Finished within this distance of the last point, m.
+        Finished within this distance of the last point, or once past it, m.
     limits : Limits, optional
 
     Examples
@@ -80,18 +80,20 @@ class PointFollower(Controller):
         self._ahead = np.diff(pts, axis=0)  # direction of travel into each point
         self._n = 0
 
-    def _done_with(self, n: int, x: float, y: float) -> bool:
+    def _passed(self, n: int, x: float, y: float) -> bool:
         tx, ty = self._points[n]
         dx, dy = self._ahead[n]
-        return math.dist((x, y), (tx, ty)) < self.reach or (x - tx) * dx + (y - ty) * dy > 0
+        return (x - tx) * dx + (y - ty) * dy > 0
 
     def _control(self, ref: Reference, x: float, y: float, theta: float, t: float):
         last = len(self._points) - 1
-        while self._n < last and self._done_with(self._n, x, y):
+        while self._n < last and (
+            math.dist((x, y), self._points[self._n]) < self.reach or self._passed(self._n, x, y)
+        ):
             self._n += 1
         tx, ty = self._points[self._n]
         d_end = math.dist((x, y), self._points[last])
-        if self._n == last and (d_end < self.stop_tol or self._done_with(last, x, y)):
+        if self._n == last and (d_end < self.stop_tol or self._passed(last, x, y)):
             self.finished = True
             return 0.0, 0.0
         theta_e = wrap(math.atan2(ty - y, tx - x) - theta)
