@@ -73,7 +73,7 @@ def test_speed_limit_clips_commands() -> None:
 
 def test_acceleration_limit_delays_the_start() -> None:
     slow = SimRobot(SimParams(max_wheel_accel_mps2=0.1), start=(0, 0, 0))
-    fast = SimRobot(start=(0, 0, 0))
+    fast = SimRobot(SimParams(max_wheel_accel_mps2=1.0), start=(0, 0, 0))
     for robot in (slow, fast):
         robot.set_wheel_speeds(0.2, 0.2)
         robot.sleep(0.5)
