@@ -1,10 +1,13 @@
 """Hardware I/O of the radscan robot.
 
-Drivers that take a pyserial URL or an open port: :class:`MotorBoard` (the Arduino stepper and
-odometry board, framed binary link of :mod:`hwio.framing`) and :class:`URG` (the Hokuyo URG-04LX
-laser, SCIP 2.0 in :mod:`hwio.scip`). Fake devices that speak the same
-protocols over a pty or ``socket://`` live in :mod:`hwio.fakes`. :class:`Robot` is the one interface
-of the whole robot, real or simulated (:class:`SimRobot`).
+Drivers take a pyserial URL or an already-open port:
+
+- :class:`MotorBoard`: the Arduino stepper/odometry board, framed binary link (:mod:`hwio.framing`);
+- :class:`URG`: the Hokuyo URG-04LX laser, SCIP 2.0 (:mod:`hwio.scip`);
+- :class:`RobotLink` / :class:`AppLink`: the two ends of the UDP link robot <-> ControlApp.
+
+Fake devices speaking the same protocols over a pty or ``socket://`` live in :mod:`hwio.fakes`.
+:class:`Robot` is the one interface of the whole robot, real or simulated (:class:`SimRobot`).
 """
 
 from hwio.errors import (
@@ -18,9 +21,11 @@ from hwio.framing import FrameDecoder, crc16_ccitt_false, decode_frame, encode_f
 from hwio.motorboard import MotorBoard
 from hwio.robot import AnchorRange, OdometryReading, Robot, UwbFix
 from hwio.sim import SimRobot  # noqa: E402,F401 - the simulated robot, beside the drivers
+from hwio.udp import AppLink, RobotLink, RobotState, WheelCommand
 from hwio.urg import URG, Scan, SensorParameters
 
 __all__ = [
+    "AppLink",
     "AnchorRange",
     "ChecksumError",
     "DeviceStatusError",
@@ -31,11 +36,14 @@ __all__ = [
     "OdometryReading",
     "ProtocolError",
     "Robot",
+    "RobotLink",
+    "RobotState",
     "Scan",
     "SensorParameters",
     "SimRobot",
     "URG",
     "UwbFix",
+    "WheelCommand",
     "crc16_ccitt_false",
     "decode_frame",
     "encode_frame",
