@@ -179,7 +179,7 @@ def find_circle(
     ranges: ArrayLike,
     roi: tuple[float, float, float, float],
     radius: float = ROBOT_CIRCLE_RADIUS_M,
-    tolerance: float = 0.03,
+    tolerance: float | None = None,
     iterations: int = 200,
     seed: int | np.random.Generator | None = None,
 ) -> CircleFit:
@@ -187,8 +187,11 @@ def find_circle(
 
     Points outside ``roi`` are ignored; inside it, RANSAC over 3-point circles with the known
     radius rejects clutter, then the inliers get the algebraic-plus-geometric fit with the radius
-    fixed. A near-side arc seen from the laser puts the centre beyond the points, so a second start
-    there guards against a flat arc fooling the algebraic fit; the lower-residual result is kept.
+    fixed. A candidate counts only if it looks like the circle seen from the laser: its centre
+    lies beyond its points and its points span at least half the bearing the circle subtends (a
+    small object, such as a chair leg near the laser, fits any circle within tolerance but spans
+    too little). A near-side arc puts the centre beyond the points, so a second start there guards
+    against a flat arc fooling the algebraic fit; the lower-residual result is kept.
 
     Parameters
     ----------
@@ -198,8 +201,9 @@ def find_circle(
         Region of interest, metres.
     radius : float
         The circle's radius.
-    tolerance : float
-        Largest geometric residual of an inlier, metres.
+    tolerance : float, optional
+        Largest geometric residual of an inlier, metres; default three standard deviations of
+        the URG-04LX range noise at the point's range (:func:`urg_sigma`).
     iterations : int
         RANSAC samples.
     seed : int, Generator or None
@@ -230,7 +234,9 @@ def find_circle(
     p = p[(p[:, 0] >= x0) & (p[:, 0] <= x1) & (p[:, 1] >= y0) & (p[:, 1] <= y1)]
     if len(p) < 3:
         raise GeometryError(f"the region of interest holds {len(p)} laser returns, need >= 3")
-    inliers = _ransac(p, radius, tolerance, iterations, np.random.default_rng(seed))
+    rng_p = np.linalg.norm(p, axis=1)
+    tol = 3 * urg_sigma(rng_p) if tolerance is None else np.full(len(p), float(tolerance))
+    inliers = _ransac(p, radius, tol, iterations, np.random.default_rng(seed))
     if inliers.sum() < 3:
         raise GeometryError(f"no circle of radius {radius} m found among {len(p)} returns")
     q = p[inliers]
@@ -242,15 +248,29 @@ def find_circle(
 
 
 def _ransac(
-    p: NDArray[np.float64], radius: float, tol: float, iterations: int, rng: np.random.Generator
+    p: NDArray[np.float64],
+    radius: float,
+    tol: NDArray[np.float64],
+    iterations: int,
+    rng: np.random.Generator,
 ) -> NDArray[np.bool_]:
     best = np.zeros(len(p), dtype=bool)
     for _ in range(iterations):
-        sample = p[rng.choice(len(p), 3, replace=False)]
-        c, r = _algebraic(sample)
+        c, r = _algebraic(p[rng.choice(len(p), 3, replace=False)])
         if not abs(r - radius) < 0.5 * radius:
             continue
         inl = np.abs(np.linalg.norm(p - c, axis=1) - radius) < tol
-        if inl.sum() > best.sum():
+        if inl.sum() > best.sum() and _seen_from_laser(p[inl], c, radius):
             best = inl
     return best
+
+
+def _seen_from_laser(q: NDArray[np.float64], c: NDArray[np.float64], radius: float) -> bool:
+    """The points are the near side of the circle: centre beyond them, bearing span at least
+    half of what the circle subtends from the origin."""
+    dist = float(np.hypot(*c))
+    if len(q) < 3 or dist <= radius or dist <= np.median(np.linalg.norm(q, axis=1)):
+        return False
+    bearing = np.arctan2(q[:, 1], q[:, 0]) - np.arctan2(c[1], c[0])
+    bearing = np.pi - np.mod(np.pi - bearing, 2 * np.pi)
+    return bool(np.ptp(bearing) >= np.arcsin(radius / dist))
