@@ -1,0 +1,171 @@
+"""Method ``"genetic"``: the thesis genetic algorithm (sections 4.2.4-4.2.5, Table 5.1).
+
+Chromosomes are feasible cover walks only. The initial population is drawn by Von Neumann random
+walks whose direction probabilities follow the visit counts (eq. 4.21); crossover swaps the
+"garbage" between two characteristic cells for the shorter stretch of the other parent; mutation
+joins a characteristic cell to the next by a random 4-connected path; fitness is the number of
+cells; selection keeps the best 10 % and fills the rest at random from the sorted pool. The
+operators are numba kernels in :mod:`covplan.solvers.genetic_ops`.
+
+``local_search=True`` turns it into a memetic algorithm (an improvement, off by default): the
+heuristic's walk joins the initial population, and every individual of the initial population
+and every child and mutant is shortened by revisit shortcutting, 2-opt and Or-opt on its order of
+first visits (:func:`covplan.solvers.genetic_ops.local_search`).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from dataclasses import dataclass, fields
+from typing import Any
+
+import numpy as np
+
+from covplan.bounds import lower_bound
+from covplan.errors import CovplanError
+from covplan.problem import CoverageProblem
+from covplan.solvers import genetic_ops as ops
+from covplan.solvers.heuristic import solve_heuristic
+from covplan.solvers.registry import SolverOutput, register
+
+log = logging.getLogger(__name__)
+
+_SEED_SPAN = 2**31 - 1
+
+
+class InvalidParameterError(CovplanError, ValueError):
+    """A parameter of the genetic algorithm breaks its rule."""
+
+
+@dataclass(frozen=True)
+class GeneticParams:
+    """Parameters of the genetic algorithm; the defaults are the thesis's Table 5.1.
+
+    Parameters
+    ----------
+    population : int
+        Chromosomes per generation (at least 2).
+    iterations : int
+        Generations after the initial population (at least 0).
+    crossover : float
+        Probability that a pair of parents gives two children, in [0, 1].
+    mutation : float
+        Probability that a chromosome gives a mutated copy, in [0, 1].
+    elite : float
+        Fraction of the new population taken as the best of the pool (section 4.2.5), in [0, 1].
+    local_search : bool
+        The memetic improvement of the module docstring (not in the thesis).
+    stop_at_bound : bool
+        Stop once the best walk meets the proven lower bound: no later generation can beat it.
+
+    Examples
+    --------
+    >>> GeneticParams().population, GeneticParams().iterations
+    (50, 100)
+    >>> GeneticParams(mutation=1.5)
+    Traceback (most recent call last):
+    ...
+    covplan.solvers.genetic.InvalidParameterError: mutation must lie in [0, 1], got 1.5
+    """
+
+    population: int = 50
+    iterations: int = 100
+    crossover: float = 0.95
+    mutation: float = 0.2
+    elite: float = 0.1
+    local_search: bool = False
+    stop_at_bound: bool = True
+
+    def __post_init__(self) -> None:
+        for name, low in (("population", 2), ("iterations", 0)):
+            value = getattr(self, name)
+            if not isinstance(value, (int, np.integer)) or isinstance(value, bool) or value < low:
+                raise InvalidParameterError(f"{name} must be an integer >= {low}, got {value!r}")
+        for name in ("crossover", "mutation", "elite"):
+            value = getattr(self, name)
+            if (not isinstance(value, (int, float)) or isinstance(value, bool) or math.isnan(value)
+                    or not 0.0 <= value <= 1.0):
+                raise InvalidParameterError(f"{name} must lie in [0, 1], got {value!r}")
+        for name in ("local_search", "stop_at_bound"):
+            if not isinstance(getattr(self, name), bool):
+                raise InvalidParameterError(
+                    f"{name} must be True or False, got {getattr(self, name)!r}")
+
+    @property
+    def n_elite(self) -> int:
+        """Number of chromosomes kept as the best of the pool (at least one: the best survives)."""
+        return max(1, round(self.elite * self.population))
+
+
+@register("genetic")
+def solve_genetic(problem: CoverageProblem, *, time_limit: float, rng: np.random.Generator,
+                  **options: Any) -> SolverOutput:
+    """Run the genetic algorithm; ``options`` are the fields of :class:`GeneticParams`.
+
+    ``history`` holds ``(iteration, best cost)`` from iteration 0 (the initial population) on;
+    ``info["mean_cost"]`` the population's mean cost at the same iterations. The time limit is
+    checked between generations.
+
+    Examples
+    --------
+    >>> import covplan
+    >>> r = covplan.solve(covplan.load_instance("thesis-5x5"), method="genetic", seed=1)
+    >>> r.cost >= 25 and r.history[0][0] == 0
+    True
+    """
+    known = {f.name for f in fields(GeneticParams)}
+    unknown = sorted(set(options) - known)
+    if unknown:
+        raise InvalidParameterError(f"method 'genetic' has no options {unknown}; "
+                                    f"it takes {sorted(known)}")
+    params = GeneticParams(**options)
+    deadline = time.perf_counter() + time_limit
+    graph = problem.graph
+    s, g = problem.start_index, problem.goal_index
+    bound = lower_bound(problem)
+    dist = ops.all_pairs_distances(graph.neighbor) if params.local_search else _NO_DISTANCES
+    pop, lens = _initial(problem, params, dist, rng)
+    history = [(0.0, int(lens.min()))]
+    means = [float(lens.mean())]
+    timed_out = False
+    for it in range(1, params.iterations + 1):
+        if params.stop_at_bound and history[-1][1] == bound:
+            break
+        if time.perf_counter() >= deadline:
+            timed_out = True
+            break
+        pop, lens = ops.generation(pop, lens, graph.neighbor, params.crossover, params.mutation,
+                                   params.n_elite, params.local_search, dist, g,
+                                   int(rng.integers(_SEED_SPAN)))
+        history.append((float(it), int(lens.min())))
+        means.append(float(lens.mean()))
+    best = int(np.argmin(lens))
+    log.debug("genetic: best %d after %d iterations", lens[best], len(history) - 1)
+    return SolverOutput(path=pop[best, : lens[best]].copy(), lower_bound=bound,
+                        timed_out=timed_out, history=history,
+                        info={"mean_cost": means, "initial_best": history[0][1],
+                              "iterations_run": len(history) - 1, "start": s})
+
+
+_NO_DISTANCES = np.zeros((0, 0), dtype=np.int64)
+
+
+def _initial(problem: CoverageProblem, params: GeneticParams, dist: np.ndarray,
+             rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """The initial population as rows of one array (width: longest walk + 2n, room for mutants)."""
+    graph = problem.graph
+    n, s, g = graph.n, problem.start_index, problem.goal_index
+    flat, offsets = ops.initial_population(graph.neighbor, s, g, params.population,
+                                           4 * n * n + 8, int(rng.integers(_SEED_SPAN)))
+    walks = [flat[offsets[i]:offsets[i + 1]] for i in range(params.population)]
+    if params.local_search:
+        heuristic = np.asarray(solve_heuristic(problem, time_limit=1.0, rng=rng).path)
+        walks = [heuristic] + walks[1:]
+        walks = [ops.local_search(w, len(w), graph.neighbor, dist, g) for w in walks]
+    lens = np.array([len(w) for w in walks], dtype=np.int64)
+    pop = np.zeros((params.population, int(lens.max()) + 2 * n), dtype=np.int64)
+    for i, w in enumerate(walks):
+        pop[i, : len(w)] = w
+    return pop, lens
