@@ -11,12 +11,13 @@
 
 namespace {
 
-const uint8_t kLeftStepPin = 4;
-const uint8_t kLeftDirPin = 5;
-const uint8_t kRightStepPin = 6;
-const uint8_t kRightDirPin = 7;
-const uint8_t kEnablePin = 8;      // low enables the drivers (A4988 / DRV8825)
-const uint8_t kGeigerPin = 2;      // INT0, falling edge per count
+// Pins of the CNC shield V3 the thesis robot uses: left motor in the X slot, right in the Y slot.
+const uint8_t kLeftStepPin = 2;    // X.STEP
+const uint8_t kLeftDirPin = 5;     // X.DIR
+const uint8_t kRightStepPin = 3;   // Y.STEP
+const uint8_t kRightDirPin = 6;    // Y.DIR
+const uint8_t kEnablePin = 8;      // EN, low enables the drivers (A4988 / A4989)
+const uint8_t kGeigerPin = 9;      // X end-stop header; pin-change interrupt, falling edge per count
 const uint8_t kBatteryPin = A0;    // through a 1:3 divider
 const uint8_t kCurrentPin = A1;    // ACS712-05B, 185 mV/A around Vcc/2
 const bool kRightMirrored = true;  // the right motor is mounted mirrored: forward = reverse spin
@@ -30,8 +31,6 @@ volatile int16_t isr_right_sps = 0;
 volatile int32_t isr_left_steps = 0;
 volatile int32_t isr_right_steps = 0;
 volatile uint32_t isr_geiger = 0;
-
-void on_geiger() { ++isr_geiger; }
 
 // Phase accumulator: adds |speed| each tick and steps when it passes kTickHz, so any rate up to
 // kTickHz steps/s comes out evenly spaced.
@@ -71,6 +70,12 @@ int16_t read_milliamps() {
 
 }  // namespace
 
+// D2 and D3 (INT0, INT1) carry the shield's step signals, so the Geiger input uses a pin-change
+// interrupt, which fires on both edges: count the falling ones.
+ISR(PCINT0_vect) {
+  if (digitalRead(kGeigerPin) == LOW) ++isr_geiger;
+}
+
 ISR(TIMER1_COMPA_vect) {
   static uint32_t left_acc = 0;
   static uint32_t right_acc = 0;
@@ -83,10 +88,11 @@ void setup() {
   pinMode(kLeftDirPin, OUTPUT);
   pinMode(kRightStepPin, OUTPUT);
   pinMode(kRightDirPin, OUTPUT);
+  digitalWrite(kEnablePin, HIGH);  // high before it becomes an output: no enable glitch at boot
   pinMode(kEnablePin, OUTPUT);
-  digitalWrite(kEnablePin, HIGH);
   pinMode(kGeigerPin, INPUT_PULLUP);
-  attachInterrupt(digitalPinToInterrupt(kGeigerPin), on_geiger, FALLING);
+  *digitalPinToPCMSK(kGeigerPin) |= _BV(digitalPinToPCMSKbit(kGeigerPin));
+  *digitalPinToPCICR(kGeigerPin) |= _BV(digitalPinToPCICRbit(kGeigerPin));
   Serial.begin(115200);
   setup_timer1();
 }
@@ -107,8 +113,10 @@ void loop() {
 
   int16_t left = board.left_sps();
   int16_t right = board.right_sps();
-  set_directions(left, right);
+  // direction and speed change together: a step between the two would go out with the new
+  // direction but be counted with the old one
   noInterrupts();
+  set_directions(left, right);
   isr_left_sps = left;
   isr_right_sps = right;
   interrupts();
