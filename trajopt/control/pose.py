@@ -121,8 +121,9 @@ class EkfPose(PoseSource):
     def pose(self, robot: Robot) -> Array:
         odo = robot.read_odometry()
         if odo.t_s > self._t:  # the wheel speeds of the interval drive the prediction
-            v, w = self._odometry.update(odo.t_s, odo.left_steps, odo.right_steps)
-            self.ekf.predict([v, w], dt=odo.t_s - self._t)
+            vw = self._odometry.update(odo.t_s, odo.left_steps, odo.right_steps)
+            if vw is not None:
+                self.ekf.predict(vw, dt=odo.t_s - self._t)
             self._t = odo.t_s
         fix = robot.read_uwb()
         if fix is not None:

@@ -2,8 +2,9 @@
 
 Every controller consumes a :class:`Reference`: arc-length queries for the path followers (thesis
 point and segment following, pure pursuit) and the reference state at time ``t`` for the
-time-varying trackers. It is built from any trajectory callable of time (:meth:`from_trajectory`) or
-from path points driven at a constant speed (:meth:`from_points`).
+time-varying trackers. It is built from a :class:`trajopt.Trajectory` (:meth:`from_trajectory`,
+its time law kept), a :class:`trajopt.Path` driven at constant speed (:meth:`from_path`) or
+points driven at constant speed (:meth:`from_points`).
 """
 
 from __future__ import annotations

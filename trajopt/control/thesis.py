@@ -85,7 +85,9 @@ class PointFollower(Controller):
         dx, dy = self._ahead[n]
         return (x - tx) * dx + (y - ty) * dy > 0
 
-    def _control(self, ref: Reference, x: float, y: float, theta: float, t: float):
+    def _control(
+        self, ref: Reference, x: float, y: float, theta: float, t: float
+    ) -> tuple[float, float]:
         last = len(self._points) - 1
         while self._n < last and (
             math.dist((x, y), self._points[self._n]) < self.reach or self._passed(self._n, x, y)
@@ -154,7 +156,9 @@ class SegmentFollower(Controller):
         self._len = np.hypot(d[:, 0], d[:, 1])
         self._n = 0
 
-    def _control(self, ref: Reference, x: float, y: float, theta: float, t: float):
+    def _control(
+        self, ref: Reference, x: float, y: float, theta: float, t: float
+    ) -> tuple[float, float]:
         while True:
             xn, yn = self._a[self._n]
             c, s = math.cos(self._phi[self._n]), math.sin(self._phi[self._n])

@@ -69,7 +69,9 @@ class KanayamaTracker(Controller):
     def _start(self, reference: Reference) -> None:
         pass
 
-    def _control(self, ref: Reference, x: float, y: float, theta: float, t: float):
+    def _control(
+        self, ref: Reference, x: float, y: float, theta: float, t: float
+    ) -> tuple[float, float]:
         if t >= ref.duration and (
             math.dist((x, y), ref.end) < self.stop_tol or t >= ref.duration + self.settle_s
         ):
@@ -138,7 +140,9 @@ class PurePursuit(Controller):
     def _start(self, reference: Reference) -> None:
         self._s = 0.0
 
-    def _control(self, ref: Reference, x: float, y: float, theta: float, t: float):
+    def _control(
+        self, ref: Reference, x: float, y: float, theta: float, t: float
+    ) -> tuple[float, float]:
         self._s = ref.project((x, y), self._s - 0.05, self._s + 4 * self.lookahead)
         remaining = math.dist((x, y), ref.end)
         if ref.length - self._s < self.stop_tol:
