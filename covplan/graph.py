@@ -7,6 +7,7 @@ from __future__ import annotations
 
 from collections import deque
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -52,6 +53,15 @@ class GridGraph:
     @property
     def n(self) -> int:
         return len(self.cells)
+
+    def incidence(self) -> Any:
+        """Cell-by-edge incidence matrix (scipy CSR, n x m, ones)."""
+        from scipy.sparse import csr_matrix
+
+        m = len(self.edges)
+        rows = self.edges.T.ravel()
+        cols = np.concatenate([np.arange(m), np.arange(m)])
+        return csr_matrix((np.ones(2 * m), (rows, cols)), shape=(self.n, m))
 
     def colour(self) -> NDArray[np.int64]:
         """Chessboard colour (row + col) mod 2 of each cell."""

@@ -76,6 +76,13 @@ class CoverageProblem:
     def goal_index(self) -> int:
         return int(self.graph.index[self.goal])
 
+    def terminals(self) -> NDArray[np.int64]:
+        """Per cell: 1 at start and at goal (2 where they coincide), else 0."""
+        t = np.zeros(self.n_cells, dtype=np.int64)
+        t[self.start_index] += 1
+        t[self.goal_index] += 1
+        return t
+
     def length_m(self, path: ArrayLike) -> float:
         """Metres driven along a walk of 4-adjacent cells: dx per column step, dy per row step."""
         steps = np.abs(np.diff(np.asarray(path).reshape(-1, 2), axis=0))

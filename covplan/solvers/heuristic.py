@@ -5,6 +5,7 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+from numba import njit
 from numpy.typing import NDArray
 
 from covplan.errors import CovplanError
@@ -31,30 +32,45 @@ def least_visited_walk(graph: GridGraph, start: int, goal: int,
     neighbours the first in ``priority`` wins. The walk ends on reaching ``goal`` once every cell
     has been visited. This is the vertex ant walk of Wagner, Lindenbaum and Bruckstein (1996),
     which covers a connected graph, and keeps covering it, in at most n * diameter steps; the step
-    cap below only guards that theorem.
+    cap only guards that theorem.
     """
-    n = graph.n
+    walk = _walk_kernel(graph.neighbor, start, goal, np.asarray(priority, dtype=np.int64),
+                        4 * graph.n * graph.n + 8)
+    if walk[-1] != goal:
+        raise CovplanError(f"the least-visited walk passed {len(walk)} steps without finishing")
+    return walk
+
+
+@njit(cache=True)
+def _walk_kernel(neighbor: NDArray[np.int64], start: int, goal: int, priority: NDArray[np.int64],
+                 cap: int) -> NDArray[np.int64]:  # pragma: no cover - compiled
+    n = neighbor.shape[0]
     visits = np.zeros(n, dtype=np.int64)
     visits[start] = 1
     unvisited = n - 1
-    walk = [start]
+    walk = np.empty(2 * n + 8, dtype=np.int64)
+    walk[0] = start
+    length = 1
     current = start
-    cap = 4 * n * n + 8
-    neighbor = graph.neighbor
-    while unvisited or current != goal:
-        best, best_visits = -1, np.iinfo(np.int64).max
+    while (unvisited > 0 or current != goal) and length < cap:
+        best = -1
+        best_visits = np.iinfo(np.int64).max
         for k in priority:
             v = neighbor[current, k]
             if v >= 0 and visits[v] < best_visits:
-                best, best_visits = int(v), int(visits[v])
+                best = v
+                best_visits = visits[v]
         if best_visits == 0:
             unvisited -= 1
         visits[best] += 1
-        walk.append(best)
+        if length == walk.shape[0]:
+            grown = np.empty(2 * walk.shape[0], dtype=np.int64)
+            grown[:length] = walk
+            walk = grown
+        walk[length] = best
+        length += 1
         current = best
-        if len(walk) > cap:
-            raise CovplanError(f"the least-visited walk passed {cap} steps without finishing")
-    return np.asarray(walk, dtype=np.int64)
+    return walk[:length].copy()
 
 
 @register("heuristic")

@@ -1,0 +1,155 @@
+"""The integer program over edge multiplicities that the exact and window solvers share (HiGHS).
+
+An integer ``x_e`` in {0, 1, 2} per edge of a (sub)graph and an integer ``z_v`` per cell with
+``sum_{e at v} x_e = 2 z_v + parity_v`` and ``sum_{e at v} x_e >= min_degree_v``; minimise
+``sum x_e``. Connectivity enters as cuts ``x(delta(S)) >= need_S`` that callers add, for sets S
+given as rows of a sparse 0/1 membership matrix (see :mod:`covplan.multigraph` for why a connected
+solution is a cover walk).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+from collections.abc import Iterator
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from covplan.graph import GridGraph
+
+
+class CoverMIP:
+    """The model, kept between rounds of cuts.
+
+    Parameters
+    ----------
+    graph : GridGraph
+    parity : int array (n,)
+        Required degree parity of each cell.
+    min_degree : int array (n,)
+        Lower bound on each cell's degree.
+    """
+
+    def __init__(self, graph: GridGraph, parity: NDArray[np.int64],
+                 min_degree: NDArray[np.int64]) -> None:
+        import highspy
+        from scipy.sparse import hstack, identity
+
+        self.graph = graph
+        self.parity = parity
+        m, n = len(graph.edges), graph.n
+        self.m = m
+        with _quiet_stdout():  # highspy.Highs prints a banner on construction
+            self.highs = highspy.Highs()
+        h = self.highs
+        h.setOptionValue("output_flag", False)
+        h.setOptionValue("mip_rel_gap", 0.0)
+        h.setOptionValue("mip_abs_gap", 1.0 - 1e-6)  # the objective is integral
+        h.setOptionValue("threads", 1)
+        z_low = np.maximum(0, (min_degree - parity + 1) // 2)
+        h.addVars(m + n, np.concatenate([np.zeros(m), z_low]).astype(float),
+                  np.concatenate([np.full(m, 2.0), z_low + 4.0]))
+        h.changeColsCost(m, np.arange(m, dtype=np.int32), np.ones(m))
+        h.changeColsIntegrality(m + n, np.arange(m + n, dtype=np.int32),
+                                np.ones(m + n, dtype=np.uint8))
+        self.incidence = graph.incidence()
+        degree_rows = hstack([self.incidence, -2.0 * identity(n)])
+        self._add_rows(degree_rows, parity.astype(float), parity.astype(float))
+
+    def warm_start(self, x: NDArray[np.int64]) -> None:
+        """Offer the multiplicities ``x`` (feasible for the model) as a starting incumbent."""
+        z = (self.incidence @ x - self.parity) // 2
+        values = np.concatenate([x, z]).astype(float)
+        self.highs.setSolution(len(values), np.arange(len(values), dtype=np.int32), values)
+
+    def add_cuts(self, membership: Any, need: NDArray[np.int64]) -> None:
+        """Rows ``x(delta(S)) >= need_S`` for the sets S of ``membership`` (sets x cells)."""
+        membership = membership.tocsr()
+        cut = membership @ self.incidence
+        cut.data = (cut.data == 1).astype(float)  # 2 means the edge lies inside S
+        cut.eliminate_zeros()
+        keep = (np.diff(cut.indptr) > 0) & (need > 0)
+        if keep.any():
+            self._add_rows(cut[keep], need[keep].astype(float), np.full(int(keep.sum()), np.inf))
+
+    def solve(self, time_limit: float) -> tuple[NDArray[np.int64] | None, float, bool]:
+        """Solve; return the multiplicities (None if none found), a proven lower bound on
+        ``sum x`` and whether the solve finished (proven optimal for the current cuts)."""
+        import highspy
+
+        h = self.highs
+        h.setOptionValue("time_limit", max(time_limit, 1e-3))
+        h.run()
+        info = h.getInfo()
+        dual = float(info.mip_dual_bound) if np.isfinite(info.mip_dual_bound) else 0.0
+        finished = h.getModelStatus() == highspy.HighsModelStatus.kOptimal
+        if info.primal_solution_status == 0:
+            return None, dual, False
+        values = np.asarray(h.getSolution().col_value[: self.m])
+        return np.rint(values).astype(np.int64), dual, finished
+
+    def _add_rows(self, matrix: Any, lower: NDArray[np.float64],
+                  upper: NDArray[np.float64]) -> None:
+        matrix = matrix.tocsr()
+        self.highs.addRows(matrix.shape[0], lower, upper, matrix.nnz,
+                           matrix.indptr[:-1].astype(np.int32), matrix.indices.astype(np.int32),
+                           matrix.data.astype(float))
+
+
+def small_sets(graph: GridGraph) -> Any:
+    """Every pair of adjacent cells and every 2x2 block of cells (cheap, often violated sets),
+    as a sparse membership matrix (sets x cells)."""
+    north, east = graph.neighbor[:, 0], graph.neighbor[:, 1]
+    u = np.flatnonzero((north >= 0) & (east >= 0))
+    u = u[east[north[u]] >= 0]
+    blocks = np.column_stack([u, north[u], east[u], east[north[u]]])
+    return membership_matrix([graph.edges, blocks], graph.n)
+
+
+def component_sets(label: NDArray[np.int64]) -> Any:
+    """Membership matrix of the components given by a label per cell."""
+    from scipy.sparse import csr_matrix
+
+    return csr_matrix((np.ones(len(label)), (label, np.arange(len(label)))),
+                      shape=(int(label.max()) + 1, len(label)))
+
+
+def membership_matrix(groups: list[NDArray[np.int64]], n: int) -> Any:
+    """Stack arrays of equal-sized sets (one set per row) into one sparse membership matrix."""
+    from scipy.sparse import csr_matrix
+
+    sizes = [len(g) for g in groups]
+    rows = np.concatenate([np.repeat(np.arange(len(g)), g.shape[1]) + off
+                           for g, off in zip(groups, np.cumsum([0, *sizes[:-1]]), strict=True)])
+    cols = np.concatenate([g.ravel() for g in groups])
+    return csr_matrix((np.ones(len(cols)), (rows, cols)), shape=(sum(sizes), n))
+
+
+def cut_need(membership: Any, terminals: NDArray[np.int64],
+             fixed: NDArray[np.int64] | None = None) -> NDArray[np.int64]:
+    """Right-hand sides ``2 - t_S mod 2`` of connectivity cuts, less the cut edges already fixed
+    outside the model (``fixed[v]``: fixed edges from v that leave S), never below the parity."""
+    t = np.asarray(membership @ terminals).astype(np.int64)
+    if fixed is None:
+        return 2 - t % 2
+    f = np.asarray(membership @ fixed).astype(np.int64)
+    return np.maximum(2 - t % 2 - f, (t - f) % 2)
+
+
+@contextlib.contextmanager
+def _quiet_stdout() -> Iterator[None]:
+    """Silence writes to file descriptor 1 (C code that bypasses sys.stdout)."""
+    try:
+        fd = os.dup(1)
+    except OSError:  # no stdout to silence
+        yield
+        return
+    try:
+        with open(os.devnull, "w") as null:
+            os.dup2(null.fileno(), 1)
+            yield
+    finally:
+        os.dup2(fd, 1)
+        os.close(fd)
