@@ -4,7 +4,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: setup test bench lint clean
+.PHONY: setup test bench lint clean firmware firmware-deps
 
 setup: $(STAMP)
 
@@ -14,7 +14,7 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install --quiet -e '.[dev]'
 	touch $(STAMP)
 
-test: setup
+test: setup firmware-deps
 	$(PY) -m pytest
 
 bench: setup
@@ -23,6 +23,14 @@ bench: setup
 lint: setup
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/mypy covplan trajopt localize hwio benchmarks
+
+# the motor-board firmware for the Arduino Uno and its simulator harness (firmware/avr/Makefile)
+firmware: firmware-deps
+	$(MAKE) -C firmware/avr
+
+# Debian packages of the AVR build and the simavr tests, installed only when missing
+firmware-deps:
+	@sh firmware/avr/deps.sh
 
 clean:
 	rm -rf $(VENV) build *.egg-info

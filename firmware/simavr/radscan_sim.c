@@ -11,7 +11,8 @@
 //
 // Stdout, one event per line (other lines come from simavr itself and are to be ignored):
 //   PTY <path>                         the pty to open as the board's serial port
-//   S <cycle> <left> <right> <enabled> <geiger> <last step cycle>   every --report-ms of sim time
+//   S <cycle> <left> <right> <enabled> <geiger> <left last step> <right last step>
+//                                      every --report-ms of simulated time (cycles of the steps)
 //   E <cycle> <enabled>                the drivers' enable changed (EN is active low)
 //   R <cycle>                          a 0x00 frame delimiter reached the board's UART
 //   X <state>                          the simulated CPU stopped (crash or sleep forever)
@@ -47,14 +48,14 @@ typedef struct {
   int index;
   int level;
   long count;
+  avr_cycle_count_t last_step;
 } wheel_t;
 
 static avr_t* avr;
-static wheel_t wheels[2] = {{0, 0, 0}, {1, 0, 0}};
+static wheel_t wheels[2] = {{0, 0, 0, 0}, {1, 0, 0, 0}};
 static int dir_level[2];
 static int enable_level = 1;  // pulled high by the shield until the firmware drives it
 static long geiger_pulses;
-static avr_cycle_count_t last_step_cycle;
 static avr_cycle_count_t report_cycles;
 static avr_cycle_count_t geiger_half_period;
 static avr_irq_t* geiger_irq;
@@ -69,7 +70,7 @@ static void on_step(avr_irq_t* irq, uint32_t value, void* param) {
   int level = value != 0;
   if (level && !w->level) {
     w->count += dir_level[w->index] ? 1 : -1;
-    last_step_cycle = avr->cycle;
+    w->last_step = avr->cycle;
   }
   w->level = level;
 }
@@ -96,8 +97,9 @@ static void on_rx_byte(avr_irq_t* irq, uint32_t value, void* param) {
 static avr_cycle_count_t report(avr_t* a, avr_cycle_count_t when, void* param) {
   (void)a;
   (void)param;
-  printf("S %llu %ld %ld %d %ld %llu\n", (unsigned long long)when, wheels[0].count, wheels[1].count,
-         !enable_level, geiger_pulses, (unsigned long long)last_step_cycle);
+  printf("S %llu %ld %ld %d %ld %llu %llu\n", (unsigned long long)when, wheels[0].count,
+         wheels[1].count, !enable_level, geiger_pulses, (unsigned long long)wheels[0].last_step,
+         (unsigned long long)wheels[1].last_step);
   return when + report_cycles;
 }
 
