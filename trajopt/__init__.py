@@ -8,6 +8,8 @@ differential drive can follow:
   output and any controller's input;
 - :func:`time_parametrize`: the fastest drive along a path within wheel speed and acceleration
   limits, with optional stops or slow zones at the waypoints (:class:`Dwell`);
+- :func:`optimal_trajectory`: the minimum-time unicycle trajectory (CasADi, IPOPT) within a
+  tolerance of every waypoint and inside the free cells;
 - robot geometry and assumed drive limits (:data:`TRACK_WIDTH_M`, :class:`Limits`).
 
 ``trajopt.control`` holds the tracking controllers.
@@ -24,6 +26,7 @@ import logging
 
 from trajopt.corridor import cells_of, in_boxes, on_free_cells, segment_boxes
 from trajopt.errors import InfeasibleError, InvalidLimitsError, InvalidWaypointsError, TrajoptError
+from trajopt.optimal import OptimalResult, integrate_controls, optimal_trajectory
 from trajopt.path import Path, wrap_angle
 from trajopt.robot_model import (
     ROBOT_LENGTH_M,
@@ -50,6 +53,7 @@ __all__ = [
     "InvalidLimitsError",
     "InvalidWaypointsError",
     "Limits",
+    "OptimalResult",
     "Path",
     "ROBOT_LENGTH_M",
     "ROBOT_WIDTH_M",
@@ -69,7 +73,9 @@ __all__ = [
     "time_parametrize",
     "cells_of",
     "in_boxes",
+    "integrate_controls",
     "on_free_cells",
+    "optimal_trajectory",
     "segment_boxes",
     "thesis_headings",
     "thesis_spline",

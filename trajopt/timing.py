@@ -206,9 +206,12 @@ def _build(path: Path, v: FloatArray, limits: Limits, dwell: Dwell) -> Trajector
     is_waypoint[path.waypoint_index] = True
     knots: list[tuple[float, float, float, float, float, float]] = []
     spins: list[Spin] = []
+    reached: list[float] = []
     delay = 0.0
     for i in range(len(v)):
         t = arrive[i] + delay
+        if is_waypoint[i]:
+            reached.append(t)
         heading = float(path.theta[i])  # Trajectory unwraps; spin knots are < pi apart
         knots.append((t, path.x[i], path.y[i], heading, v[i], path.kappa[i] * v[i]))
         if is_waypoint[i] and dwell.stop_s > 0:
@@ -225,7 +228,9 @@ def _build(path: Path, v: FloatArray, limits: Limits, dwell: Dwell) -> Trajector
     columns = np.array(knots).T
     logger.debug("time_parametrize: %d knots, %.2f s, %d spins", len(knots), columns[0, -1],
                  len(spins))
-    return Trajectory(*columns, spins=spins, track_width=limits.track_width)
+    return Trajectory(
+        *columns, spins=spins, track_width=limits.track_width, waypoint_times=reached
+    )
 
 
 def _spin_angles(times: FloatArray, rates: FloatArray) -> FloatArray:

@@ -60,6 +60,8 @@ class Trajectory:
         Turns in place along the trajectory, for the record.
     track_width : float
         Track width used by :meth:`wheel_speeds` by default.
+    waypoint_times : array_like, optional
+        Time of arrival at each waypoint of the route, where the builder knows it.
 
     Examples
     --------
@@ -78,6 +80,7 @@ class Trajectory:
         w: ArrayLike,
         spins: tuple[Spin, ...] | list[Spin] = (),
         track_width: float = TRACK_WIDTH_M,
+        waypoint_times: ArrayLike | None = None,
     ) -> None:
         arrays = [np.array(a, dtype=float).ravel() for a in (t, x, y, theta, v, w)]
         n = len(arrays[0])
@@ -100,6 +103,9 @@ class Trajectory:
         self._alpha = np.diff(self._w) / h
         self.spins: tuple[Spin, ...] = tuple(spins)
         self.track_width = float(track_width)
+        self.waypoint_times = (
+            None if waypoint_times is None else np.asarray(waypoint_times, dtype=float)
+        )
 
     @property
     def duration(self) -> float:
