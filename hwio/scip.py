@@ -133,6 +133,22 @@ def encode_values(values: np.ndarray, chars: int) -> bytes:
     return (((v[:, None] >> shifts) & 0x3F) + 0x30).astype(np.uint8).tobytes()
 
 
+def decode_value(text: bytes) -> int:
+    """Decode one value (a time stamp, a single field) without numpy.
+
+    Raises
+    ------
+    ProtocolError
+        When a character is outside 0x30-0x6F.
+    """
+    value = 0
+    for c in text:
+        if not 0x30 <= c <= 0x6F:
+            raise ProtocolError(f"character {chr(c)!r} is outside the SCIP range 0x30-0x6F")
+        value = (value << 6) | (c - 0x30)
+    return value
+
+
 def decode_values(data: bytes | np.ndarray, chars: int) -> np.ndarray:
     """Decode a run of ``chars``-character values into an int64 array.
 
@@ -144,12 +160,13 @@ def decode_values(data: bytes | np.ndarray, chars: int) -> np.ndarray:
     a = np.frombuffer(data, dtype=np.uint8) if isinstance(data, bytes) else data
     if a.size % chars:
         raise ProtocolError(f"data of {a.size} chars is not a whole number of {chars}-char values")
-    digits = a.reshape(-1, chars).astype(np.int64) - 0x30
-    if digits.size and (digits.min() < 0 or digits.max() > 0x3F):
+    digits = (a - np.uint8(0x30)).reshape(-1, chars)  # uint8: characters below 0x30 wrap to > 0x3F
+    if digits.size and digits.max() > 0x3F:
         raise ProtocolError("data holds a character outside the SCIP range 0x30-0x6F")
-    out = digits[:, 0].copy()
+    out = digits[:, 0].astype(np.int64)
     for k in range(1, chars):
-        out = (out << 6) | digits[:, k]
+        out <<= 6
+        out |= digits[:, k]
     return out
 
 
@@ -169,18 +186,51 @@ def decode_block(block: bytes) -> np.ndarray:
     ProtocolError
         When the block does not end in LF or holds an empty line.
     """
-    a = np.frombuffer(block, dtype=np.uint8)
-    if a.size == 0:
-        return a
-    ends = np.flatnonzero(a == 0x0A)
-    if ends.size == 0 or ends[-1] != a.size - 1:
+    if not block:
+        return np.frombuffer(block, dtype=np.uint8)
+    if not block.endswith(b"\n"):
         raise ProtocolError("data block must end in LF")
-    starts = np.concatenate(([0], ends[:-1] + 1))
-    if np.any(ends - starts < 2):
+    width = LINE_PAYLOAD + 2
+    full, rest = divmod(len(block), width)
+    if block[width - 1 :: width] == b"\n" * full and block.count(b"\n") == full + (rest > 0):
+        return _decode_fixed(block, full, rest)
+    return _decode_any(block)
+
+
+def _decode_fixed(block: bytes, full: int, rest: int) -> np.ndarray:
+    """The usual layout: ``full`` lines of 64 characters, then a shorter one of ``rest`` bytes."""
+    a = np.frombuffer(block, dtype=np.uint8)
+    body = a[: full * (LINE_PAYLOAD + 2)].reshape(full, LINE_PAYLOAD + 2)
+    bad = np.flatnonzero(
+        (body[:, :LINE_PAYLOAD].sum(axis=1) & 0x3F) + 0x30 != body[:, LINE_PAYLOAD]
+    )
+    if bad.size:
+        raise ChecksumError(
+            f"check character wrong on data line {int(bad[0]) + 1} of {full + (rest > 0)}"
+        )
+    if rest == 0:
+        return body[:, :LINE_PAYLOAD].ravel()
+    last = block[-rest:-1]
+    if len(last) < 2:
         raise ProtocolError("data block holds a line without payload and check character")
-    csum = np.concatenate(([0], np.cumsum(a, dtype=np.int64)))
-    sums = csum[ends - 1] - csum[starts]  # bytes from the line start up to the check character
-    bad = np.flatnonzero((sums & 0x3F) + 0x30 != a[ends - 1])
+    if last[-1] != check_char(last[:-1]):
+        raise ChecksumError(f"check character wrong on data line {full + 1} of {full + 1}")
+    return np.concatenate((body[:, :LINE_PAYLOAD].ravel(), a[-rest:-2]))
+
+
+def _decode_any(block: bytes) -> np.ndarray:
+    """Any line lengths: find the LFs, check each line's sum with one ``reduceat``."""
+    a = np.frombuffer(block, dtype=np.uint8)
+    ends = np.flatnonzero(a == 0x0A)
+    starts = np.empty_like(ends)
+    starts[0] = 0
+    starts[1:] = ends[:-1] + 1
+    if (ends - starts).min() < 2:
+        raise ProtocolError("data block holds a line without payload and check character")
+    checks = a[ends - 1]
+    # each line's sum holds its payload, its check character and its LF (0x0A)
+    sums = np.add.reduceat(a, starts, dtype=np.int64) - checks - 0x0A
+    bad = np.flatnonzero((sums & 0x3F) + 0x30 != checks)
     if bad.size:
         raise ChecksumError(f"check character wrong on data line {int(bad[0]) + 1} of {ends.size}")
     keep = np.ones(a.size, dtype=bool)

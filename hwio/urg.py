@@ -17,6 +17,7 @@ Example
 
 from __future__ import annotations
 
+import functools
 import logging
 import math
 import time
@@ -28,6 +29,7 @@ import numpy as np
 from hwio.errors import DeviceTimeoutError, ProtocolError
 from hwio.scip import (
     decode_block,
+    decode_value,
     decode_values,
     line_is_valid,
     raise_for_status,
@@ -134,14 +136,25 @@ def decode_scan(
         raise ProtocolError(
             f"time-stamp line must be 4 chars and a valid check char, got {lines[:1]}"
         )
-    timestamp = int(decode_values(lines[0][:4], 4)[0])
+    timestamp = decode_value(lines[0][:4])
     payload = decode_block(b"\n".join(lines[1:]) + b"\n" if len(lines) > 1 else b"")
     codes = decode_values(payload, chars)
-    steps = start + cluster * np.arange(codes.size)
+    steps, angles = _geometry(params, start, cluster, codes.size)
     ranges = codes / 1000.0
     ranges[codes < params.dmin_mm] = np.nan
-    angles = params.angle(steps + (cluster - 1) / 2.0)
     return Scan(timestamp, steps, angles, ranges, codes)
+
+
+@functools.lru_cache(maxsize=64)
+def _geometry(
+    params: SensorParameters, start: int, cluster: int, n: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """Steps and beam angles of a scan; the same for every scan of a stream, so computed once."""
+    steps = start + cluster * np.arange(n)
+    angles = params.angle(steps + (cluster - 1) / 2.0)
+    steps.flags.writeable = False  # shared between scans
+    angles.flags.writeable = False
+    return steps, angles
 
 
 class URG:
@@ -193,7 +206,7 @@ class URG:
             d["SCSP"],
             d["MESM"],
             d["SBPS"],
-            int(decode_values(d["TIME"].encode("ascii"), len(d["TIME"]))[0]),
+            decode_value(d["TIME"].encode("ascii")),
             d["STAT"],
         )
 

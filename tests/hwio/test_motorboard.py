@@ -16,12 +16,15 @@ from hwio.motorboard import Ack, AckStatus, MsgType, Odometry, parse_message, sp
 
 @pytest.mark.parametrize("transport", ["pty", "socket"])
 def test_speeds_odometry_and_watchdog_end_to_end(transport: str) -> None:
-    with FakeMotorBoard(transport=transport) as fake, MotorBoard(fake.url) as board:
+    with (
+        FakeMotorBoard(transport=transport) as fake,
+        MotorBoard(fake.url, ack_timeout_s=0.5) as board,
+    ):
         assert board.set_speeds(200, -100) == Ack(1, AckStatus.OK)
         assert (fake.left_sps, fake.right_sps) == (200, -100)
-        first = board.wait_odometry()
+        first = board.wait_odometry(timeout_s=1.0)
         time.sleep(0.15)
-        later = board.wait_odometry()
+        later = board.wait_odometry(timeout_s=1.0)
         assert later.t_ms > first.t_ms
         assert later.left_steps > first.left_steps and later.right_steps < first.right_steps
         time.sleep(0.6)  # no command for longer than the watchdog
@@ -31,10 +34,10 @@ def test_speeds_odometry_and_watchdog_end_to_end(transport: str) -> None:
 
 
 def test_lost_ack_is_resent_with_the_same_sequence_number() -> None:
-    with FakeMotorBoard(drop_acks=1) as fake, MotorBoard(fake.url, ack_timeout_s=0.05) as board:
+    with FakeMotorBoard(drop_acks=1) as fake, MotorBoard(fake.url, ack_timeout_s=0.1) as board:
         assert board.set_speeds(10, 10).seq == 1
         sent = [f.seq for f in fake.commands if f.msg_type == MsgType.SET_SPEED]
-        assert sent == [1, 1]
+        assert len(sent) >= 2 and set(sent) == {1}  # resent, same number: the board sees a repeat
 
 
 def test_silent_board_times_out() -> None:

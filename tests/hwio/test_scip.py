@@ -85,6 +85,18 @@ def test_values_and_blocks_round_trip(case: tuple[int, list[int]]) -> None:
 
 
 @FAST
+@given(
+    st.lists(
+        st.binary(min_size=1, max_size=90).map(lambda b: bytes(0x30 + x % 64 for x in b)),
+        max_size=12,
+    )
+)
+def test_blocks_with_any_line_lengths_decode(lines: list[bytes]) -> None:
+    block = b"".join(with_check(line) + b"\n" for line in lines)
+    assert decode_block(block).tobytes() == b"".join(lines)
+
+
+@FAST
 @given(st.binary(min_size=1, max_size=300), st.integers(2, 4))
 def test_random_bytes_raise_protocol_error_or_decode(data: bytes, chars: int) -> None:
     try:

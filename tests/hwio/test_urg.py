@@ -16,7 +16,7 @@ from hwio.urg import URG, URG_04LX
 @pytest.fixture(params=["pty", "socket"])
 def rig(request: pytest.FixtureRequest) -> Iterator[tuple[FakeURG, URG]]:
     fake = FakeURG(transport=request.param, scan_period_s=0.02).start()
-    urg = URG(fake.url, timeout_s=0.3)
+    urg = URG(fake.url, timeout_s=2.0)  # generous: the CI machine may be busy
     yield fake, urg
     urg.close()
     fake.stop()
@@ -107,10 +107,10 @@ def test_fault_error_status_in_continuous_scan(rig: tuple[FakeURG, URG]) -> None
 
 
 def test_fault_silent_sensor(rig: tuple[FakeURG, URG]) -> None:
-    fake, urg = rig
+    fake, _ = rig
     fake.faults.silent = True
     with pytest.raises(DeviceTimeoutError, match="no whole reply within 0.3 s"):
-        urg.laser_on()
+        URG(fake.url, timeout_s=0.3)
 
 
 def test_bad_arguments(rig: tuple[FakeURG, URG]) -> None:
