@@ -10,6 +10,8 @@ differential drive can follow:
   limits, with optional stops or slow zones at the waypoints (:class:`Dwell`);
 - :func:`optimal_trajectory`: the minimum-time unicycle trajectory (CasADi, IPOPT) within a
   tolerance of every waypoint and inside the free cells;
+- :func:`smooth_route` / :class:`CorridorSmoother`: QP corridor smoothing with OSQP (problem built
+  once, updated per solve), and :func:`smooth_path_cvxpy`, the same QP in cvxpy;
 - robot geometry and assumed drive limits (:data:`TRACK_WIDTH_M`, :class:`Limits`).
 
 ``trajopt.control`` holds the tracking controllers.
@@ -28,6 +30,14 @@ from trajopt.corridor import cells_of, in_boxes, on_free_cells, segment_boxes
 from trajopt.errors import InfeasibleError, InvalidLimitsError, InvalidWaypointsError, TrajoptError
 from trajopt.optimal import OptimalResult, integrate_controls, optimal_trajectory
 from trajopt.path import Path, wrap_angle
+from trajopt.qp import (
+    CorridorProblem,
+    CorridorSmoother,
+    corridor_points,
+    smooth_path,
+    smooth_path_cvxpy,
+    smooth_route,
+)
 from trajopt.robot_model import (
     ROBOT_LENGTH_M,
     ROBOT_WIDTH_M,
@@ -48,6 +58,8 @@ from trajopt.trajectory import Spin, Trajectory, TrajectoryPoint
 logging.getLogger(__name__).addHandler(logging.NullHandler())
 
 __all__ = [
+    "CorridorProblem",
+    "CorridorSmoother",
     "Dwell",
     "InfeasibleError",
     "InvalidLimitsError",
@@ -72,11 +84,15 @@ __all__ = [
     "body_velocity",
     "time_parametrize",
     "cells_of",
+    "corridor_points",
     "in_boxes",
     "integrate_controls",
     "on_free_cells",
     "optimal_trajectory",
     "segment_boxes",
+    "smooth_path",
+    "smooth_path_cvxpy",
+    "smooth_route",
     "thesis_headings",
     "thesis_spline",
     "wheel_speeds",

@@ -13,7 +13,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from trajopt._checks import as_waypoints, positive
-from trajopt.errors import InvalidWaypointsError
+from trajopt.errors import InvalidLimitsError, InvalidWaypointsError
 
 FloatArray = NDArray[np.float64]
 
@@ -93,6 +93,10 @@ def segment_boxes(grid: GridLike, waypoints: ArrayLike, margin: float = 0.0) -> 
     """
     pts = as_waypoints(waypoints)
     margin = positive(margin, "margin", allow_zero=True)
+    if margin >= min(grid.dx, grid.dy) / 2:
+        raise InvalidLimitsError(
+            f"margin must be below half the cell size ({min(grid.dx, grid.dy) / 2}), got {margin}"
+        )
     free = on_free_cells(grid, pts)
     if not np.all(free):
         bad = int(np.flatnonzero(~free)[0])

@@ -84,3 +84,5 @@ def test_waypoints_off_free_cells():
     grid.free = np.ones((1, 3), bool)
     with pytest.raises(trajopt.InvalidWaypointsError, match="4-adjacent cells; points 0 and 1"):
         trajopt.segment_boxes(grid, [[0, 0], [2, 0]])
+    with pytest.raises(trajopt.InvalidLimitsError, match=r"margin must be below half the cell"):
+        trajopt.segment_boxes(grid, [[0, 0], [1, 0]], margin=0.5)
