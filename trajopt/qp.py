@@ -67,7 +67,7 @@ def corridor_points(
     --------
     >>> from types import SimpleNamespace
     >>> g = SimpleNamespace(free=np.ones((1, 2), bool), dx=1.0, dy=1.0, origin=(0.0, 0.0))
-    >>> cp = corridor_points([[0, 0], [1, 0]], g, ds=0.25)
+    >>> cp = corridor_points([[0, 0], [1, 0]], g, ds=0.25, margin=0.0)
     >>> len(cp.points), cp.boxes[2].tolist()
     (5, [-0.5, 1.5, -0.5, 0.5])
     """
