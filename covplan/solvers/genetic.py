@@ -33,6 +33,7 @@ from covplan.solvers.registry import SolverOutput, register
 log = logging.getLogger(__name__)
 
 _SEED_SPAN = 2**31 - 1
+_NO_DISTANCES = np.zeros((0, 0), dtype=np.int64)  # the faithful GA needs no distance matrix
 
 
 class InvalidParameterError(CovplanError, ValueError):
@@ -123,7 +124,7 @@ def solve_genetic(problem: CoverageProblem, *, time_limit: float, rng: np.random
     params = GeneticParams(**options)
     deadline = time.perf_counter() + time_limit
     graph = problem.graph
-    s, g = problem.start_index, problem.goal_index
+    g = problem.goal_index
     bound = lower_bound(problem)
     dist = ops.all_pairs_distances(graph.neighbor) if params.local_search else _NO_DISTANCES
     pop, lens = _initial(problem, params, dist, rng)
@@ -146,10 +147,7 @@ def solve_genetic(problem: CoverageProblem, *, time_limit: float, rng: np.random
     return SolverOutput(path=pop[best, : lens[best]].copy(), lower_bound=bound,
                         timed_out=timed_out, history=history,
                         info={"mean_cost": means, "initial_best": history[0][1],
-                              "iterations_run": len(history) - 1, "start": s})
-
-
-_NO_DISTANCES = np.zeros((0, 0), dtype=np.int64)
+                              "iterations_run": len(history) - 1})
 
 
 def _initial(problem: CoverageProblem, params: GeneticParams, dist: np.ndarray,
