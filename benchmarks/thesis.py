@@ -15,6 +15,7 @@ import argparse
 import statistics
 import sys
 import time
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -54,7 +55,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
             "peers": {},
         }
         for method in METHODS:
-            result, times = timed(lambda m=method, p=problem: covplan.solve(p, method=m, seed=0),
+            result, times = timed(partial(covplan.solve, problem, method=method, seed=0),
                                   repeats=args.repeats)
             entry["methods"][method] = {**result.to_dict(), "time_s": times}
             _progress(f"{name} {method}: cost {result.cost}, {_ms(times['median'])} ms")
@@ -119,8 +120,7 @@ def _peers(name: str, problem: covplan.CoverageProblem,
     out = {}
     for peer, kwargs in options.items():
         _progress(f"{name} {peer} ...")
-        result, times = timed(lambda p=problem, q=peer, k=kwargs: solve_peer(p, q, **k),
-                              repeats=args.repeats)
+        result, times = timed(partial(solve_peer, problem, peer, **kwargs), repeats=args.repeats)
         out[peer] = {**result.to_dict(), "options": kwargs, "time_s": times}
         _progress(f"{name} {peer}: cost {result.cost}, {_ms(times['median'])} ms")
     return out

@@ -9,7 +9,7 @@ and :func:`tour_to_walk` expands it back to a cell walk, which :func:`solve_peer
   path-cheapest-arc start and guided local search until the time limit.
 - ``"lkh3"``: LKH-3 through the ``elkai`` package, on the closed tour with a dummy node tied to s
   and g at zero cost and to every other node at a prohibitive one.
-- ``"cpsat-circuit"``: OR-Tools CP-SAT with one ``AddCircuit`` constraint over every ordered pair
+- ``"cpsat-circuit"``: OR-Tools CP-SAT with one ``add_circuit`` constraint over every ordered pair
   of cells and the arc g -> s forced: exact, with a proven bound on the time limit.
 
 The packages are imported inside the functions that use them (all three ship with the dev extra).
@@ -167,24 +167,24 @@ def cpsat_circuit(problem: CoverageProblem, time_limit: float = 10.0,
     for i in range(m):
         for j in range(m):
             if i != j:
-                arcs[i, j] = model.NewBoolVar(f"x{i}_{j}")
+                arcs[i, j] = model.new_bool_var(f"x{i}_{j}")
                 if (i, j) != (g, s):
                     cost.append(int(dist[i, j]) * arcs[i, j])
-    model.Add(arcs[g, s] == 1)
-    model.AddCircuit([(i, j, x) for (i, j), x in arcs.items()])
-    model.Minimize(sum(cost))
+    model.add(arcs[g, s] == 1)
+    model.add_circuit([(i, j, x) for (i, j), x in arcs.items()])
+    model.minimize(sum(cost))
     solver = cp_model.CpSolver()
     solver.parameters.max_time_in_seconds = float(time_limit)
     solver.parameters.num_workers = int(workers)
-    status = solver.Solve(model)
+    status = solver.solve(model)
     if status not in (cp_model.OPTIMAL, cp_model.FEASIBLE):
         raise CovplanError(f"CP-SAT found no circuit in time_limit={time_limit} s "
-                           f"(status {solver.StatusName(status)})")
-    succ = {i: j for (i, j), x in arcs.items() if solver.Value(x)}
+                           f"(status {solver.status_name(status)})")
+    succ = {i: j for (i, j), x in arcs.items() if solver.value(x)}
     nodes = [s]
     while nodes[-1] != g:
         nodes.append(succ[nodes[-1]])
-    bound = int(np.ceil(solver.BestObjectiveBound() - 1e-6)) + 1
+    bound = int(np.ceil(solver.best_objective_bound - 1e-6)) + 1
     return _as_order(problem, nodes), bound, status == cp_model.OPTIMAL
 
 
