@@ -238,6 +238,19 @@ class MotorBoard:
             data += self._port.read(self._port.in_waiting)
         return self._absorb(data)
 
+    def wait_ready(self, timeout_s: float = 3.0) -> None:
+        """Wait until the board sends a valid frame.
+
+        Opening the port of an Arduino Uno resets it, and its bootloader runs for about 1.5 s
+        before the sketch starts; commands sent meanwhile are lost. The board streams odometry
+        every 50 ms once it runs, so the first frame says it is ready.
+        """
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            if self.poll():
+                return
+        raise DeviceTimeoutError(f"motor board sent no valid frame within {timeout_s} s")
+
     def wait_odometry(self, timeout_s: float = 0.2) -> Odometry:
         """Wait for an odometry report newer than the one held now and return it."""
         before = self.odometry

@@ -79,6 +79,8 @@ class Pozyx:
         Anchors to configure on connection; the thesis layout by default. Empty: keep the tag's.
     suppress_warnings : bool
         Passed to pypozyx; needed on a pty, where pypozyx cannot identify the device.
+    timeout_s : float
+        Serial read timeout of pypozyx (its default 0.1 s); a reply later than this is lost.
     """
 
     def __init__(
@@ -87,6 +89,7 @@ class Pozyx:
         anchors: Sequence[Anchor] = THESIS_ANCHORS,
         *,
         suppress_warnings: bool = False,
+        timeout_s: float = 0.1,
     ) -> None:
         import pypozyx
         from pypozyx.core import PozyxException
@@ -94,7 +97,9 @@ class Pozyx:
         self._px = pypozyx
         if isinstance(port, str):
             try:
-                port = pypozyx.PozyxSerial(port, suppress_warnings=suppress_warnings)
+                port = pypozyx.PozyxSerial(
+                    port, timeout=timeout_s, suppress_warnings=suppress_warnings
+                )
             except PozyxException as err:
                 raise PozyxError(f"cannot open Pozyx tag on {port!r}: {err}") from err
         self._tag = port

@@ -18,7 +18,11 @@ void put_u32(uint8_t* p, uint32_t v) {
   put_u16(p + 2, static_cast<uint16_t>(v >> 16));
 }
 
-int16_t get_i16(const uint8_t* p) { return static_cast<int16_t>(p[0] | (p[1] << 8)); }
+// the high byte is widened to uint16_t before the shift: on AVR an int is 16 bits and 0xFF << 8
+// would overflow it
+int16_t get_i16(const uint8_t* p) {
+  return static_cast<int16_t>(static_cast<uint16_t>(p[0] | (static_cast<uint16_t>(p[1]) << 8)));
+}
 
 }  // namespace
 

@@ -91,7 +91,8 @@ FeedResult FrameDecoder::finish(Frame* out) {
   int m = overflow ? -1 : cobs_decode(buf_, n, raw);
   bool ok = m >= kHeaderSize + kCrcSize && raw[0] == m - kHeaderSize - kCrcSize;
   if (ok) {
-    uint16_t crc = static_cast<uint16_t>(raw[m - 2] | (raw[m - 1] << 8));
+    // widen before shifting: a 16-bit AVR int cannot hold 0xFF << 8
+    uint16_t crc = static_cast<uint16_t>(raw[m - 2] | (static_cast<uint16_t>(raw[m - 1]) << 8));
     ok = crc == crc16_ccitt_false(raw, static_cast<size_t>(m - kCrcSize));
   }
   if (!ok) {

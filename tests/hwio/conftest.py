@@ -62,6 +62,7 @@ def harness_exe(tmp_path_factory: pytest.TempPathFactory) -> Path:
         "-Werror",
         "-pedantic",
         "-O1",
+        "-Wconversion",
         "-fno-exceptions",
         "-fno-rtti",
     ]

@@ -16,7 +16,7 @@ def test_robot_interface_end_to_end() -> None:
 
     with FakeMotorBoard() as board_fake, FakePozyx(position_m=(0.67, 0.67, 0.0)) as tag_fake:
         robot: Robot = HardwareRobot(
-            MotorBoard(board_fake.url), Pozyx(tag_fake.url, suppress_warnings=True)
+            MotorBoard(board_fake.url), Pozyx(tag_fake.url, suppress_warnings=True, timeout_s=1.0)
         )
         with robot:
             # 0.05 m/s on a 0.10 m wheel with 200 steps per turn: 31.8 steps/s

@@ -20,6 +20,7 @@ def test_speeds_odometry_and_watchdog_end_to_end(transport: str) -> None:
         FakeMotorBoard(transport=transport) as fake,
         MotorBoard(fake.url, ack_timeout_s=0.5) as board,
     ):
+        board.wait_ready()
         assert board.set_speeds(200, -100) == Ack(1, AckStatus.OK)
         assert (fake.left_sps, fake.right_sps) == (200, -100)
         first = board.wait_odometry(timeout_s=1.0)
@@ -47,6 +48,8 @@ def test_silent_board_times_out() -> None:
             board.set_speeds(1, 1)
     with pytest.raises(DeviceTimeoutError, match="no odometry report from the motor board within"):
         MotorBoard("loop://").wait_odometry(timeout_s=0.05)
+    with pytest.raises(DeviceTimeoutError, match="sent no valid frame within 0.05 s"):
+        MotorBoard("loop://").wait_ready(timeout_s=0.05)
 
 
 def test_gaps_and_garbage_are_counted() -> None:

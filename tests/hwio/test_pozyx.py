@@ -17,7 +17,7 @@ from hwio.pozyx import THESIS_ANCHORS, Anchor, Pozyx, PozyxError  # noqa: E402
 @pytest.fixture(scope="module")
 def rig() -> Iterator[tuple[FakePozyx, Pozyx]]:
     fake = FakePozyx(position_m=(1.2, 2.5, 0.4)).start()
-    tag = Pozyx(fake.url, suppress_warnings=True)
+    tag = Pozyx(fake.url, suppress_warnings=True, timeout_s=1.0)
     yield fake, tag
     fake.stop()
 
@@ -74,7 +74,7 @@ def test_silent_tag_cannot_be_opened() -> None:
     with FakePozyx() as fake:
         fake.silent = True
         with pytest.raises(PozyxError, match="cannot open Pozyx tag") as err:
-            Pozyx(fake.url, suppress_warnings=True)
+            Pozyx(fake.url, suppress_warnings=True, timeout_s=1.0)
         assert isinstance(err.value, HwioError)
 
 
