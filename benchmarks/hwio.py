@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import struct
 from collections.abc import Callable
+from functools import partial
 from typing import Any
 
 import numpy as np
@@ -82,9 +83,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
             return decode_scan(lines, URG_04LX, 44, cluster, chars)
 
         scan, t_ours = _per_call(ours, args.batch, args.repeats)
-        ref, t_ref = _per_call(
-            lambda r=reply, c=chars: reference_decode(r, c), args.batch, args.repeats
-        )
+        ref, t_ref = _per_call(partial(reference_decode, reply, chars), args.batch, args.repeats)
         if ref != scan.codes.tolist():
             raise SystemExit(f"{name}: reference and vectorised decoders disagree")
         rows.append(

@@ -244,7 +244,7 @@ class _Endpoint:
 
     def receive(self) -> list[tuple[Packet, tuple[str, int]]]:
         """Every fresh packet waiting on the socket, in arrival order."""
-        out = []
+        out: list[tuple[Packet, tuple[str, int]]] = []
         while True:
             try:
                 data, addr = self.sock.recvfrom(2048)
