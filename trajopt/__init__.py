@@ -12,6 +12,7 @@ differential drive can follow:
   tolerance of every waypoint and inside the free cells;
 - :func:`smooth_route` / :class:`CorridorSmoother`: QP corridor smoothing with OSQP (problem built
   once, updated per solve), and :func:`smooth_path_cvxpy`, the same QP in cvxpy;
+- :func:`trajopt.plotting.plot_trajectory`: the trajectory over the grid, coloured by speed.
 - robot geometry and assumed drive limits (:data:`TRACK_WIDTH_M`, :class:`Limits`).
 
 ``trajopt.control`` holds the tracking controllers.

@@ -34,7 +34,7 @@ from trajopt.path import Path
 FloatArray = NDArray[np.float64]
 logger = logging.getLogger(__name__)
 
-_OSQP_SETTINGS = {"eps_abs": 1e-7, "eps_rel": 1e-7, "max_iter": 20000}
+_OSQP_SETTINGS = {"eps_abs": 1e-6, "eps_rel": 1e-6, "max_iter": 20000}
 
 
 @dataclass(frozen=True)
@@ -170,7 +170,7 @@ class CorridorSmoother:
         if res.info.status != "solved":
             raise InfeasibleError(f"CorridorSmoother: OSQP ended with status {res.info.status!r}")
         self.last_solve_time_s = float(res.info.run_time)
-        # OSQP meets the boxes to its tolerance (1e-7); clip that residual
+        # OSQP meets the boxes to its tolerance (1e-6); clip that residual
         x = np.clip(res.x[: self.n], bx[:, 0], bx[:, 1])
         y = np.clip(res.x[self.n :], bx[:, 2], bx[:, 3])
         return np.column_stack([x, y])

@@ -1,0 +1,64 @@
+"""Plot a trajectory over its grid, coloured by speed (matplotlib, imported lazily)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from trajopt.corridor import GridLike
+from trajopt.trajectory import Trajectory
+
+
+def plot_trajectory(
+    trajectory: Trajectory,
+    grid: GridLike | None = None,
+    waypoints: ArrayLike | None = None,
+    ax: Any = None,
+    rate_hz: float = 20.0,
+) -> Any:
+    """Draw the grid's cells (blocked ones dark), the waypoints and the trajectory coloured by |v|.
+
+    Turns in place are marked with circles. Returns the matplotlib Axes.
+
+    Examples
+    --------
+    >>> import matplotlib
+    >>> matplotlib.use("Agg")
+    >>> traj = Trajectory([0, 1], [0, 0.1], [0, 0], [0, 0], [0.1, 0.1], [0, 0])
+    >>> ax = plot_trajectory(traj)
+    >>> len(ax.collections) >= 1
+    True
+    """
+    import matplotlib.pyplot as plt
+    from matplotlib.collections import LineCollection
+    from matplotlib.patches import Rectangle
+
+    if ax is None:
+        _, ax = plt.subplots(figsize=(6, 6))
+    if grid is not None:
+        free = np.asarray(grid.free, dtype=bool)
+        x0, y0 = (float(v) for v in grid.origin)
+        for (row, col), is_free in np.ndenumerate(free):
+            ax.add_patch(Rectangle(
+                (x0 + (col - 0.5) * grid.dx, y0 + (row - 0.5) * grid.dy), grid.dx, grid.dy,
+                facecolor="white" if is_free else "0.3", edgecolor="0.8", linewidth=0.5))
+    s = trajectory.sample(rate_hz)
+    segments = np.stack([np.column_stack([s.x[:-1], s.y[:-1]]),
+                         np.column_stack([s.x[1:], s.y[1:]])], axis=1)
+    lines = LineCollection(segments, cmap="viridis", linewidth=2.0)
+    lines.set_array(np.abs(s.v[:-1]))
+    ax.add_collection(lines)
+    ax.figure.colorbar(lines, ax=ax, label="speed |v| (m/s)", shrink=0.8)
+    if waypoints is not None:
+        wp = np.asarray(waypoints, dtype=float)
+        ax.plot(wp[:, 0], wp[:, 1], "k.", markersize=4, label="waypoints")
+    if trajectory.spins:
+        ax.plot([sp.x for sp in trajectory.spins], [sp.y for sp in trajectory.spins], "o",
+                markerfacecolor="none", markeredgecolor="red", label="turn in place")
+    ax.set_aspect("equal")
+    ax.autoscale_view()
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    return ax
