@@ -47,7 +47,7 @@ def plot_trajectory(
     s = trajectory.sample(rate_hz)
     segments = np.stack([np.column_stack([s.x[:-1], s.y[:-1]]),
                          np.column_stack([s.x[1:], s.y[1:]])], axis=1)
-    lines = LineCollection(segments, cmap="viridis", linewidth=2.0)
+    lines = LineCollection(list(segments), cmap="viridis", linewidth=2.0)
     lines.set_array(np.abs(s.v[:-1]))
     ax.add_collection(lines)
     ax.figure.colorbar(lines, ax=ax, label="speed |v| (m/s)", shrink=0.8)

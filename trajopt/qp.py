@@ -227,8 +227,9 @@ def smooth_path_cvxpy(
     problem.solve(solver=cp.OSQP, **_OSQP_SETTINGS)
     if problem.status != cp.OPTIMAL:
         raise InfeasibleError(f"smooth_path_cvxpy: status {problem.status!r}")
-    out = np.column_stack([np.clip(z.value[:, 0], bx[:, 0], bx[:, 1]),
-                           np.clip(z.value[:, 1], bx[:, 2], bx[:, 3])])
+    value = np.asarray(z.value, dtype=float)
+    out = np.column_stack([np.clip(value[:, 0], bx[:, 0], bx[:, 1]),
+                           np.clip(value[:, 1], bx[:, 2], bx[:, 3])])
     total = time.perf_counter() - t0
     solver = problem.solver_stats.solve_time
     return out, {"total_s": total, "solver_s": float(solver if solver is not None else math.nan)}

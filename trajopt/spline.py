@@ -153,7 +153,12 @@ class ThesisSpline:
         (11, 1.0)
         """
         ds = positive(ds, "ds")
-        xs, ys, th, ka, spin, index = [], [], [], [], [], [0]
+        xs: list[FloatArray] = []
+        ys: list[FloatArray] = []
+        th: list[FloatArray] = []
+        ka: list[FloatArray] = []
+        spin: list[FloatArray] = []
+        index = [0]
         for n in range(self.n_segments):
             m = max(2, int(np.ceil(self.arc_length(n) / ds)))
             u = self.arc_parameters(n, np.linspace(0.0, 1.0, m + 1))

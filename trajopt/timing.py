@@ -225,11 +225,11 @@ def _build(path: Path, v: FloatArray, limits: Limits, dwell: Dwell) -> Trajector
             spins.append(Spin(t, t + times[-1], path.x[i], path.y[i], float(path.spin[i])))
             t += times[-1]
         delay = t - arrive[i]
-    columns = np.array(knots).T
-    logger.debug("time_parametrize: %d knots, %.2f s, %d spins", len(knots), columns[0, -1],
-                 len(spins))
+    tk, xk, yk, thk, vk, wk = np.array(knots).T
+    logger.debug("time_parametrize: %d knots, %.2f s, %d spins", len(knots), tk[-1], len(spins))
     return Trajectory(
-        *columns, spins=spins, track_width=limits.track_width, waypoint_times=reached
+        tk, xk, yk, thk, vk, wk, spins=spins, track_width=limits.track_width,
+        waypoint_times=reached,
     )
 
 
