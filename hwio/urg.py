@@ -21,7 +21,6 @@ import functools
 import logging
 import math
 import time
-from collections.abc import Iterator
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -123,7 +122,12 @@ class Scan:
 
 
 def decode_scan(
-    lines: list[bytes], params: SensorParameters, start: int, cluster: int, chars: int
+    lines: list[bytes],
+    params: SensorParameters,
+    start: int,
+    cluster: int,
+    chars: int,
+    expected: int | None = None,
 ) -> Scan:
     """Decode the time-stamp line and data lines of a GD/GS/MD/MS reply (after the status line).
 
@@ -139,6 +143,8 @@ def decode_scan(
     timestamp = decode_value(lines[0][:4])
     payload = decode_block(b"\n".join(lines[1:]) + b"\n" if len(lines) > 1 else b"")
     codes = decode_values(payload, chars)
+    if expected is not None and codes.size != expected:
+        raise ProtocolError(f"scan holds {codes.size} values, the request asked for {expected}")
     steps, angles = _geometry(params, start, cluster, codes.size)
     ranges = codes / 1000.0
     ranges[codes < params.dmin_mm] = np.nan
@@ -155,6 +161,56 @@ def _geometry(
     steps.flags.writeable = False  # shared between scans
     angles.flags.writeable = False
     return steps, angles
+
+
+class ScanStream:
+    """The scans of a continuous MD/MS request, one per ``next()``; :meth:`close` stops the sensor.
+
+    Examples
+    --------
+    >>> from hwio.fakes import FakeURG
+    >>> with FakeURG() as fake, URG(fake.url) as urg, urg.scans() as stream:
+    ...     first, second = next(stream), next(stream)
+    >>> second.timestamp_ms > first.timestamp_ms
+    True
+    """
+
+    def __init__(self, urg: URG, command: str, layout: tuple[int, int, int], count: int) -> None:
+        self._urg = urg
+        self._command = command
+        self._start, self._cluster, self._chars = layout
+        start, end = int(command[2:6]), int(command[6:10])
+        self._expected = -(-(end - start + 1) // self._cluster)
+        self._left = count if count else None
+        self.closed = False
+
+    def __iter__(self) -> ScanStream:
+        return self
+
+    def __next__(self) -> Scan:
+        if self.closed:
+            raise StopIteration
+        status, lines = split_reply(self._urg._read_reply(), self._command)
+        raise_for_status(self._command, status, ok=("99",))
+        scan = decode_scan(
+            lines, self._urg.params, self._start, self._cluster, self._chars, self._expected
+        )
+        if self._left is not None:
+            self._left -= 1
+            self.closed = self._left == 0  # the sensor stops by itself after the last one
+        return scan
+
+    def close(self) -> None:
+        """Stop scanning (QT) unless the stream has ended; safe to call twice."""
+        if not self.closed:
+            self.closed = True
+            self._urg._stop_stream()
+
+    def __enter__(self) -> ScanStream:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
 
 
 class URG:
@@ -244,7 +300,9 @@ class URG:
         command = f"G{encoding}{start:04d}{end:04d}{cluster:02d}"
         status, lines = split_reply(self._ask(command), command)
         raise_for_status(command, status)
-        return decode_scan(lines, self.params, start, cluster, chars)
+        return decode_scan(
+            lines, self.params, start, cluster, chars, -(-(end - start + 1) // cluster)
+        )
 
     def scans(
         self,
@@ -254,11 +312,12 @@ class URG:
         encoding: str = "D",
         interval: int = 0,
         count: int = 0,
-    ) -> Iterator[Scan]:
-        """Continuous scanning (MD/MS): yield scans as they arrive; ``count=0`` runs until stopped.
+    ) -> ScanStream:
+        """Continuous scanning (MD/MS): an iterator of scans as they arrive.
 
-        Closing the iterator (``break`` out of a ``for`` loop, or ``close()``) sends QT and reads
-        the sensor quiet. ``interval`` skips that many scans between two sent ones.
+        ``count=0`` scans until stopped: use the stream in a ``with`` block (or call its
+        ``close()``), which sends QT and reads the sensor quiet. ``interval`` skips that many scans
+        between two sent ones.
 
         Raises
         ------
@@ -273,7 +332,7 @@ class URG:
         command = f"M{encoding}{start:04d}{end:04d}{cluster:02d}{interval}{count:02d}"
         status, _ = split_reply(self._ask(command), command)
         raise_for_status(command, status)
-        return self._stream(command, start, cluster, chars, count)
+        return ScanStream(self, command, (start, cluster, chars), count)
 
     def close(self) -> None:
         """Close the port."""
@@ -286,20 +345,6 @@ class URG:
         self.close()
 
     # --- internals -------------------------------------------------------------------------------
-    def _stream(
-        self, command: str, start: int, cluster: int, chars: int, count: int
-    ) -> Iterator[Scan]:
-        done = 0
-        try:
-            while count == 0 or done < count:
-                status, lines = split_reply(self._read_reply(), command)
-                raise_for_status(command, status, ok=("99",))
-                done += 1
-                yield decode_scan(lines, self.params, start, cluster, chars)
-        finally:
-            if count == 0 or done < count:
-                self._stop_stream()
-
     def _stop_stream(self) -> None:
         self._port.write(b"QT\n")
         deadline = time.monotonic() + self._timeout_s

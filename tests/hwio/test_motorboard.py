@@ -6,6 +6,8 @@ import time
 
 import pytest
 import serial
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from hwio import MotorBoard
 from hwio.errors import DeviceTimeoutError, ProtocolError
@@ -62,6 +64,16 @@ def test_gaps_and_garbage_are_counted() -> None:
     assert board.odometry == Odometry(9, 3, 4)
     assert board.lost_frames == 3  # seq 1, 2, 3 never came
     assert board.bad_frames == 1
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.binary(max_size=300))
+def test_random_bytes_from_the_board_never_break_the_host(noise: bytes) -> None:
+    port = serial.serial_for_url("loop://", timeout=0.01)
+    port.write(noise + b"\x00" + encode_frame(9, MsgType.ODOMETRY, bytes(12)))
+    board = MotorBoard(port)
+    board.poll()
+    assert board.odometry == Odometry(0, 0, 0)
 
 
 def test_parse_message_errors() -> None:

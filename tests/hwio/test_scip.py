@@ -127,10 +127,8 @@ def test_any_corrupted_data_char_is_caught(data: st.DataObject) -> None:
 def test_truncated_gd_reply_raises_protocol_error(cut: int) -> None:
     reply = GD_EXAMPLE[:cut].rstrip(b"\n") + b"\n\n"
     with pytest.raises(ProtocolError):
-        status, lines = split_reply(reply, "GD0044004601")
-        scan = decode_scan(lines, URG_04LX, 44, 1, 3)
-        if scan.codes.size != 3:
-            raise ProtocolError("short")
+        _, lines = split_reply(reply, "GD0044004601")
+        decode_scan(lines, URG_04LX, 44, 1, 3, expected=3)
 
 
 def test_decode_errors_name_the_rule() -> None:
@@ -150,6 +148,9 @@ def test_decode_errors_name_the_rule() -> None:
         split_reply(GD_EXAMPLE.replace(b"GD", b"GS"), "GD0044004601")
     with pytest.raises(ChecksumError, match="status line"):
         split_reply(b"BM\n00Q\n\n", "BM")
+    _, lines = split_reply(GD_EXAMPLE, "GD0044004601")
+    with pytest.raises(ProtocolError, match="scan holds 3 values, the request asked for 4"):
+        decode_scan(lines, URG_04LX, 44, 1, 3, expected=4)
     with pytest.raises(ProtocolError, match="time-stamp line must be 4 chars"):
         decode_scan([b"m2@"], URG_04LX, 44, 1, 3)
 

@@ -57,15 +57,19 @@ def test_gs_and_clusters(rig: tuple[FakeURG, URG]) -> None:
 def test_continuous_scans_stop_cleanly(rig: tuple[FakeURG, URG]) -> None:
     fake, urg = rig
     stamps = []
-    for scan in urg.scans():
-        stamps.append(scan.timestamp_ms)
-        if len(stamps) == 3:
-            break
-    assert stamps == sorted(stamps)
+    with urg.scans() as stream:
+        for scan in stream:
+            stamps.append(scan.timestamp_ms)
+            if len(stamps) == 3:
+                break
+    assert stamps == sorted(stamps) and len(set(stamps)) == 3
     assert fake._stream is None and not fake.laser_on  # QT was sent and answered
+    assert stream.closed
+    stream.close()  # a second close sends nothing
+    assert fake.received.count("QT") == 1
     assert [s.codes.size for s in urg.scans(start=44, end=143, count=2)] == [100, 100]
     urg.laser_on()
-    assert urg.scan().codes.size == 682  # the link is in step after the stream
+    assert urg.scan().codes.size == 682  # the link is in step after the streams
 
 
 def test_laser_off_gives_status_10(rig: tuple[FakeURG, URG]) -> None:
