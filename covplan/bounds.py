@@ -9,8 +9,12 @@ from covplan.graph import GridGraph
 from covplan.problem import CoverageProblem
 
 
-def lower_bound(problem: CoverageProblem) -> int:
+def lower_bound(problem: CoverageProblem, lp: bool = False, time_limit: float = 60.0) -> int:
     """A proven lower bound on the cost (waypoints, revisits counted) of any cover walk.
+
+    With ``lp=True`` the bound is the larger of the combinatorial one below and the linear
+    relaxation with connectivity cuts of :mod:`covplan.solvers.relaxation` (HiGHS; seconds on
+    10,000 cells, within ``time_limit``).
 
     The argument, in two steps.
 
@@ -39,6 +43,10 @@ def lower_bound(problem: CoverageProblem) -> int:
     >>> covplan.lower_bound(covplan.load_instance("thesis-8x8A"))
     65
     """
+    if lp:
+        from covplan.solvers.relaxation import relaxation
+
+        return max(lower_bound(problem), relaxation(problem, time_limit)[0])
     graph = problem.graph
     forced = forced_visits(graph, problem.start_index, problem.goal_index)
     colour = graph.colour()

@@ -26,12 +26,14 @@ class GridGraph:
     index : int array of the grid's shape: the index of each cell, -1 where not covered.
     edges : (m, 2) int array of index pairs (u < v) of 4-adjacent cells.
     neighbor : (n, 4) int array: the index of the neighbour in each direction of ``MOVES``, or -1.
+    edge_of : (n, 4) int array: the row of ``edges`` joining a cell to that neighbour, or -1.
     """
 
     cells: NDArray[np.int64]
     index: NDArray[np.int64]
     edges: NDArray[np.int64]
     neighbor: NDArray[np.int64]
+    edge_of: NDArray[np.int64]
 
     @classmethod
     def from_mask(cls, mask: NDArray[np.bool_]) -> GridGraph:
@@ -47,8 +49,15 @@ class GridGraph:
         # east and north neighbours give each edge once, with u < v
         pairs = [np.column_stack([np.arange(len(cells)), neighbor[:, k]]) for k in (1, 0)]
         edges = np.concatenate(pairs)
+        ids = np.full(len(edges), -1, dtype=np.int64)
+        ids[edges[:, 1] >= 0] = np.arange(int((edges[:, 1] >= 0).sum()))
         edges = edges[edges[:, 1] >= 0]
-        return cls(cells=cells, index=index, edges=edges, neighbor=neighbor)
+        edge_of = np.full((len(cells), 4), -1, dtype=np.int64)
+        edge_of[:, 1], edge_of[:, 0] = ids[: len(cells)], ids[len(cells):]
+        for k, back in ((3, 1), (2, 0)):  # west and south edges are the neighbours' east and north
+            has = neighbor[:, k] >= 0
+            edge_of[has, k] = edge_of[neighbor[has, k], back]
+        return cls(cells=cells, index=index, edges=edges, neighbor=neighbor, edge_of=edge_of)
 
     @property
     def n(self) -> int:

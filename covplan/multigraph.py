@@ -8,9 +8,8 @@ one. Exact and large-grid solvers search over edge multiplicities ``x`` (one int
 
 from __future__ import annotations
 
-from collections import deque
-
 import numpy as np
+from numba import njit
 from numpy.typing import NDArray
 
 from covplan.graph import GridGraph
@@ -32,70 +31,128 @@ def edge_ids(graph: GridGraph) -> dict[tuple[int, int], int]:
 
 
 def connect(graph: GridGraph, x: NDArray[np.int64], start: int) -> NDArray[np.int64]:
-    """Join the components of ``x`` by doubled shortest paths, keeping every degree's parity.
+    """Join the components of ``x`` by doubling grid edges between them (+2 each), keeping every
+    degree's parity.
 
-    Grows the component of ``start``: a breadth-first search from all its cells finds the nearest
-    cell of another component, and each edge of that path is added twice. Returns a new array.
+    The components partition the cells and the grid is connected, so some grid edge always joins
+    two components: a spanning tree of such edges (Kruskal with union-find) joins them all.
+    Returns a new array; ``start`` is kept for callers that grow from the start's component.
     """
     x = x.copy()
-    label = components(graph, x)
-    ids = edge_ids(graph)
-    joined = label == label[start]
-    while not joined.all():
-        parent = np.full(graph.n, -1, dtype=np.int64)
-        queue = deque(np.flatnonzero(joined).tolist())
-        seen = joined.copy()
-        reached = -1
-        while reached < 0:
-            u = queue.popleft()
-            for v in graph.neighbor[u]:
-                if v >= 0 and not seen[v]:
-                    seen[v], parent[v] = True, u
-                    if not joined[v]:
-                        reached = int(v)
-                        break
-                    queue.append(int(v))
-        v = reached
-        while not joined[v]:
-            u = int(parent[v])
-            x[ids[(min(u, v), max(u, v))]] += 2
-            joined |= label == label[v]
-            v = u
-    x[x >= 3] -= 2  # still connected (the edge stays), same parity
+    _connect_kernel(graph.edges, x, components(graph, x))
     return x
 
 
-def patch(graph: GridGraph, x: NDArray[np.int64]) -> NDArray[np.int64]:
+@njit(cache=True)
+def _find(parent: NDArray[np.int64], a: int) -> int:  # pragma: no cover - compiled
+    while parent[a] != a:
+        parent[a] = parent[parent[a]]
+        a = parent[a]
+    return a
+
+
+@njit(cache=True)
+def _connect_kernel(edges: NDArray[np.int64], x: NDArray[np.int64],
+                    label: NDArray[np.int64]) -> None:  # pragma: no cover - compiled
+    parent = np.arange(label.max() + 1)
+    for k in range(edges.shape[0]):
+        a, b = _find(parent, label[edges[k, 0]]), _find(parent, label[edges[k, 1]])
+        if a != b:
+            parent[a] = b
+            x[k] += 2
+    for k in range(x.shape[0]):
+        if x[k] >= 3:
+            x[k] -= 2
+
+
+def patch(graph: GridGraph, x: NDArray[np.int64], budget: int = 400) -> NDArray[np.int64]:
     """Merge components of ``x`` at no extra cost by swapping parallel edges of unit squares.
 
     Where a unit square has two opposite sides used by different components, one copy of each is
-    replaced by the other two sides: degrees and the edge count stay the same, and the swap is kept
-    when it lowers the number of components (the classic subtour patching move). Returns a new
+    replaced by the other two sides: degrees and the edge count stay the same (the classic subtour
+    patching move). A side used once is given up only when a breadth-first search of at most
+    ``budget`` cells finds another way round it, so its component stays connected. Returns a new
     array; what this cannot join is left to :func:`connect`.
     """
     x = x.copy()
     label = components(graph, x)
-    ids = edge_ids(graph)
-    north, east = graph.neighbor[:, 0], graph.neighbor[:, 1]
-    squares = [(u, int(north[u]), int(east[u]), int(east[north[u]])) for u in range(graph.n)
-               if north[u] >= 0 and east[u] >= 0 and east[north[u]] >= 0]
-    merged = True
-    while merged and label.max() > 0:
-        merged = False
-        for u, a, b, c in squares:
-            for (p1, p2), (q1, q2) in (((u, b), (a, c)), ((u, a), (b, c))):
-                e1, e2 = ids[(p1, p2)], ids[(q1, q2)]
-                if x[e1] == 0 or x[e2] == 0 or label[p1] == label[q1]:
-                    continue
-                y = x.copy()
-                y[[e1, e2]] -= 1
-                y[[ids[(min(p1, q1), max(p1, q1))], ids[(min(p2, q2), max(p2, q2))]]] += 1
-                relabel = components(graph, y)
-                if relabel.max() < label.max():
-                    x, label, merged = y, relabel, True
-                    break
-    x[x >= 3] -= 2
+    if label.max() > 0:
+        _patch_kernel(graph.neighbor, graph.edge_of, x, label, budget)
     return x
+
+
+@njit(cache=True)
+def _patch_kernel(neighbor: NDArray[np.int64], edge_of: NDArray[np.int64], x: NDArray[np.int64],
+                  label: NDArray[np.int64], budget: int) -> None:  # pragma: no cover - compiled
+    n = neighbor.shape[0]
+    parent = np.arange(label.max() + 1)
+    stamp = np.zeros(n, dtype=np.int64)
+    queue = np.empty(n, dtype=np.int64)
+    mark = 0
+    merged = True
+    while merged:
+        merged = False
+        for u in range(n):
+            a, b = neighbor[u, 0], neighbor[u, 1]  # north and east
+            if a < 0 or b < 0 or neighbor[a, 1] < 0:
+                continue
+            c = neighbor[a, 1]
+            # (side, side, replacement, replacement): bottom/top by left/right, and the reverse
+            for pair in range(2):
+                if pair == 0:
+                    p1, p2, q1, q2 = u, b, a, c
+                    e1, e2, f1, f2 = edge_of[u, 1], edge_of[a, 1], edge_of[u, 0], edge_of[b, 0]
+                else:
+                    p1, p2, q1, q2 = u, a, b, c
+                    e1, e2, f1, f2 = edge_of[u, 0], edge_of[b, 0], edge_of[u, 1], edge_of[a, 1]
+                if x[e1] == 0 or x[e2] == 0:
+                    continue
+                ra, rb = _find(parent, label[p1]), _find(parent, label[q1])
+                if ra == rb:
+                    continue
+                mark += 1
+                if x[e1] == 1 and not _detour(neighbor, edge_of, x, p1, p2, e1, stamp, mark,
+                                              queue, budget):
+                    continue
+                mark += 1
+                if x[e2] == 1 and not _detour(neighbor, edge_of, x, q1, q2, e2, stamp, mark,
+                                              queue, budget):
+                    continue
+                x[e1] -= 1
+                x[e2] -= 1
+                x[f1] += 1
+                x[f2] += 1
+                parent[ra] = rb
+                merged = True
+                break
+    for k in range(x.shape[0]):
+        if x[k] >= 3:
+            x[k] -= 2
+
+
+@njit(cache=True)
+def _detour(neighbor: NDArray[np.int64], edge_of: NDArray[np.int64], x: NDArray[np.int64],
+            source: int, target: int, skip: int, stamp: NDArray[np.int64], mark: int,
+            queue: NDArray[np.int64], budget: int) -> bool:  # pragma: no cover - compiled
+    """Whether the support of ``x`` joins ``source`` to ``target`` without edge ``skip``, found
+    by a breadth-first search of at most ``budget`` cells."""
+    head, tail = 0, 1
+    queue[0] = source
+    stamp[source] = mark
+    while head < tail and tail < budget:
+        u = queue[head]
+        head += 1
+        for k in range(4):
+            v = neighbor[u, k]
+            e = edge_of[u, k]
+            if v < 0 or e == skip or x[e] == 0 or stamp[v] == mark:
+                continue
+            if v == target:
+                return True
+            stamp[v] = mark
+            queue[tail] = v
+            tail += 1
+    return False
 
 
 def multiplicity(graph: GridGraph, walk: NDArray[np.int64] | list[int]) -> NDArray[np.int64]:

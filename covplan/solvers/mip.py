@@ -30,10 +30,12 @@ class CoverMIP:
         Required degree parity of each cell.
     min_degree : int array (n,)
         Lower bound on each cell's degree.
+    integer : bool
+        False drops integrality: the linear relaxation, whose optimum is a lower bound.
     """
 
     def __init__(self, graph: GridGraph, parity: NDArray[np.int64],
-                 min_degree: NDArray[np.int64]) -> None:
+                 min_degree: NDArray[np.int64], integer: bool = True) -> None:
         import highspy
         from scipy.sparse import hstack, identity
 
@@ -52,8 +54,9 @@ class CoverMIP:
         h.addVars(m + n, np.concatenate([np.zeros(m), z_low]).astype(float),
                   np.concatenate([np.full(m, 2.0), z_low + 4.0]))
         h.changeColsCost(m, np.arange(m, dtype=np.int32), np.ones(m))
-        h.changeColsIntegrality(m + n, np.arange(m + n, dtype=np.int32),
-                                np.ones(m + n, dtype=np.uint8))
+        if integer:
+            h.changeColsIntegrality(m + n, np.arange(m + n, dtype=np.int32),
+                                    np.ones(m + n, dtype=np.uint8))
         self.incidence = graph.incidence()
         degree_rows = hstack([self.incidence, -2.0 * identity(n)])
         self._add_rows(degree_rows, parity.astype(float), parity.astype(float))
@@ -73,6 +76,20 @@ class CoverMIP:
         keep = (np.diff(cut.indptr) > 0) & (need > 0)
         if keep.any():
             self._add_rows(cut[keep], need[keep].astype(float), np.full(int(keep.sum()), np.inf))
+
+    def solve_relaxation(self, time_limit: float) -> tuple[NDArray[np.float64] | None, float]:
+        """Solve the linear relaxation (a model built with ``integer=False``); return the
+        fractional multiplicities (None unless solved) and the proven bound on ``sum x``
+        (the dual objective when solved, else 0)."""
+        import highspy
+
+        h = self.highs
+        h.setOptionValue("time_limit", max(time_limit, 1e-3))
+        h.run()
+        if h.getModelStatus() != highspy.HighsModelStatus.kOptimal:
+            return None, 0.0
+        values = np.asarray(h.getSolution().col_value[: self.m])
+        return values, float(h.getInfo().objective_function_value)
 
     def solve(self, time_limit: float) -> tuple[NDArray[np.int64] | None, float, bool]:
         """Solve; return the multiplicities (None if none found), a proven lower bound on

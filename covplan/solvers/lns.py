@@ -1,0 +1,323 @@
+"""Method ``"lns"``: near-optimal walks on large grids by windowed integer programming.
+
+Works on the sparse grid graph only (memory linear in the cells), in two steps.
+
+1. *Greedy construction* (numba): walk to an unvisited 4-neighbour, preferring the one with the
+   fewest unvisited neighbours (Warnsdorff's rule, which avoids stranding cells); when none is
+   left, take a breadth-first shortest path to the nearest unvisited cell; at the end, a shortest
+   path to the goal.
+2. *Large neighbourhood search*: the walk becomes edge multiplicities (see
+   :mod:`covplan.multigraph`). Around a cell visited more often than it must be (its forced
+   visits, :func:`covplan.bounds.forced_visits`), a window of cells is re-optimised exactly with
+   :class:`covplan.solvers.mip.CoverMIP` while every edge outside stays fixed: degrees keep their
+   parity, and connectivity cuts are added until the whole multigraph is connected again. A window
+   is kept only when it lowers the cost. Windows are drawn until no excess cell is left untried or
+   the time runs out.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import numpy as np
+from numba import njit
+from numpy.typing import NDArray
+
+from covplan.bounds import forced_visits
+from covplan.errors import CovplanError
+from covplan.graph import GridGraph
+from covplan.multigraph import components, connect, euler_walk, multiplicity, patch
+from covplan.problem import CoverageProblem
+from covplan.solvers.mip import CoverMIP, component_sets, cut_need, small_sets
+from covplan.solvers.registry import SolverOutput, register
+from covplan.solvers.relaxation import relaxation
+
+WINDOW_CELLS = 10
+WINDOW_TIME_S = 0.5
+MAX_CUT_ROUNDS = 6
+
+
+@register("lns")
+def solve_lns(problem: CoverageProblem, *, time_limit: float, rng: np.random.Generator,
+              window: int = WINDOW_CELLS, **options: Any) -> SolverOutput:
+    """Greedy walk, then windowed exact re-optimisation until no window improves or time is up.
+
+    Options: ``window`` (side of the square window in cells, default 10).
+    """
+    if options:
+        raise CovplanError(f"method 'lns' takes only the option 'window', got {sorted(options)}")
+    if not isinstance(window, int) or window < 2:
+        raise CovplanError(f"window must be an integer >= 2, got {window!r}")
+    t0 = time.perf_counter()
+    deadline = t0 + time_limit
+    graph, s = problem.graph, problem.start_index
+    bound, x_lp = relaxation(problem, time_limit=0.4 * time_limit)
+    if x_lp is None:
+        start = multiplicity(graph, greedy_walk(graph.neighbor, s, problem.goal_index))
+    else:
+        start = rounded_relaxation(problem, x_lp)
+    search = _WindowSearch(problem, start, window)
+    history = [(time.perf_counter() - t0, search.cost())]
+    timed_out = search.run(deadline, rng, history, t0)
+    path = euler_walk(graph, search.x, s)
+    return SolverOutput(path=path, lower_bound=bound, timed_out=timed_out, history=history,
+                        info={"windows": search.windows, "improved": search.improved})
+
+
+class _WindowSearch:
+    """The multiplicities ``x`` of a connected walk and the bookkeeping to improve them."""
+
+    def __init__(self, problem: CoverageProblem, x: NDArray[np.int64], window: int) -> None:
+        self.problem = problem
+        self.graph = problem.graph
+        self.x = x
+        self.window = window
+        self.terminals = problem.terminals()
+        self.forced = forced_visits(self.graph, problem.start_index, problem.goal_index)
+        self.degree = self.graph.incidence() @ x
+        self.windows = 0
+        self.improved = 0
+
+    def cost(self) -> int:
+        return int(self.x.sum()) + 1
+
+    def excess_cells(self) -> NDArray[np.int64]:
+        visits = (self.degree + self.terminals) // 2
+        return np.flatnonzero(visits > self.forced)
+
+    def run(self, deadline: float, rng: np.random.Generator,
+            history: list[tuple[float, int]], t0: float) -> bool:
+        """Improve until no untried excess cell is left; True when the deadline stopped it."""
+        tried = np.zeros(self.graph.n, dtype=bool)
+        while True:
+            candidates = self.excess_cells()
+            candidates = candidates[~tried[candidates]]
+            if len(candidates) == 0:
+                return False
+            if time.perf_counter() >= deadline:
+                return True
+            centre = int(candidates[rng.integers(len(candidates))])
+            cells = self._box(centre)
+            self.windows += 1
+            if self._improve(cells, deadline):
+                self.improved += 1
+                tried[cells] = False
+                history.append((time.perf_counter() - t0, self.cost()))
+            else:
+                tried[centre] = True
+
+    def _box(self, centre: int) -> NDArray[np.int64]:
+        """Indices of the covered cells in the window centred on ``centre``."""
+        rows, cols = self.problem.grid.shape
+        r, c = self.graph.cells[centre]
+        half = self.window // 2
+        r0, c0 = max(0, r - half), max(0, c - half)
+        r1, c1 = min(rows, r0 + self.window), min(cols, c0 + self.window)
+        block = self.graph.index[r0:r1, c0:c1]
+        return block[block >= 0]
+
+    def _improve(self, cells: NDArray[np.int64], deadline: float) -> bool:
+        graph = self.graph
+        local_mask = np.zeros(graph.n, dtype=bool)
+        local_mask[cells] = True
+        local, members = _subgraph(graph, cells)
+        edge_ids = graph.edge_of[members[local.edges[:, 0]], _direction(graph, local, members)]
+        current = self.x[edge_ids]
+        fixed = self.degree[members] - local.incidence() @ current
+        terminals = self.terminals[members]
+        model = CoverMIP(local, (terminals - fixed) % 2,
+                         np.maximum(0, 2 * self.forced[members] - terminals - fixed))
+        sets = small_sets(local)
+        model.add_cuts(sets, cut_need(sets, terminals, fixed))
+        model.warm_start(current)
+        for _ in range(MAX_CUT_ROUNDS):
+            limit = min(WINDOW_TIME_S, deadline - time.perf_counter())
+            if limit <= 0:
+                return False
+            new, _, _ = model.solve(limit)
+            if new is None or new.sum() >= current.sum():
+                return False
+            candidate = self.x.copy()
+            candidate[edge_ids] = new
+            label = components(graph, candidate)
+            if label.max() == 0:
+                self.x = candidate
+                self.degree[members] += local.incidence() @ (new - current)
+                return True
+            component_terminals = np.bincount(label, weights=self.terminals).astype(np.int64)
+            local_label = np.unique(label[members], return_inverse=True)[1]
+            sets = component_sets(local_label)
+            need = 2 - component_terminals[np.unique(label[members])] % 2
+            model.add_cuts(sets, need)
+        return False
+
+
+def rounded_relaxation(problem: CoverageProblem, x_lp: NDArray[np.float64]) -> NDArray[np.int64]:
+    """A connected walk's multiplicities from the relaxation's solution: round, repair parity by
+    flipping shortest paths between odd cells, then patch and join the components."""
+    graph = problem.graph
+    x = np.clip(np.rint(x_lp), 0, 2).astype(np.int64)
+    odd = ((graph.incidence() @ x).astype(np.int64) - problem.terminals()) % 2 == 1
+    _pair_odd_cells(graph.neighbor, graph.edge_of, x, odd)
+    return connect(graph, patch(graph, x), problem.start_index)
+
+
+@njit(cache=True)
+def _pair_odd_cells(neighbor: NDArray[np.int64], edge_of: NDArray[np.int64], x: NDArray[np.int64],
+                    odd: NDArray[np.bool_]) -> None:  # pragma: no cover - compiled
+    """Flip every edge of a shortest path from each odd cell to its nearest odd cell: -1 where
+    used, +1 where not, which fixes both ends' parity and no other cell's."""
+    n = neighbor.shape[0]
+    parent_edge = np.full(n, -1, dtype=np.int64)
+    parent = np.full(n, -1, dtype=np.int64)
+    stamp = np.zeros(n, dtype=np.int64)
+    queue = np.empty(n, dtype=np.int64)
+    mark = 0
+    for source in range(n):
+        if not odd[source]:
+            continue
+        mark += 1
+        head, tail = 0, 1
+        queue[0] = source
+        stamp[source] = mark
+        found = -1
+        while head < tail and found < 0:
+            u = queue[head]
+            head += 1
+            for k in range(4):
+                v = neighbor[u, k]
+                if v < 0 or stamp[v] == mark:
+                    continue
+                stamp[v] = mark
+                parent[v] = u
+                parent_edge[v] = edge_of[u, k]
+                if odd[v]:
+                    found = v
+                    break
+                queue[tail] = v
+                tail += 1
+        v = found
+        while v != source:
+            e = parent_edge[v]
+            x[e] += -1 if x[e] >= 1 else 1
+            v = parent[v]
+        odd[source] = False
+        odd[found] = False
+
+
+def _subgraph(graph: GridGraph, cells: NDArray[np.int64]) -> tuple[GridGraph, NDArray[np.int64]]:
+    """The graph of ``cells`` alone and, per local cell, its index in ``graph``."""
+    rc = graph.cells[cells]
+    lo = rc.min(axis=0)
+    shape = tuple(rc.max(axis=0) - lo + 1)
+    mask = np.zeros(shape, dtype=bool)
+    mask[rc[:, 0] - lo[0], rc[:, 1] - lo[1]] = True
+    local = GridGraph.from_mask(mask)
+    members = graph.index[local.cells[:, 0] + lo[0], local.cells[:, 1] + lo[1]]
+    return local, members
+
+
+def _direction(graph: GridGraph, local: GridGraph, members: NDArray[np.int64]) -> NDArray[np.int64]:
+    """Direction (index of ``MOVES``) from the first to the second cell of each local edge."""
+    delta = local.cells[local.edges[:, 1]] - local.cells[local.edges[:, 0]]
+    return np.where(delta[:, 0] == 1, 0, 1)  # u < v in row-major order: north or east
+
+
+@njit(cache=True)
+def greedy_walk(neighbor: NDArray[np.int64], start: int, goal: int) -> NDArray[np.int64]:
+    """Warnsdorff walk with breadth-first jumps to the nearest unvisited cell (step 1 above)."""
+    n = neighbor.shape[0]
+    visited = np.zeros(n, dtype=np.bool_)
+    open_around = np.zeros(n, dtype=np.int64)  # unvisited neighbours of each cell
+    for u in range(n):
+        for k in range(4):
+            if neighbor[u, k] >= 0:
+                open_around[u] += 1
+    walk = np.empty(4 * n + 8, dtype=np.int64)
+    length = 0
+    parent = np.full(n, -1, dtype=np.int64)
+    stamp = np.zeros(n, dtype=np.int64)
+    queue = np.empty(n, dtype=np.int64)
+    route = np.empty(n, dtype=np.int64)
+    current = start
+    remaining = n
+    rounds = 0
+    while True:
+        if not visited[current]:
+            visited[current] = True
+            remaining -= 1
+            for k in range(4):
+                w = neighbor[current, k]
+                if w >= 0:
+                    open_around[w] -= 1
+        if length == walk.shape[0]:
+            grown = np.empty(2 * walk.shape[0], dtype=np.int64)
+            grown[:length] = walk
+            walk = grown
+        walk[length] = current
+        length += 1
+        if remaining == 0:
+            break
+        best, best_key = -1, 1 << 30
+        for k in range(4):
+            v = neighbor[current, k]
+            if v >= 0 and not visited[v]:
+                key = open_around[v] + (8 if v == goal else 0)
+                if key < best_key:
+                    best, best_key = v, key
+        if best >= 0:
+            current = best
+            continue
+        # breadth-first search for the nearest unvisited cell, then walk there
+        rounds += 1
+        steps = _bfs_route(neighbor, current, visited, -1, parent, stamp, rounds, queue, route)
+        for i in range(steps - 1):
+            if length == walk.shape[0]:
+                grown = np.empty(2 * walk.shape[0], dtype=np.int64)
+                grown[:length] = walk
+                walk = grown
+            walk[length] = route[i]
+            length += 1
+        current = route[steps - 1]
+    if current != goal:
+        rounds += 1
+        steps = _bfs_route(neighbor, current, visited, goal, parent, stamp, rounds, queue, route)
+        out = np.empty(length + steps, dtype=np.int64)
+        out[:length] = walk[:length]
+        out[length:] = route[:steps]
+        return out
+    return walk[:length].copy()
+
+
+@njit(cache=True)
+def _bfs_route(neighbor: NDArray[np.int64], source: int, visited: NDArray[np.bool_], target: int,
+               parent: NDArray[np.int64], stamp: NDArray[np.int64], mark: int,
+               queue: NDArray[np.int64], route: NDArray[np.int64]) -> int:
+    """Cells after ``source`` up to ``target`` (or, when ``target`` < 0, the nearest unvisited
+    cell) on a shortest path, written into ``route``; returns their number."""
+    head, tail = 0, 1
+    queue[0] = source
+    stamp[source] = mark
+    found = -1
+    while head < tail and found < 0:
+        u = queue[head]
+        head += 1
+        for k in range(4):
+            v = neighbor[u, k]
+            if v >= 0 and stamp[v] != mark:
+                stamp[v] = mark
+                parent[v] = u
+                if v == target or (target < 0 and not visited[v]):
+                    found = v
+                    break
+                queue[tail] = v
+                tail += 1
+    steps = 0
+    v = found
+    while v != source:
+        route[steps] = v
+        steps += 1
+        v = parent[v]
+    route[:steps] = route[:steps][::-1].copy()
+    return steps
