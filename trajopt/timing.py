@@ -29,7 +29,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from trajopt._checks import positive
-from trajopt.errors import InfeasibleError, InvalidLimitsError
+from trajopt.errors import InfeasibleError, InvalidLimitsError, InvalidWaypointsError
 from trajopt.path import Path
 from trajopt.robot_model import Limits
 from trajopt.trajectory import Spin, Trajectory
@@ -97,6 +97,11 @@ def time_parametrize(
     >>> round(traj.duration, 2)
     10.2
     """
+    if not isinstance(path, Path):
+        raise InvalidWaypointsError(
+            f"path must be a trajopt.Path (e.g. thesis_spline(...).path()), got "
+            f"{type(path).__name__}"
+        )
     limits = Limits() if limits is None else limits
     if not isinstance(limits, Limits):
         raise InvalidLimitsError(f"limits must be a trajopt.Limits, got {type(limits).__name__}")

@@ -69,6 +69,12 @@ def test_limits_must_be_limits():
         trajopt.time_parametrize(path, {"wheel_speed": 1.0})
 
 
+def test_path_must_be_a_path():
+    spline = trajopt.thesis_spline([[0, 0], [1, 0]])
+    with pytest.raises(trajopt.InvalidWaypointsError, match="trajopt.Path .* ThesisSpline"):
+        trajopt.time_parametrize(spline)
+
+
 def test_trajectory_times_must_increase():
     with pytest.raises(trajopt.InvalidWaypointsError, match="strictly increasing from 0"):
         trajopt.Trajectory([0, 1, 1], [0, 1, 2], [0] * 3, [0] * 3, [0] * 3, [0] * 3)
