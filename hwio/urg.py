@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from hwio.errors import DeviceTimeoutError, ProtocolError
+from hwio.errors import DeviceTimeoutError, HwioError, ProtocolError
 from hwio.scip import (
     decode_block,
     decode_value,
@@ -38,6 +38,8 @@ from hwio.serialport import SerialLike, open_port
 
 log = logging.getLogger(__name__)
 
+BIT_RATES = (19200, 38400, 115200, 250000, 500000, 750000)
+"""Bit rates SS accepts."""
 ENCODINGS = {"D": 3, "S": 2}
 """Scan encodings: 'D' three characters (18 bits), 'S' two characters (12 bits, at most 4095 mm)."""
 
@@ -236,8 +238,13 @@ class URG:
         self._buf = bytearray()
         self._port.write(b"SCIP2.0\n")
         self._drain(0.1)  # the reply of a sensor already in SCIP 2.0 is not documented: ignore it
-        self.params = self.parameters()
-        """The sensor's PP record, read on connection."""
+        try:
+            self.params = self.parameters()
+            """The sensor's PP record, read on connection."""
+        except HwioError:
+            if isinstance(port, str):  # we opened it, so we close it
+                self._port.close()
+            raise
 
     # --- information -----------------------------------------------------------------------------
     def parameters(self) -> SensorParameters:
@@ -278,6 +285,13 @@ class URG:
     def reset(self) -> None:
         """RS: reset the sensor's settings and switch the laser off."""
         self._simple("RS")
+
+    def set_bit_rate(self, bps: int) -> None:
+        """SS: change the serial bit rate (RS-232 models; USB ignores it). Reopen the port at the
+        new rate afterwards."""
+        if bps not in BIT_RATES:
+            raise ValueError(f"bps must be one of {BIT_RATES}, got {bps}")
+        self._simple(f"SS{bps:06d}", ok=("00", "03"))  # 03: already at that rate
 
     # --- scans -----------------------------------------------------------------------------------
     def scan(
@@ -390,7 +404,13 @@ class URG:
     def _ask(self, command: str) -> bytes:
         self._buf.clear()
         self._port.write(command.encode("ascii") + b"\n")
-        return self._read_reply()
+        echo = command.encode("ascii") + b"\n"
+        while True:
+            reply = self._read_reply()
+            if reply.startswith(echo):
+                return reply
+            # a late reply to an earlier command (the SCIP2.0 switch, a scan before QT): skip it
+            log.debug("skipping a reply to another command: %r", reply[:20])
 
     def _read_reply(self) -> bytes:
         deadline = time.monotonic() + self._timeout_s

@@ -206,6 +206,8 @@ class FakeURG(FakeDevice):
             return self._gd(command)
         if name in ("MD", "MS") and len(command) == 15:
             return self._md(command)
+        if name == "SS" and len(command) == 8:
+            return ("00" if command[2:].isdigit() else "01"), b"\n"
         return "0E", b"\n"
 
     def _vv(self) -> tuple[str, bytes]:

@@ -30,7 +30,7 @@ def test_speeds_odometry_and_watchdog_end_to_end(transport: str) -> None:
         later = board.wait_odometry(timeout_s=1.0)
         assert later.t_ms > first.t_ms
         assert later.left_steps > first.left_steps and later.right_steps < first.right_steps
-        time.sleep(0.6)  # no command for longer than the watchdog
+        time.sleep(0.8)  # no command for longer than the watchdog (0.5 s), with margin
         assert fake.watchdog_stopped and (fake.left_sps, fake.right_sps) == (0, 0)
         assert board.heartbeat().seq == 2
         assert board.lost_frames == 0 and board.bad_frames == 0

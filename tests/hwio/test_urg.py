@@ -72,6 +72,14 @@ def test_continuous_scans_stop_cleanly(rig: tuple[FakeURG, URG]) -> None:
     assert urg.scan().codes.size == 682  # the link is in step after the streams
 
 
+def test_bit_rate_change(rig: tuple[FakeURG, URG]) -> None:
+    fake, urg = rig
+    urg.set_bit_rate(115200)
+    assert fake.received[-1] == "SS115200"
+    with pytest.raises(ValueError, match="bps must be one of"):
+        urg.set_bit_rate(9600)
+
+
 def test_laser_off_gives_status_10(rig: tuple[FakeURG, URG]) -> None:
     _, urg = rig
     urg.reset()
