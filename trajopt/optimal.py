@@ -27,7 +27,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from trajopt._checks import as_waypoints, positive
-from trajopt.corridor import GridLike, segment_boxes
+from trajopt.corridor import GridLike, on_free_cells, segment_boxes
 from trajopt.errors import InfeasibleError, InvalidLimitsError
 from trajopt.robot_model import Limits, body_velocity
 from trajopt.spline import thesis_spline
@@ -36,6 +36,7 @@ from trajopt.trajectory import Trajectory
 
 FloatArray = NDArray[np.float64]
 _SUBSTEPS = 8
+_LIMIT_TOL = 1e-6
 logger = logging.getLogger(__name__)
 
 
@@ -91,6 +92,7 @@ def optimal_trajectory(
     start_heading: float | None = None,
     panels: int = 2,
     max_iter: int = 500,
+    time_limit: float | None = None,
 ) -> OptimalResult:
     """Minimum-time trajectory through ``waypoints`` (each within ``tolerance``, in order).
 
@@ -117,11 +119,17 @@ def optimal_trajectory(
         Simpson panels per interval for the position integral in the NLP.
     max_iter : int
         IPOPT iteration limit.
+    time_limit : float, optional
+        IPOPT wall-time limit (s). On either limit the last iterate is returned if, integrated,
+        it meets every constraint (``status`` then names the limit); otherwise the spline warm
+        start, which always does, with ``status`` ``"fallback-spline (<IPOPT status>)"``.
 
     Raises
     ------
     InfeasibleError
-        If IPOPT ends without a solution that meets the constraints.
+        If IPOPT converges but its controls, integrated, break a constraint (a waypoint missed,
+        a limit exceeded by more than 1e-6, a free cell left, not ending at rest): the
+        discretisation is too coarse.
 
     Examples
     --------
@@ -137,6 +145,8 @@ def optimal_trajectory(
         raise InvalidLimitsError(f"limits must be a trajopt.Limits, got {type(limits).__name__}")
     tolerance = positive(tolerance, "tolerance")
     jerk_weight = positive(jerk_weight, "jerk_weight", allow_zero=True)
+    if time_limit is not None:
+        time_limit = positive(time_limit, "time_limit")
     if not (isinstance(intervals_per_segment, int) and intervals_per_segment >= 1):
         raise InvalidLimitsError(
             f"intervals_per_segment must be an int >= 1, got {intervals_per_segment!r}"
@@ -188,48 +198,87 @@ def optimal_trajectory(
         cost += jerk_weight * ca.sumsqr(U[:, 1:] - U[:, :-1])
     opti.minimize(cost)
     _warm_start(opti, X, U, dt, warm, n)
-    opti.solver(
-        "ipopt",
-        {"expand": True, "print_time": False},
-        {"print_level": 0, "sb": "yes", "max_iter": max_iter, "tol": 1e-8,
-         "constr_viol_tol": 1e-9, "mu_strategy": "adaptive"},
-    )
+    ipopt = {"print_level": 0, "sb": "yes", "max_iter": max_iter, "tol": 1e-8,
+             "constr_viol_tol": 1e-9, "mu_strategy": "adaptive"}
+    if time_limit is not None:
+        ipopt["max_wall_time"] = time_limit
+    opti.solver("ipopt", {"expand": True, "print_time": False}, ipopt)
     try:
-        sol = opti.solve()
-    except RuntimeError as exc:
-        stats = opti.stats()
-        raise InfeasibleError(
-            f"optimal_trajectory: IPOPT ended with {stats.get('return_status')!r} after "
-            f"{stats.get('iter_count')} iterations"
-        ) from exc
-    stats = sol.stats()
-    states = np.asarray(sol.value(X)).T
-    controls = np.asarray(sol.value(U)).reshape(2, total).T
-    dts = np.asarray(sol.value(dt)).ravel()
-    elapsed = time.perf_counter() - t0
-    logger.debug("optimal_trajectory: %s in %d iterations, %.3f s", stats["return_status"],
-                 stats["iter_count"], elapsed)
+        values = opti.solve().value
+    except RuntimeError:  # not converged: keep the last iterate if it passes every check
+        values = opti.debug.value
+    stats = opti.stats()
+    states = np.asarray(values(X)).T
+    controls = np.asarray(values(U)).reshape(2, total).T
+    dts = np.asarray(values(dt)).ravel()
     t_fine, fine = integrate_controls(states[0], controls, dts, b, substeps=_SUBSTEPS)
+    problems = _violations(fine, controls, dts, p, n * _SUBSTEPS, tolerance, limits, grid)
+    status = str(stats["return_status"])
+    elapsed = time.perf_counter() - t0
+    logger.debug("optimal_trajectory: %s in %d iterations, %.3f s", status,
+                 stats["iter_count"], elapsed)
+    if problems and stats["success"]:
+        raise InfeasibleError(
+            f"optimal_trajectory: IPOPT converged but its controls, integrated, break: "
+            f"{'; '.join(problems)}; raise intervals_per_segment or panels"
+        )
+    if problems:  # anytime: the spline warm start is feasible, so it is the best so far
+        logger.warning("optimal_trajectory: %s with an infeasible iterate; returning the spline",
+                       status)
+        return _fallback(warm, f"fallback-spline ({status})", int(stats["iter_count"]), elapsed)
     v, w = body_velocity(fine[:, 3], fine[:, 4], b)
     driven = Trajectory(t_fine, fine[:, 0], fine[:, 1], fine[:, 2], v, w, track_width=b,
                         waypoint_times=t_fine[:: n * _SUBSTEPS])
-    miss = np.hypot(*(fine[:: n * _SUBSTEPS, :2] - p).T)
-    if miss.max() > tolerance:
-        raise InfeasibleError(
-            f"optimal_trajectory: integrated controls pass waypoint {int(miss.argmax())} at "
-            f"{miss.max():.4f} m, beyond tolerance {tolerance} m; raise intervals_per_segment "
-            "or panels"
-        )
     return OptimalResult(
         trajectory=driven,
         states=states,
         controls=controls,
         dt=dts,
-        status=str(stats["return_status"]),
+        status=status,
         iterations=int(stats["iter_count"]),
         solve_time_s=elapsed,
         warm_start=warm,
     )
+
+
+def _fallback(warm: Trajectory, status: str, iterations: int, elapsed: float) -> OptimalResult:
+    """The warm start as a result: its knots as states, its wheel accelerations as controls."""
+    k = warm.knots
+    left, right = warm.wheel_speeds()
+    accel_l, accel_r = warm.wheel_accelerations()
+    return OptimalResult(
+        trajectory=warm,
+        states=np.column_stack([k.x, k.y, np.unwrap(k.theta), left, right]),
+        controls=np.column_stack([accel_l, accel_r]),
+        dt=np.diff(k.t),
+        status=status,
+        iterations=iterations,
+        solve_time_s=elapsed,
+        warm_start=warm,
+    )
+
+
+def _violations(fine, controls, dts, waypoints, stride, tolerance, limits, grid) -> list[str]:
+    """Every constraint the integrated controls break (empty when all hold to 1e-6)."""
+    found = []
+    miss = np.hypot(*(fine[::stride, :2] - waypoints).T)
+    if miss.max() > tolerance:
+        found.append(f"waypoint {int(miss.argmax())} passed at {miss.max():.4f} m > "
+                     f"tolerance {tolerance} m")
+    if np.abs(fine[:, 3:]).max() > limits.wheel_speed + _LIMIT_TOL:
+        found.append(f"wheel speed {np.abs(fine[:, 3:]).max():.6f} > {limits.wheel_speed}")
+    if np.abs(controls).max() > limits.wheel_accel + _LIMIT_TOL:
+        found.append(f"wheel acceleration {np.abs(controls).max():.6f} > {limits.wheel_accel}")
+    v, w = body_velocity(fine[:, 3], fine[:, 4], limits.track_width)
+    if np.abs(v).max() > limits.v_max + _LIMIT_TOL or np.abs(w).max() > limits.w_max + _LIMIT_TOL:
+        found.append("|v| or |w| cap")
+    if np.any(dts <= 0):
+        found.append("non-positive interval length")
+    if np.abs(fine[-1, 3:]).max() > _LIMIT_TOL:
+        found.append("does not end at rest")
+    if grid is not None and not np.all(on_free_cells(grid, fine[:, :2])):
+        found.append("leaves the free cells")
+    return found
 
 
 def _warm_start(opti, X, U, dt_var, warm: Trajectory, n: int) -> None:

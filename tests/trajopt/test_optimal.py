@@ -126,3 +126,19 @@ def test_integrate_controls_matches_scipy():
 def test_bad_arguments(kwargs, match):
     with pytest.raises(trajopt.InvalidLimitsError, match=match):
         optimal_trajectory([[0, 0], [1, 0]], **kwargs)
+
+
+def test_iteration_limit_falls_back_to_the_feasible_spline(room_8x8):
+    grid, tour = room_8x8
+    res = optimal_trajectory(tour[:12], 0.05, grid=grid, max_iter=2)
+    assert res.status == "fallback-spline (Maximum_Iterations_Exceeded)"
+    assert res.trajectory is res.warm_start
+    left, right = res.trajectory.wheel_speeds()
+    assert max(np.abs(left).max(), np.abs(right).max()) <= trajopt.Limits().wheel_speed + TOL
+    k = res.trajectory.knots
+    assert np.all(trajopt.on_free_cells(grid, np.column_stack([k.x, k.y])))
+
+
+def test_bad_time_limit():
+    with pytest.raises(trajopt.InvalidLimitsError, match="time_limit must be finite and > 0"):
+        optimal_trajectory([[0, 0], [1, 0]], time_limit=-1.0)
