@@ -26,7 +26,7 @@ from hwio.pozyx import THESIS_ANCHORS, Anchor, Pozyx, PozyxError
 from hwio.robot import AnchorRange, OdometryReading, Robot, UwbFix
 from hwio.sim import SimRobot  # noqa: E402,F401 - the simulated robot, beside the drivers
 from hwio.udp import AppLink, RobotLink, RobotState, WheelCommand
-from hwio.urg import URG, Scan, SensorParameters
+from hwio.urg import URG, Scan, ScanStream, SensorParameters
 
 __all__ = [
     "THESIS_ANCHORS",
@@ -48,6 +48,7 @@ __all__ = [
     "RobotLink",
     "RobotState",
     "Scan",
+    "ScanStream",
     "SensorParameters",
     "SimRobot",
     "URG",
