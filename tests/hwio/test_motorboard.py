@@ -10,7 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from hwio import MotorBoard
-from hwio.errors import DeviceTimeoutError, ProtocolError
+from hwio.errors import DeviceStatusError, DeviceTimeoutError, ProtocolError
 from hwio.fakes import FakeMotorBoard
 from hwio.framing import Frame, encode_frame
 from hwio.motorboard import Ack, AckStatus, MsgType, Odometry, parse_message, speed_payload
@@ -41,6 +41,22 @@ def test_lost_ack_is_resent_with_the_same_sequence_number() -> None:
         assert board.set_speeds(10, 10).seq == 1
         sent = [f.seq for f in fake.commands if f.msg_type == MsgType.SET_SPEED]
         assert len(sent) >= 2 and set(sent) == {1}  # resent, same number: the board sees a repeat
+
+
+class RefusingBoard(FakeMotorBoard):
+    """A board whose firmware has a lower speed limit than the host assumes."""
+
+    def _apply(self, frame: Frame, now: int) -> AckStatus:
+        return AckStatus.OUT_OF_RANGE if frame.msg_type == MsgType.SET_SPEED else AckStatus.OK
+
+
+def test_refused_command_raises_device_status_error() -> None:
+    with RefusingBoard() as fake, MotorBoard(fake.url, ack_timeout_s=0.5) as board:
+        with pytest.raises(
+            DeviceStatusError, match="'SET_SPEED' failed with status 'OUT_OF_RANGE'"
+        ):
+            board.set_speeds(100, 100)
+        assert board.heartbeat().status == AckStatus.OK
 
 
 def test_silent_board_times_out() -> None:
