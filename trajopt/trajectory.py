@@ -177,6 +177,9 @@ class Trajectory:
     def sample_arc_length(self, ds: float) -> TrajectoryPoint:
         """States at every ``ds`` metres driven (turns in place add no distance).
 
+        Distance is interpolated linearly in time between knots, so with knots a few mm apart the
+        spacing is ``ds`` to within a fraction of a percent.
+
         Examples
         --------
         >>> traj = Trajectory([0, 1], [0, 0.1], [0, 0], [0, 0], [0.1, 0.1], [0, 0])
