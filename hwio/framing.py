@@ -122,6 +122,11 @@ def encode_frame(seq: int, msg_type: int, payload: bytes = b"") -> bytes:
     ------
     ProtocolError
         When ``seq`` or ``msg_type`` is not a byte or the payload exceeds :data:`MAX_PAYLOAD`.
+
+    Examples
+    --------
+    >>> encode_frame(7, 0x01, bytes.fromhex("1000f0ff")).hex()
+    '050407011005f0ff8e4400'
     """
     for name, value in (("seq", seq), ("msg_type", msg_type)):
         if not 0 <= value <= 255:
@@ -141,6 +146,11 @@ def decode_frame(encoded: bytes) -> Frame:
         When the frame is too short or long or its length byte disagrees with its size.
     ChecksumError
         When the CRC does not match.
+
+    Examples
+    --------
+    >>> decode_frame(bytes.fromhex("050407011005f0ff8e44"))
+    Frame(seq=7, msg_type=1, payload=b'\\x10\\x00\\xf0\\xff')
     """
     if len(encoded) > MAX_ENCODED:
         raise ProtocolError(

@@ -157,7 +157,13 @@ def parse_message(frame: Frame) -> Message:
 
 
 def speed_payload(left_sps: int, right_sps: int) -> bytes:
-    """Payload of SET_SPEED; raises :class:`ProtocolError` outside +-:data:`MAX_STEPS_PER_S`."""
+    """Payload of SET_SPEED; raises :class:`ProtocolError` outside +-:data:`MAX_STEPS_PER_S`.
+
+    Examples
+    --------
+    >>> speed_payload(16, -16).hex()
+    '1000f0ff'
+    """
     for name, value in (("left_sps", left_sps), ("right_sps", right_sps)):
         if not -MAX_STEPS_PER_S <= value <= MAX_STEPS_PER_S:
             raise ProtocolError(f"{name} must be within +-{MAX_STEPS_PER_S} steps/s, got {value}")

@@ -9,7 +9,7 @@ Example
 -------
 >>> from hwio.fakes import FakePozyx
 >>> with FakePozyx(position_m=(1.0, 2.0, 0.0)) as fake:
-...     tag = Pozyx(fake.url, suppress_warnings=True)
+...     tag = Pozyx(fake.url, suppress_warnings=True, timeout_s=1.0)
 ...     fix = tag.position()
 >>> (fix.x, fix.y)
 (1.0, 2.0)

@@ -91,7 +91,7 @@ def check_char(line: bytes) -> int:
 
 
 def line_is_valid(line: bytes) -> bool:
-    """True when the last byte of ``line`` is its check character.
+    """True when the last byte of ``line`` is its check character (``line_is_valid(b"00P")``).
 
     ``KEY:value;X`` lines are accepted with the sum taken either up to the ``;`` (the documented
     form) or over the whole line before the check character (what some firmware sends).
@@ -105,7 +105,7 @@ def line_is_valid(line: bytes) -> bool:
 
 
 def with_check(line: bytes) -> bytes:
-    """``line`` followed by its check character (the form of data and status lines)."""
+    """``line`` followed by its check character: ``with_check(b"99") == b"99b"``."""
     return line + bytes((check_char(line),))
 
 
@@ -125,7 +125,13 @@ def encode_value(value: int, chars: int) -> bytes:
 
 
 def encode_values(values: np.ndarray, chars: int) -> bytes:
-    """Vectorised :func:`encode_value` of an integer array."""
+    """Vectorised :func:`encode_value` of an integer array.
+
+    Examples
+    --------
+    >>> encode_values(np.array([1234, 5432]), 3)
+    b'0CB1Dh'
+    """
     v = np.asarray(values, dtype=np.int64)
     if v.size and (v.min() < 0 or v.max() >= 1 << (6 * chars)):
         raise ProtocolError(f"values must be in 0..{(1 << 6 * chars) - 1} for {chars} chars")
@@ -171,7 +177,13 @@ def decode_values(data: bytes | np.ndarray, chars: int) -> np.ndarray:
 
 
 def encode_block(payload: bytes) -> bytes:
-    """Split ``payload`` into data lines of 64 characters, each with its check character and LF."""
+    """Split ``payload`` into data lines of 64 characters, each with its check character and LF.
+
+    Examples
+    --------
+    >>> encode_block(b"0CB1Dh00C")
+    b'0CB1Dh00Ce\\n'
+    """
     lines = [payload[i : i + LINE_PAYLOAD] for i in range(0, len(payload), LINE_PAYLOAD)]
     return b"".join(with_check(line) + b"\n" for line in lines)
 
@@ -185,6 +197,11 @@ def decode_block(block: bytes) -> np.ndarray:
         Naming the first line whose check character is wrong.
     ProtocolError
         When the block does not end in LF or holds an empty line.
+
+    Examples
+    --------
+    >>> decode_block(b"0CB1Dh00Ce\\n").tobytes()
+    b'0CB1Dh00C'
     """
     if not block:
         return np.frombuffer(block, dtype=np.uint8)
@@ -251,6 +268,11 @@ def split_reply(reply: bytes, command: str) -> tuple[str, list[bytes]]:
         When the echo does not match ``command`` or the reply is malformed.
     ChecksumError
         When the status line's check character is wrong.
+
+    Examples
+    --------
+    >>> split_reply(b"BM\\n00P\\n\\n", "BM")
+    ('00', [])
     """
     if not reply.endswith(b"\n\n"):
         raise ProtocolError(f"reply to {command!r} must end in two LFs")
@@ -276,6 +298,14 @@ def _echo_matches(echo: str, command: str) -> bool:
 
 
 def raise_for_status(command: str, status: str, ok: tuple[str, ...] = ("00",)) -> None:
-    """Raise :class:`DeviceStatusError` with the documented meaning unless ``status`` is ok."""
+    """Raise :class:`DeviceStatusError` with the documented meaning unless ``status`` is ok.
+
+    Examples
+    --------
+    >>> raise_for_status("GD0044072500", "10")  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    hwio.errors.DeviceStatusError: 'GD0044072500' failed with status '10': laser is off: ...
+    """
     if status not in ok:
         raise DeviceStatusError(command, status, status_meaning(command, status))

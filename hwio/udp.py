@@ -160,6 +160,11 @@ def decode_packet(data: bytes) -> Packet:
         On a short datagram, wrong magic, version, type or payload size.
     ChecksumError
         When the CRC does not match.
+
+    Examples
+    --------
+    >>> decode_packet(encode_packet(5, 1.5, None))
+    Packet(msg_type=<PacketType.HEARTBEAT: 3>, seq=5, send_time=1.5, message=None)
     """
     if len(data) < _HEADER.size + _CRC.size:
         raise ProtocolError(
