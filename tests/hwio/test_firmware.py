@@ -205,3 +205,36 @@ def test_cpp_board_reports_sensor_values(harness: Harness) -> None:
     battery = next(m for m in msgs if type(m).__name__ == "Battery")
     assert (battery.voltage_mv, battery.current_ma) == (11800, -250)
     assert next(m for m in msgs if type(m).__name__ == "Geiger").counts == 42
+
+
+events = st.lists(
+    st.tuples(st.integers(1, 400), st.sampled_from(["cmd", "bad", "beat", "tick"])),
+    min_size=1,
+    max_size=25,
+)
+
+
+@FAST
+@given(events)
+def test_watchdog_model_on_both_boards(make_harness: Callable[[], Harness], script: list) -> None:
+    # any mix of valid and corrupt commands, heartbeats and idle ticks: the wheels turn exactly
+    # while the last valid SET_SPEED is less than 500 ms old
+    h = make_harness()
+    try:
+        for board in (CppBoard(h), PyBoard()):
+            now, last_valid = 0, None
+            for seq, (dt, kind) in enumerate(script, start=1):
+                now += dt
+                wire = {
+                    "cmd": speed(seq & 0xFF, 100, 100),
+                    "bad": speed(seq & 0xFF, 100, 100)[:-2] + b"\x00",
+                    "beat": encode_frame(seq & 0xFF, MsgType.HEARTBEAT),
+                    "tick": b"",
+                }[kind]
+                left, _, stopped, _ = board.step(now, wire)
+                if kind == "cmd":
+                    last_valid = now
+                running = last_valid is not None and now - last_valid < 500
+                assert (left == 100, stopped) == (running, not running)
+    finally:
+        h.close()

@@ -181,3 +181,15 @@ def test_robot_state_reaches_the_app_that_commands(link: tuple) -> None:
     time.sleep(0.02)
     state = app.poll()
     assert state is not None and (state.x, state.y) == (1.5, 2.0)
+
+
+@FAST
+@given(st.lists(st.integers(1, 60), max_size=80))
+def test_filter_accepts_a_strictly_increasing_subsequence(arrivals: list[int]) -> None:
+    # any arrival order with losses and duplicates: what passes is strictly increasing and
+    # holds every packet newer than all before it
+    f = PacketFilter()
+    accepted = [s for s in arrivals if f.accept(Packet(PacketType.HEARTBEAT, s, 0.0, None), 0.0)]
+    records = [s for i, s in enumerate(arrivals) if all(s > p for p in arrivals[:i])]
+    assert accepted == records
+    assert sum(f.dropped.values()) == len(arrivals) - len(accepted)
