@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from trajopt_tours import grid_walks, make_grid, snake_cells, to_world
+from trajopt_tours import check_limits, grid_walks, make_grid, snake_cells, to_world
 
 import trajopt
 from trajopt.qp import (
@@ -74,6 +74,10 @@ def test_route_corridor_keeps_waypoints_within_tolerance_and_over_free_cells(wal
     miss = np.hypot(*(out[problem.waypoint_index] - p).T)
     assert miss.max() <= tolerance + 1e-12
     np.testing.assert_array_equal(out[[0, -1]], p[[0, -1]])
+    # its finite-difference curvature is rough, yet the time parametrisation keeps every limit
+    limits = trajopt.Limits()
+    check_limits(trajopt.time_parametrize(trajopt.Path.from_points(out, problem.waypoint_index),
+                                          limits), limits)
 
 
 def test_smoother_reuses_its_problem(thesis_room):

@@ -6,21 +6,9 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from trajopt_tours import grid_walks, make_grid
+from trajopt_tours import free_waypoints, grid_walks, make_grid
 
 import trajopt
-
-
-@st.composite
-def free_waypoints(draw):
-    """Points anywhere in the plane, consecutive ones at least 0.05 m apart."""
-    n = draw(st.integers(2, 10))
-    pts = [np.zeros(2)]
-    for _ in range(n - 1):
-        angle = draw(st.floats(-np.pi, np.pi))
-        step = draw(st.floats(0.05, 3.0))
-        pts.append(pts[-1] + step * np.array([np.cos(angle), np.sin(angle)]))
-    return np.array(pts)
 
 
 def eq_4_22(p: np.ndarray) -> np.ndarray:

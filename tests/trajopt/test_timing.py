@@ -6,25 +6,10 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from trajopt_tours import grid_walks
+from trajopt_tours import check_limits, free_waypoints, grid_walks
 
 import trajopt
 from trajopt.timing import Dwell, time_parametrize
-
-REL = 1e-9
-
-
-def check_limits(traj: trajopt.Trajectory, limits: trajopt.Limits) -> None:
-    knots = traj.knots
-    left, right = traj.wheel_speeds()
-    assert np.all(np.abs(left) <= limits.wheel_speed * (1 + REL))
-    assert np.all(np.abs(right) <= limits.wheel_speed * (1 + REL))
-    al, ar = traj.wheel_accelerations()
-    assert np.all(np.abs(al) <= limits.wheel_accel * (1 + REL))
-    assert np.all(np.abs(ar) <= limits.wheel_accel * (1 + REL))
-    assert np.all(np.abs(knots.v) <= limits.v_max * (1 + REL))
-    assert np.all(np.abs(knots.w) <= limits.w_max * (1 + REL))
-
 
 limit_sets = st.builds(
     trajopt.Limits,
@@ -58,6 +43,14 @@ def is_subsequence(needles: np.ndarray, haystack: np.ndarray) -> bool:
         if j < len(needles) and np.array_equal(row, needles[j]):
             j += 1
     return j == len(needles)
+
+
+@settings(max_examples=30, deadline=None)
+@given(free_waypoints(), limit_sets)
+def test_sharp_turns_of_free_waypoints_keep_every_limit(p, limits):
+    traj = time_parametrize(trajopt.thesis_spline(p).path(ds=0.01), limits)
+    check_limits(traj, limits)
+    assert np.all(traj.knots.v >= 0)
 
 
 @settings(max_examples=25, deadline=None)

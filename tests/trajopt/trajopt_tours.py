@@ -48,3 +48,31 @@ def grid_walks(draw, min_size=2, max_size=12):
     dx = draw(st.floats(0.2, 2.0))
     dy = draw(st.floats(0.2, 2.0))
     return to_world(cells, dx, dy), cells, dx, dy
+
+
+@st.composite
+def free_waypoints(draw):
+    """Points anywhere in the plane, consecutive ones at least 0.05 m apart."""
+    n = draw(st.integers(2, 10))
+    pts = [np.zeros(2)]
+    for _ in range(n - 1):
+        angle = draw(st.floats(-np.pi, np.pi))
+        step = draw(st.floats(0.05, 3.0))
+        pts.append(pts[-1] + step * np.array([np.cos(angle), np.sin(angle)]))
+    return np.array(pts)
+
+
+REL = 1e-9
+
+
+def check_limits(traj, limits) -> None:
+    """Every drive limit holds at every knot and on every knot interval."""
+    knots = traj.knots
+    left, right = traj.wheel_speeds()
+    assert np.all(np.abs(left) <= limits.wheel_speed * (1 + REL))
+    assert np.all(np.abs(right) <= limits.wheel_speed * (1 + REL))
+    al, ar = traj.wheel_accelerations()
+    assert np.all(np.abs(al) <= limits.wheel_accel * (1 + REL))
+    assert np.all(np.abs(ar) <= limits.wheel_accel * (1 + REL))
+    assert np.all(np.abs(knots.v) <= limits.v_max * (1 + REL))
+    assert np.all(np.abs(knots.w) <= limits.w_max * (1 + REL))
