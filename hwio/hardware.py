@@ -65,6 +65,7 @@ class HardwareRobot(Robot):
         self.steps_per_rev = steps_per_rev
         self._command = (0, 0)
         self._sent_at = time.monotonic()
+        self._offset: float | None = None
 
     def steps_per_s(self, speed_mps: float) -> int:
         """Wheel surface speed in m/s as the nearest stepper rate in steps/s."""
@@ -80,9 +81,10 @@ class HardwareRobot(Robot):
         self._send()
 
     def read_odometry(self) -> OdometryReading:
+        """The newest step counts, time-stamped on :meth:`time`'s clock (not the board's)."""
         self.board.poll()
         odo = self.board.odometry or self.board.wait_odometry()
-        return OdometryReading(odo.t_ms / 1000.0, odo.left_steps, odo.right_steps)
+        return OdometryReading(self._host_time(odo.t_ms), odo.left_steps, odo.right_steps)
 
     def read_uwb(self) -> UwbFix | None:
         if self.tag is None:
@@ -122,6 +124,15 @@ class HardwareRobot(Robot):
         except DeviceTimeoutError as err:
             log.warning("could not stop the wheels: %s", err)
         self.board.close()
+
+    def _host_time(self, board_ms: int) -> float:
+        # offset = host time - board time, kept at its smallest (the least delayed report); a jump
+        # up by more than a second means the board restarted its clock
+        board_s = board_ms / 1000.0
+        candidate = time.monotonic() - board_s
+        if self._offset is None or candidate < self._offset or candidate > self._offset + 1.0:
+            self._offset = candidate
+        return board_s + self._offset
 
     def _send(self) -> None:
         self.board.set_speeds(*self._command)

@@ -27,6 +27,7 @@ def test_robot_interface_end_to_end() -> None:
             assert not board_fake.watchdog_stopped
             odo = robot.read_odometry()
             assert odo.t_s > start.t_s and odo.left_steps - start.left_steps >= 15
+            assert robot.time() - 0.5 < odo.t_s <= robot.time()  # on the robot's clock
             assert odo.right_steps < start.right_steps
             fix = robot.read_uwb()
             assert fix is not None and (fix.x, fix.y) == (0.67, 0.67)
