@@ -247,6 +247,7 @@ def thesis_spline(
 
 
 def _build(p: FloatArray, h_in: FloatArray, h_out: FloatArray, spacing: float) -> ThesisSpline:
+    """Hermite segments through ``p`` with the given headings, and their k_s samples."""
     coefficients = _hermite(p, h_out, h_in)
     chord = np.hypot(*np.diff(p, axis=0).T)
     k_s = np.maximum(1, np.round(chord / spacing)).astype(np.int64)
