@@ -22,6 +22,7 @@ import logging
 import math
 import time
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -198,7 +199,7 @@ def optimal_trajectory(
         cost += jerk_weight * ca.sumsqr(U[:, 1:] - U[:, :-1])
     opti.minimize(cost)
     _warm_start(opti, X, U, dt, warm, n)
-    ipopt = {"print_level": 0, "sb": "yes", "max_iter": max_iter, "tol": 1e-8,
+    ipopt: dict[str, Any] = {"print_level": 0, "sb": "yes", "max_iter": max_iter, "tol": 1e-8,
              "constr_viol_tol": 1e-9, "mu_strategy": "adaptive"}
     if time_limit is not None:
         ipopt["max_wall_time"] = time_limit
