@@ -27,7 +27,7 @@ from covplan.errors import (
 from covplan.grid import Grid
 from covplan.instances import instance_info, instances, load_instance
 from covplan.problem import CoverageProblem, CoverageResult, Status, validate_path
-from covplan.solvers import exact, genetic, heuristic, lns  # noqa: F401 - importing registers the methods
+from covplan.solvers import auto, exact, genetic, heuristic, lns  # noqa: F401 - importing registers the methods
 from covplan.solvers.registry import methods, register, solve
 
 logging.getLogger(__name__).addHandler(logging.NullHandler())

@@ -20,7 +20,7 @@ import numpy as np
 from covplan.bounds import forced_visits, lower_bound
 from covplan.errors import CovplanError
 from covplan.multigraph import components, connect, euler_walk, multiplicity, patch
-from covplan.problem import CoverageProblem
+from covplan.problem import CoverageProblem, validate_path
 from covplan.solvers.heuristic import solve_heuristic
 from covplan.solvers.mip import CoverMIP, component_sets, cut_need, small_sets
 from covplan.solvers.registry import SolverOutput, register
@@ -28,14 +28,24 @@ from covplan.solvers.registry import SolverOutput, register
 
 @register("exact")
 def solve_exact(problem: CoverageProblem, *, time_limit: float, rng: np.random.Generator,
-                **options: Any) -> SolverOutput:
-    """Prove the optimum, or return the best walk found and a proven bound on the time limit."""
+                initial_path: Any = None, known_bound: int = 0, **options: Any) -> SolverOutput:
+    """Prove the optimum, or return the best walk found and a proven bound on the time limit.
+
+    Options: ``initial_path`` (a valid walk as (row, col) cells, used as the first incumbent when
+    shorter than the thesis heuristic's) and ``known_bound`` (a proven bound already known).
+    """
     if options:
-        raise CovplanError(f"method 'exact' takes no options, got {sorted(options)}")
+        raise CovplanError(f"method 'exact' takes only initial_path and known_bound, got "
+                           f"{sorted(options)}")
     deadline = time.perf_counter() + time_limit
     graph, s, g = problem.graph, problem.start_index, problem.goal_index
     best = np.asarray(solve_heuristic(problem, time_limit=time_limit, rng=rng).path)
-    bound = lower_bound(problem)
+    if initial_path is not None:
+        validate_path(problem, initial_path)
+        cells = np.asarray(initial_path)
+        if len(cells) < len(best):
+            best = graph.index[cells[:, 0], cells[:, 1]]
+    bound = max(lower_bound(problem), int(known_bound))
     history = [(0.0, len(best))]
     if len(best) == bound or len(graph.edges) == 0:
         return SolverOutput(path=best, lower_bound=bound, proven_optimal=True, history=history)

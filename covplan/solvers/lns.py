@@ -33,7 +33,7 @@ from covplan.solvers.mip import CoverMIP, component_sets, cut_need, small_sets
 from covplan.solvers.registry import SolverOutput, register
 from covplan.solvers.relaxation import relaxation
 
-WINDOW_CELLS = 10
+WINDOW_CELLS = 6
 WINDOW_TIME_S = 0.5
 MAX_CUT_ROUNDS = 6
 
@@ -43,7 +43,7 @@ def solve_lns(problem: CoverageProblem, *, time_limit: float, rng: np.random.Gen
               window: int = WINDOW_CELLS, **options: Any) -> SolverOutput:
     """Greedy walk, then windowed exact re-optimisation until no window improves or time is up.
 
-    Options: ``window`` (side of the square window in cells, default 10).
+    Options: ``window`` (side of the square window in cells, default 6).
     """
     if options:
         raise CovplanError(f"method 'lns' takes only the option 'window', got {sorted(options)}")

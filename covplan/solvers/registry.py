@@ -66,7 +66,7 @@ def methods() -> list[str]:
     return sorted(_REGISTRY)
 
 
-def solve(problem: CoverageProblem, method: str = "exact", time_limit: float = 10.0,
+def solve(problem: CoverageProblem, method: str = "auto", time_limit: float = 10.0,
           seed: Seed = None, **options: Any) -> CoverageResult:
     """Plan a cover walk of ``problem`` with a registered method.
 
@@ -74,7 +74,9 @@ def solve(problem: CoverageProblem, method: str = "exact", time_limit: float = 1
     ----------
     problem : CoverageProblem
     method : str
-        One of :func:`methods`: ``"heuristic"`` (thesis 4.2.3), ``"exact"`` (proven optimum), ...
+        One of :func:`methods`: ``"auto"`` (the default: proven optimum where it fits in the
+        time limit, else the best near-optimal walk with a proven bound), ``"exact"``,
+        ``"lns"`` (large grids), ``"heuristic"`` and ``"genetic"`` (the thesis algorithms).
     time_limit : float
         Seconds; anytime methods return their best walk when it runs out (status TIME_LIMIT).
     seed : int, numpy Generator or None
