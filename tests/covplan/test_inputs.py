@@ -144,7 +144,7 @@ def test_bad_time_limit(limit: object) -> None:
 
 
 def test_unknown_option() -> None:
-    with pytest.raises(covplan.CovplanError, match=r"takes no options"):
+    with pytest.raises(covplan.CovplanError, match=r"takes (no options|only initial_path)"):
         covplan.solve(PROBLEM, method="exact", colour="red")
 
 

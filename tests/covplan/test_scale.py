@@ -1,0 +1,111 @@
+"""Large-grid methods, the LP bound and the default method: validity, bounds, time limits."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import covplan
+from covplan.generators import random_problem, room_problem
+from covplan.solvers.lns import greedy_walk, rounded_relaxation
+from covplan.solvers.relaxation import relaxation
+from tests.covplan.conftest import problems
+
+
+@st.composite
+def large_problems(draw: st.DrawFn) -> covplan.CoverageProblem:
+    side = draw(st.integers(2, 40))
+    density = draw(st.sampled_from([0.0, 0.1, 0.15, 0.3]))
+    return random_problem(side, draw(st.integers(2, 40)), density, seed=draw(st.integers(0, 999)))
+
+
+@settings(max_examples=15, deadline=None)
+@given(large_problems(), st.sampled_from(["lns", "auto"]))
+def test_large_grid_methods_give_valid_walks_above_the_bound(
+        problem: covplan.CoverageProblem, method: str) -> None:
+    result = covplan.solve(problem, method=method, time_limit=1.0, seed=0)
+    covplan.validate_path(problem, result.path)
+    assert result.lower_bound >= covplan.lower_bound(problem)
+    assert result.cost >= result.lower_bound
+
+
+@settings(max_examples=40, deadline=None)
+@given(problems(max_side=7))
+def test_lp_bound_lies_between_the_combinatorial_bound_and_the_optimum(
+        problem: covplan.CoverageProblem) -> None:
+    optimum = covplan.solve(problem, method="exact").cost
+    assert covplan.lower_bound(problem) <= covplan.lower_bound(problem, lp=True) <= optimum
+
+
+@settings(max_examples=40, deadline=None)
+@given(problems(max_side=7))
+def test_lns_and_auto_are_never_below_the_exact_optimum(problem: covplan.CoverageProblem) -> None:
+    optimum = covplan.solve(problem, method="exact").cost
+    for method in ("lns", "auto"):
+        assert covplan.solve(problem, method=method, seed=3).cost >= optimum
+
+
+@settings(max_examples=20, deadline=None)
+@given(large_problems())
+def test_greedy_and_rounded_relaxation_are_cover_walks(problem: covplan.CoverageProblem) -> None:
+    graph = problem.graph
+    walk = greedy_walk(graph.neighbor, problem.start_index, problem.goal_index)
+    covplan.validate_path(problem, graph.cells[walk])
+    _, x_lp = relaxation(problem, time_limit=5.0)
+    assert x_lp is not None
+    x = rounded_relaxation(problem, x_lp)
+    walk = covplan.multigraph.euler_walk(graph, x, problem.start_index)
+    covplan.validate_path(problem, graph.cells[walk])
+
+
+def test_relaxation_bound_is_stronger_on_a_random_grid() -> None:
+    problem = random_problem(24, 24, 0.15, seed=0)
+    assert covplan.lower_bound(problem, lp=True) > covplan.lower_bound(problem)
+
+
+@pytest.mark.parametrize("method", ["lns", "auto", "exact"])
+def test_time_limit_is_honoured_with_a_valid_walk(method: str) -> None:
+    problem = random_problem(40, 40, 0.15, seed=7)
+    covplan.solve(covplan.load_instance("thesis-5x5"), method=method)  # compile numba first
+    t0 = time.perf_counter()
+    result = covplan.solve(problem, method=method, time_limit=0.5, seed=0)
+    elapsed = time.perf_counter() - t0
+    covplan.validate_path(problem, result.path)
+    assert elapsed < 0.5 + 1.5  # the margin covers building models and the final walk
+    assert result.status in (covplan.Status.TIME_LIMIT, covplan.Status.FEASIBLE,
+                             covplan.Status.OPTIMAL)
+
+
+def test_lns_same_seed_same_walk() -> None:
+    problem = room_problem(20, 20, room_size=6, seed=2)
+    a = covplan.solve(problem, method="lns", seed=11)
+    b = covplan.solve(problem, method="lns", seed=11)
+    assert np.array_equal(a.path, b.path)
+
+
+def test_auto_is_the_default_and_proves_small_optima() -> None:
+    result = covplan.solve(random_problem(12, 12, 0.15, seed=4))
+    assert result.method == "auto" and result.optimal
+
+
+@pytest.mark.parametrize(("kwargs", "message"), [
+    ({"window": 1}, r"window must be an integer >= 2, got 1"),
+    ({"radius": 3}, r"method 'lns' takes only the option 'window'"),
+])
+def test_lns_bad_options(kwargs: dict, message: str) -> None:
+    with pytest.raises(covplan.CovplanError, match=message):
+        covplan.solve(covplan.load_instance("thesis-5x5"), method="lns", **kwargs)
+
+
+@pytest.mark.parametrize(("call", "message"), [
+    (lambda: random_problem(0, 5), r"rows and cols must be positive"),
+    (lambda: random_problem(5, 5, obstacles=1.0), r"obstacles must be a probability"),
+    (lambda: room_problem(10, 10, room_size=4, door_width=5), r"door_width <= room_size"),
+])
+def test_generator_bad_input(call, message: str) -> None:  # type: ignore[no-untyped-def]
+    with pytest.raises(covplan.CovplanError, match=message):
+        call()
