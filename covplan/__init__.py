@@ -27,6 +27,7 @@ from covplan.errors import (
 from covplan.grid import Grid
 from covplan.instances import instance_info, instances, load_instance
 from covplan.problem import CoverageProblem, CoverageResult, Status, validate_path
+from covplan.replan import Drive, ReplanResult, replan, simulate
 from covplan.solvers import auto, exact, genetic, heuristic, lns  # noqa: F401 - importing registers the methods
 from covplan.solvers.registry import methods, register, solve
 
@@ -41,8 +42,8 @@ def plot(result, ax=None, **kwargs):  # type: ignore[no-untyped-def]
 
 
 __all__ = [
-    "CoverageProblem", "CoverageResult", "CovplanError", "Grid", "InvalidGridError",
+    "CoverageProblem", "CoverageResult", "CovplanError", "Drive", "Grid", "InvalidGridError",
     "InvalidPathError", "InvalidProblemError", "Status", "UnknownMethodError", "instance_info",
-    "instances", "load_instance", "lower_bound", "methods", "plot", "register", "solve",
-    "validate_path",
+    "instances", "load_instance", "lower_bound", "methods", "plot", "register", "replan",
+    "ReplanResult", "simulate", "solve", "validate_path",
 ]
