@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import time
 from collections.abc import Iterator
 from typing import Any
 
@@ -18,6 +19,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from covplan.graph import GridGraph
+
+SUPPORT_EPS = 1e-6
 
 
 class CoverMIP:
@@ -77,10 +80,38 @@ class CoverMIP:
         if keep.any():
             self._add_rows(cut[keep], need[keep].astype(float), np.full(int(keep.sum()), np.inf))
 
+    def set_integer(self, integer: bool) -> None:
+        """Switch between the integer program and its linear relaxation."""
+        count = self.m + self.graph.n
+        self.highs.changeColsIntegrality(count, np.arange(count, dtype=np.int32),
+                                         np.full(count, int(integer), dtype=np.uint8))
+
+    def separate_support_cuts(self, terminals: NDArray[np.int64],
+                              deadline: float) -> tuple[float, NDArray[np.float64] | None]:
+        """Solve the relaxation in rounds, each adding the cut of every component of the
+        fractional support, until the support is connected or time runs out. Returns the best
+        proven bound on ``sum x`` (0 if no round finished) and the last fractional solution."""
+        from covplan.multigraph import components
+
+        self.set_integer(False)
+        bound, last = 0.0, None
+        while (remaining := deadline - time.perf_counter()) > 0:
+            x, objective = self.solve_relaxation(remaining)
+            if x is None:
+                break
+            bound, last = max(bound, objective), x
+            label = components(self.graph, (x > SUPPORT_EPS).astype(np.int64))
+            if label.max() == 0:
+                break
+            sets = component_sets(label)
+            self.add_cuts(sets, cut_need(sets, terminals))
+        self.set_integer(True)
+        return bound, last
+
     def solve_relaxation(self, time_limit: float) -> tuple[NDArray[np.float64] | None, float]:
-        """Solve the linear relaxation (a model built with ``integer=False``); return the
-        fractional multiplicities (None unless solved) and the proven bound on ``sum x``
-        (the dual objective when solved, else 0)."""
+        """Solve the linear relaxation (built with ``integer=False`` or switched off with
+        :meth:`set_integer`); return the fractional multiplicities (None unless solved) and the
+        proven bound on ``sum x`` (the dual objective when solved, else 0)."""
         import highspy
 
         h = self.highs

@@ -16,11 +16,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from covplan.bounds import forced_visits
-from covplan.multigraph import components
 from covplan.problem import CoverageProblem
-from covplan.solvers.mip import CoverMIP, component_sets, cut_need, small_sets
-
-SUPPORT_EPS = 1e-6
+from covplan.solvers.mip import CoverMIP, cut_need, small_sets
 
 
 def relaxation(problem: CoverageProblem,
@@ -35,15 +32,5 @@ def relaxation(problem: CoverageProblem,
                      integer=False)
     sets = small_sets(graph)
     model.add_cuts(sets, cut_need(sets, terminals))
-    bound, best_x = 0, None
-    while (remaining := deadline - time.perf_counter()) > 0:
-        x, objective = model.solve_relaxation(remaining)
-        if x is None:
-            break
-        bound, best_x = max(bound, int(np.ceil(objective - 1e-6)) + 1), x
-        label = components(graph, (x > SUPPORT_EPS).astype(np.int64))
-        if label.max() == 0:
-            break
-        sets = component_sets(label)
-        model.add_cuts(sets, cut_need(sets, terminals))
-    return bound, best_x
+    objective, x = model.separate_support_cuts(terminals, deadline)
+    return (int(np.ceil(objective - 1e-6)) + 1 if x is not None else 0), x

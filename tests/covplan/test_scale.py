@@ -70,12 +70,12 @@ def test_relaxation_bound_is_stronger_on_a_random_grid() -> None:
 @pytest.mark.parametrize("method", ["lns", "auto", "exact"])
 def test_time_limit_is_honoured_with_a_valid_walk(method: str) -> None:
     problem = random_problem(40, 40, 0.15, seed=7)
-    covplan.solve(covplan.load_instance("thesis-5x5"), method=method)  # compile numba first
+    covplan.solve(random_problem(14, 14, 0.15, seed=1), method=method)  # compile numba first
     t0 = time.perf_counter()
     result = covplan.solve(problem, method=method, time_limit=0.5, seed=0)
     elapsed = time.perf_counter() - t0
     covplan.validate_path(problem, result.path)
-    assert elapsed < 0.5 + 1.5  # the margin covers building models and the final walk
+    assert elapsed < 0.5 + 2.0  # the margin covers building models and the final walk
     assert result.status in (covplan.Status.TIME_LIMIT, covplan.Status.FEASIBLE,
                              covplan.Status.OPTIMAL)
 

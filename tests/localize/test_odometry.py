@@ -24,7 +24,8 @@ def test_arc_is_exact_on_a_circle():
 def test_euler_converges_to_arc(v, w, dt):
     fine = integrate([0, 0, 0.3], [v] * 400, [w] * 400, dt / 400, model="euler")[-1]
     arc = integrate([0, 0, 0.3], [v], [w], dt, model="arc")[-1]
-    assert fine == pytest.approx(arc, abs=1e-5)
+    # Euler's global error is about |v w| dt^2 / (2 * 400) <= 3e-5 over this range
+    assert fine == pytest.approx(arc, abs=5e-5)
 
 
 def test_body_velocity_eq_3_5_3_6():
