@@ -54,8 +54,9 @@ log = logging.getLogger(__name__)
 
 STRATEGIES = ("fast", "thesis")
 NEIGHBOURS = 10  # candidate list length of the local search
-KICKS = 200
+KICKS = 500
 KICK_SPAN = 30  # stops between the cuts of a kick
+KICK_CHUNK = 25  # kicks between two looks at the clock
 MAX_DISTANCE_ENTRIES = 20_000_000  # int32 distance rows: 80 MB at most (a 64x64 grid fits)
 
 
@@ -369,34 +370,46 @@ def _fast(graph: GridGraph, s: int, g: int, need: NDArray[np.bool_], deadline: f
     tour = _nearest_neighbour_order(graph.neighbor, distances, cell_of, need)
     _descend(tour, distances, cell_of, nearest, np.ones(len(tour), dtype=np.bool_))
     best, best_cost = tour.copy(), _tour_cost(tour, distances, cell_of)
+    draws = rng.random((kicks if len(tour) >= 5 else 0, 3))
     tried, timed_out = 0, False
-    while tried < kicks and len(tour) >= 5:
+    while tried < len(draws):  # chunks of kicks, so the time limit is looked at between them
         if time.perf_counter() > deadline:
             timed_out = True
             break
-        tour = best.copy()
-        cuts = _local_cuts(len(tour), rng)
-        active = np.zeros(len(tour), dtype=np.bool_)
-        active[tour[np.concatenate([cuts - 1, cuts])]] = True  # the stops at the new joins
-        tour[1:-1] = np.concatenate([tour[1:cuts[0]], tour[cuts[1]:cuts[2]],
-                                     tour[cuts[0]:cuts[1]], tour[cuts[2]:-1]])
-        _descend(tour, distances, cell_of, nearest, active)
-        cost = _tour_cost(tour, distances, cell_of)
-        if cost < best_cost:
-            best, best_cost = tour.copy(), cost
-        tried += 1
+        chunk = draws[tried:tried + KICK_CHUNK]
+        best_cost = _kick(best, best_cost, distances, cell_of, nearest, chunk)
+        tried += len(chunk)
     walk = _join(best, distances, cell_of, graph.neighbor, need)
     return walk, distances, {"kicks": tried, "timed_out": timed_out, "order_cost": best_cost}
 
 
-def _local_cuts(m: int, rng: np.random.Generator) -> NDArray[np.int64]:
-    """Three cut positions 1 <= c1 < c2 < c3 <= m - 2 at most ``KICK_SPAN`` apart: a double bridge
-    between nearby stops, which the local search can repair (far cuts make joins too long)."""
-    first = int(rng.integers(1, m - 3))
-    gaps = rng.integers(1, KICK_SPAN + 1, size=2)
-    second = min(first + int(gaps[0]), m - 3)
-    third = min(second + int(gaps[1]), m - 2)
-    return np.array([first, second, third], dtype=np.int64)
+@njit(cache=True)
+def _kick(best: NDArray[np.int64], best_cost: int, distances: NDArray[np.int32],
+          cell_of: NDArray[np.int64], nearest: NDArray[np.int64],
+          draws: NDArray[np.float64]) -> int:  # pragma: no cover - compiled
+    """Iterated local search: per row of ``draws`` (three uniforms) a double bridge between
+    nearby stops (cuts at most ``KICK_SPAN`` apart, which the descent can repair; far cuts make
+    joins too long), a descent from the stops at the new joins, and ``best`` kept in place."""
+    m = best.shape[0]
+    tour = np.empty(m, dtype=np.int64)
+    for u in draws:
+        first = 1 + int(u[0] * (m - 4))  # 1 <= first < second < third <= m - 2
+        second = min(first + 1 + int(u[1] * KICK_SPAN), m - 3)
+        third = min(second + 1 + int(u[2] * KICK_SPAN), m - 2)
+        active = np.zeros(m, dtype=np.bool_)
+        for c in (first, second, third):
+            active[best[c - 1]] = active[best[c]] = True
+        moved = third - second
+        tour[:first] = best[:first]
+        tour[first:first + moved] = best[second:third]
+        tour[first + moved:third] = best[first:second]
+        tour[third:] = best[third:]
+        _descend(tour, distances, cell_of, nearest, active)
+        cost = _tour_cost(tour, distances, cell_of)
+        if cost < best_cost:
+            best[:] = tour
+            best_cost = cost
+    return best_cost
 
 
 @njit(cache=True)
