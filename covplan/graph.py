@@ -10,6 +10,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from numba import njit
 from numpy.typing import NDArray
 
 # Von Neumann moves as (d_row, d_col): north (up a row), east, south, west.
@@ -115,3 +116,15 @@ def reachable_mask(free: NDArray[np.bool_], start: tuple[int, int]) -> NDArray[n
                 seen[nr, nc] = True
                 queue.append((nr, nc))
     return seen
+
+
+@njit(cache=True)
+def push(buffer: NDArray[np.int64], length: int, value: int) -> NDArray[np.int64]:
+    """Write ``value`` at ``buffer[length]``, doubling the buffer when full; returns the buffer
+    (a new one when it grew). For walks of unknown length built in compiled loops."""
+    if length == buffer.shape[0]:
+        grown = np.empty(2 * buffer.shape[0], dtype=np.int64)
+        grown[:length] = buffer
+        buffer = grown
+    buffer[length] = value
+    return buffer

@@ -9,7 +9,7 @@ from numba import njit
 from numpy.typing import NDArray
 
 from covplan.errors import CovplanError
-from covplan.graph import GridGraph
+from covplan.graph import GridGraph, push
 from covplan.problem import CoverageProblem
 from covplan.solvers.registry import SolverOutput, register
 
@@ -63,11 +63,7 @@ def _walk_kernel(neighbor: NDArray[np.int64], start: int, goal: int, priority: N
         if best_visits == 0:
             unvisited -= 1
         visits[best] += 1
-        if length == walk.shape[0]:
-            grown = np.empty(2 * walk.shape[0], dtype=np.int64)
-            grown[:length] = walk
-            walk = grown
-        walk[length] = best
+        walk = push(walk, length, best)
         length += 1
         current = best
     return walk[:length].copy()

@@ -26,7 +26,7 @@ from numpy.typing import NDArray
 
 from covplan.bounds import forced_visits
 from covplan.errors import CovplanError
-from covplan.graph import GridGraph
+from covplan.graph import GridGraph, push
 from covplan.multigraph import components, connect, euler_walk, multiplicity, patch
 from covplan.problem import CoverageProblem
 from covplan.solvers.mip import CoverMIP, component_sets, cut_need, small_sets
@@ -169,41 +169,25 @@ def _pair_odd_cells(neighbor: NDArray[np.int64], edge_of: NDArray[np.int64], x: 
     """Flip every edge of a shortest path from each odd cell to its nearest odd cell: -1 where
     used, +1 where not, which fixes both ends' parity and no other cell's."""
     n = neighbor.shape[0]
-    parent_edge = np.full(n, -1, dtype=np.int64)
     parent = np.full(n, -1, dtype=np.int64)
     stamp = np.zeros(n, dtype=np.int64)
     queue = np.empty(n, dtype=np.int64)
-    mark = 0
+    route = np.empty(n, dtype=np.int64)
+    even = ~odd  # _bfs_route looks for the nearest cell that is not "visited"
     for source in range(n):
-        if not odd[source]:
+        if even[source]:
             continue
-        mark += 1
-        head, tail = 0, 1
-        queue[0] = source
-        stamp[source] = mark
-        found = -1
-        while head < tail and found < 0:
-            u = queue[head]
-            head += 1
+        even[source] = True
+        steps = _bfs_route(neighbor, source, even, -1, parent, stamp, source + 1, queue, route)
+        u = source
+        for i in range(steps):
+            v = route[i]
             for k in range(4):
-                v = neighbor[u, k]
-                if v < 0 or stamp[v] == mark:
-                    continue
-                stamp[v] = mark
-                parent[v] = u
-                parent_edge[v] = edge_of[u, k]
-                if odd[v]:
-                    found = v
-                    break
-                queue[tail] = v
-                tail += 1
-        v = found
-        while v != source:
-            e = parent_edge[v]
-            x[e] += -1 if x[e] >= 1 else 1
-            v = parent[v]
-        odd[source] = False
-        odd[found] = False
+                if neighbor[u, k] == v:
+                    e = edge_of[u, k]
+                    x[e] += -1 if x[e] >= 1 else 1
+            u = v
+        even[u] = True
 
 
 def _subgraph(graph: GridGraph, cells: NDArray[np.int64]) -> tuple[GridGraph, NDArray[np.int64]]:
@@ -251,11 +235,7 @@ def greedy_walk(neighbor: NDArray[np.int64], start: int, goal: int) -> NDArray[n
                 w = neighbor[current, k]
                 if w >= 0:
                     open_around[w] -= 1
-        if length == walk.shape[0]:
-            grown = np.empty(2 * walk.shape[0], dtype=np.int64)
-            grown[:length] = walk
-            walk = grown
-        walk[length] = current
+        walk = push(walk, length, current)
         length += 1
         if remaining == 0:
             break
@@ -273,11 +253,7 @@ def greedy_walk(neighbor: NDArray[np.int64], start: int, goal: int) -> NDArray[n
         rounds += 1
         steps = _bfs_route(neighbor, current, visited, -1, parent, stamp, rounds, queue, route)
         for i in range(steps - 1):
-            if length == walk.shape[0]:
-                grown = np.empty(2 * walk.shape[0], dtype=np.int64)
-                grown[:length] = walk
-                walk = grown
-            walk[length] = route[i]
+            walk = push(walk, length, route[i])
             length += 1
         current = route[steps - 1]
     if current != goal:
