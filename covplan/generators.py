@@ -74,6 +74,7 @@ def _largest_region_problem(free: np.ndarray) -> CoverageProblem:
     sizes = np.bincount(labels.ravel())[1:]
     region = labels == 1 + int(np.argmax(sizes))
     cells = np.argwhere(region)
-    start = tuple(int(v) for v in cells[np.lexsort((cells[:, 1], cells[:, 0]))[0]])
-    goal = tuple(int(v) for v in cells[np.lexsort((-cells[:, 1], -cells[:, 0]))[0]])
-    return CoverageProblem(Grid(free), start, goal, skip_unreachable=True)
+    first = cells[np.lexsort((cells[:, 1], cells[:, 0]))[0]]
+    last = cells[np.lexsort((-cells[:, 1], -cells[:, 0]))[0]]
+    return CoverageProblem(Grid(free), (int(first[0]), int(first[1])),
+                           (int(last[0]), int(last[1])), skip_unreachable=True)

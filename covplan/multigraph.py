@@ -172,11 +172,11 @@ def euler_walk(graph: GridGraph, x: NDArray[np.int64], start: int) -> list[int]:
     is a closed walk back to ``start``.
     """
     incident: list[list[int]] = [[] for _ in range(graph.n)]
-    for k in np.flatnonzero(x):
-        u, v = graph.edges[k]
-        for _ in range(int(x[k])):
-            incident[u].append(int(k))
-            incident[v].append(int(k))
+    for e in np.flatnonzero(x).tolist():
+        p, q = graph.edges[e].tolist()
+        for _ in range(int(x[e])):
+            incident[p].append(e)
+            incident[q].append(e)
     left = x.astype(np.int64).copy()
     pointer = [0] * graph.n
     stack, walk = [start], []
@@ -189,6 +189,6 @@ def euler_walk(graph: GridGraph, x: NDArray[np.int64], start: int) -> list[int]:
             continue
         k = incident[u][pointer[u]]
         left[k] -= 1
-        a, b = graph.edges[k]
+        a, b = (int(c) for c in graph.edges[k])
         stack.append(int(b if a == u else a))
     return walk[::-1]

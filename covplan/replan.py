@@ -131,7 +131,8 @@ def replan(problem: CoverageProblem, visited: ArrayLike, current: Cell, blocked:
     seed : int, numpy Generator or None
         Draws the kicks; the same seed gives the same plan.
     kicks : int
-        Double-bridge kicks of ``"fast"`` (0: nearest neighbour and descent only).
+        Most double-bridge kicks of ``"fast"`` (0: nearest neighbour and descent only); it stops
+        sooner after as many kicks in a row in vain as there are cells to visit.
 
     Returns
     -------
@@ -371,25 +372,27 @@ def _fast(graph: GridGraph, s: int, g: int, need: NDArray[np.bool_], deadline: f
     _descend(tour, distances, cell_of, nearest, np.ones(len(tour), dtype=np.bool_))
     best, best_cost = tour.copy(), _tour_cost(tour, distances, cell_of)
     draws = rng.random((kicks if len(tour) >= 5 else 0, 3))
-    tried, timed_out = 0, False
-    while tried < len(draws):  # chunks of kicks, so the time limit is looked at between them
+    tried, idle, timed_out = 0, 0, False
+    # chunks of kicks, so the time limit is looked at between them; a stop per kick in vain
+    while tried < len(draws) and idle < len(tour):
         if time.perf_counter() > deadline:
             timed_out = True
             break
         chunk = draws[tried:tried + KICK_CHUNK]
-        best_cost = _kick(best, best_cost, distances, cell_of, nearest, chunk)
+        best_cost, idle = _kick(best, best_cost, idle, distances, cell_of, nearest, chunk)
         tried += len(chunk)
     walk = _join(best, distances, cell_of, graph.neighbor, need)
     return walk, distances, {"kicks": tried, "timed_out": timed_out, "order_cost": best_cost}
 
 
 @njit(cache=True)
-def _kick(best: NDArray[np.int64], best_cost: int, distances: NDArray[np.int32],
+def _kick(best: NDArray[np.int64], best_cost: int, idle: int, distances: NDArray[np.int32],
           cell_of: NDArray[np.int64], nearest: NDArray[np.int64],
-          draws: NDArray[np.float64]) -> int:  # pragma: no cover - compiled
+          draws: NDArray[np.float64]) -> tuple[int, int]:  # pragma: no cover - compiled
     """Iterated local search: per row of ``draws`` (three uniforms) a double bridge between
     nearby stops (cuts at most ``KICK_SPAN`` apart, which the descent can repair; far cuts make
-    joins too long), a descent from the stops at the new joins, and ``best`` kept in place."""
+    joins too long), a descent from the stops at the new joins, and ``best`` kept in place.
+    Returns the best cost and the kicks in a row that did not improve it."""
     m = best.shape[0]
     tour = np.empty(m, dtype=np.int64)
     for u in draws:
@@ -406,10 +409,11 @@ def _kick(best: NDArray[np.int64], best_cost: int, distances: NDArray[np.int32],
         tour[third:] = best[third:]
         _descend(tour, distances, cell_of, nearest, active)
         cost = _tour_cost(tour, distances, cell_of)
+        idle += 1
         if cost < best_cost:
             best[:] = tour
-            best_cost = cost
-    return best_cost
+            best_cost, idle = cost, 0
+    return best_cost, idle
 
 
 @njit(cache=True)
