@@ -15,13 +15,18 @@ from covplan.replan import simulate
 from tests.covplan.conftest import problems
 
 STRATEGIES = ["fast", "thesis"]
+Cell = tuple[int, int]
+
+
+def _cells(array: np.ndarray) -> list[Cell]:
+    return [(int(r), int(c)) for r, c in array]
 
 
 @st.composite
 def drives(draw: st.DrawFn, max_side: int = 8) -> tuple[covplan.CoverageProblem, np.ndarray]:
     """A problem and hidden obstacles among its cells (never the start or the goal)."""
     problem = draw(problems(max_side=max_side))
-    cells = [tuple(int(v) for v in c) for c in problem.graph.cells]
+    cells = _cells(problem.graph.cells)
     others = [c for c in cells if c not in (problem.start, problem.goal)]
     drawn = draw(st.lists(st.sampled_from(others), unique=True, max_size=len(others) // 3)
                  if others else st.just([]))
@@ -54,7 +59,7 @@ def _check_drive(problem: covplan.CoverageProblem, hidden: np.ndarray,
     seen[walk[:, 0], walk[:, 1]] = True
     left = np.argwhere(reachable_mask(truth, problem.goal) & ~seen)
     assert len(left) == 0, f"reachable cells never visited: {left.tolist()}"
-    assert set(drive.blocked) <= {tuple(int(v) for v in c) for c in hidden}
+    assert set(drive.blocked) <= set(_cells(hidden))
     for _, result in drive.events:
         assert result.cost >= result.lower_bound
         for cell in result.unreachable:  # skipped cells really are cut off from the goal
@@ -79,7 +84,7 @@ def test_coverage_stays_complete_on_larger_grids(seed: int) -> None:
         rng = np.random.default_rng(seed)
         cells = problem.graph.cells
         ends = (cells == problem.start).all(axis=1) | (cells == problem.goal).all(axis=1)
-        drawn = [tuple(int(v) for v in c) for c in rng.permutation(cells[~ends])[:len(cells) // 20]]
+        drawn = _cells(rng.permutation(cells[~ends])[:len(cells) // 20])
         hidden = _keeping_goal_reachable(problem, drawn)
         plan = covplan.solve(problem, method="lns", time_limit=1.0, seed=seed).path
         for method in STRATEGIES:
@@ -90,7 +95,7 @@ def _subset_optimum(free: np.ndarray, required: np.ndarray, start: tuple[int, in
                     goal: tuple[int, int]) -> int:
     """Fewest cells of a walk start -> goal on ``free`` through every ``required`` cell, by
     breadth-first search over (cell, required cells seen) states."""
-    bit = {tuple(int(v) for v in c): k for k, c in enumerate(np.argwhere(required))}
+    bit = {cell: k for k, cell in enumerate(_cells(np.argwhere(required)))}
     full = (1 << len(bit)) - 1
 
     def seen(cell: tuple[int, int], mask: int) -> int:
@@ -117,7 +122,7 @@ def _subset_optimum(free: np.ndarray, required: np.ndarray, start: tuple[int, in
 @given(problems(max_side=5, max_cells=14), st.data())
 def test_bound_below_brute_force_optimum_below_cost(problem: covplan.CoverageProblem,
                                                     data: st.DataObject) -> None:
-    cells = [tuple(int(v) for v in c) for c in problem.graph.cells]
+    cells = _cells(problem.graph.cells)
     current = data.draw(st.sampled_from(cells))
     visited = np.zeros(problem.grid.shape, dtype=bool)
     for cell in data.draw(st.lists(st.sampled_from(cells), max_size=len(cells))):
@@ -159,8 +164,8 @@ def test_same_seed_same_plan() -> None:
     problem = random_problem(16, 16, 0.15, seed=4)
     visited = np.zeros(problem.grid.shape, dtype=bool)
     visited[0, :] = problem.grid.free[0, :]
-    current = tuple(int(v) for v in np.argwhere(visited)[-1])
-    blocked = [tuple(int(v) for v in c) for c in problem.graph.cells[100:104]]
+    current = _cells(np.argwhere(visited))[-1]
+    blocked = _cells(problem.graph.cells[100:104])
     runs = [covplan.replan(problem, visited, current, blocked, seed=7, kicks=50,
                            time_limit=10.0) for _ in range(2)]
     assert np.array_equal(runs[0].path, runs[1].path)
