@@ -49,10 +49,11 @@ def tour_script() -> list[tuple[float, float, float]]:
     quarter turns in place, every wheel at WHEEL_MPS so the odometry noise is stationary."""
     wp = waypoints()
     b = localize.THESIS_TRACK_WIDTH_M
-    script, heading = [], START[2]
+    script: list[tuple[float, float, float]] = []
+    heading = float(START[2])
     for a, c in zip(wp[:-1], wp[1:], strict=True):
         h = math.atan2(c[1] - a[1], c[0] - a[0])
-        turn = localize.wrap_angle(h - heading)
+        turn = float(localize.wrap_angle(h - heading))
         if abs(turn) > 1e-9:
             s = math.copysign(WHEEL_MPS, turn)
             script.append((-s, s, abs(turn) * b / 2 / WHEEL_MPS))
@@ -232,7 +233,9 @@ def filterpy_side_by_side() -> tuple[list[list[Any]], dict[str, Any]]:
     z = [None if f is None else np.array(f) - localize.THESIS_UWB_BIAS for f in log["fix"]]
     H = np.array([[1.0, 0, 0], [0, 1.0, 0]])
 
-    class Thesis(ExtendedKalmanFilter):  # type: ignore[misc]
+    class Thesis(ExtendedKalmanFilter):
+        x: np.ndarray  # filterpy's state column, shape (3, 1)
+
         def predict_x(self, u: Any) -> None:
             vk, wk, dk = u
             th = self.x[2, 0]
@@ -245,8 +248,8 @@ def filterpy_side_by_side() -> tuple[list[list[Any]], dict[str, Any]]:
         out = np.empty((len(v), 12))
         for k in range(len(v)):
             ekf.predict((v[k], w[k]), dt[k])
-            if z[k] is not None:
-                ekf.update(z[k])
+            if (zk := z[k]) is not None:
+                ekf.update(zk)
             out[k, :3], out[k, 3:] = ekf.x, ekf.P.ravel()
         return out
 
@@ -262,8 +265,8 @@ def filterpy_side_by_side() -> tuple[list[list[Any]], dict[str, Any]]:
             G = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
             f.Q = dt[k] ** 2 * G @ np.diag([cvv, cnn, cww]) @ G.T
             f.predict(u=(v[k], w[k], dt[k]))
-            if z[k] is not None:
-                f.update(z[k][:, None], hj, hx)
+            if (zk := z[k]) is not None:
+                f.update(zk[:, None], hj, hx)
             out[k, :3], out[k, 3:] = f.x[:, 0], f.P.ravel()
         return out
 
@@ -271,7 +274,8 @@ def filterpy_side_by_side() -> tuple[list[list[Any]], dict[str, Any]]:
     ref, t_ref = timed(run_filterpy, repeats=5)
     n_updates = sum(zk is not None for zk in z)
     diff = float(np.max(np.abs(ours - ref)))
-    rows, fig = [], {"max_abs_difference": diff, "steps": len(v), "updates": n_updates}
+    rows: list[list[Any]] = []
+    fig: dict[str, Any] = {"max_abs_difference": diff, "steps": len(v), "updates": n_updates}
     for name, tm in (("localize.Ekf", t_ours), ("filterpy ExtendedKalmanFilter", t_ref)):
         fig[name] = {**tm, "steps_per_s": len(v) / tm["median"]}
         rows.append([name, len(v), n_updates, tm["median"], tm["min"], tm["max"],
@@ -328,8 +332,8 @@ def laser_accuracy(scans: int) -> tuple[list[list[Any]], dict[str, Any]]:
 
 # Real-room conditions for the closed loop (item 8): systematic odometry errors (wheels 0.4 % apart
 # in diameter, true track width 2 % wider than believed), slip, Pozyx noise and 5 % outliers.
-REAL_ROOM = {"left_diameter_scale": 1.002, "right_diameter_scale": 0.998,
-             "true_track_width_m": 0.26, "slip_std": SLIP, "uwb_outlier_prob": 0.05}
+REAL_ROOM = SimParams(left_diameter_scale=1.002, right_diameter_scale=0.998,
+                      true_track_width_m=0.26, slip_std=SLIP, uwb_outlier_prob=0.05)
 REAL_SIGMA_O = 0.01  # tuned up to cover the systematic errors, as the thesis tunes by experiment
 
 
@@ -344,7 +348,7 @@ def closed_loop(runs: int) -> tuple[list[list[Any]], dict[str, Any]]:
         run_closed_loop,
     )
 
-    class GatedEkfPose(PoseSource):  # type: ignore[misc]
+    class GatedEkfPose(PoseSource):
         """Step-count odometry and median-gated Pozyx fixes fused by the EKF (Figure 4.1)."""
 
         name = "gated-ekf"
@@ -362,8 +366,9 @@ def closed_loop(runs: int) -> tuple[list[list[Any]], dict[str, Any]]:
         def pose(self, robot: Any) -> np.ndarray:
             r = robot.read_odometry()
             if r.t_s > self.t:
-                v, w = self.odo.update(r.t_s, r.left_steps, r.right_steps)
-                self.ekf.predict((v, w), r.t_s - self.t)
+                vw = self.odo.update(r.t_s, r.left_steps, r.right_steps)
+                assert vw is not None, "None only for the first reading, which reset() took"
+                self.ekf.predict(vw, r.t_s - self.t)
                 self.t = r.t_s
             fix = robot.read_uwb()
             if fix is not None and self.gate((fix.x, fix.y)):
@@ -378,7 +383,7 @@ def closed_loop(runs: int) -> tuple[list[list[Any]], dict[str, Any]]:
     for name, make in controllers.items():
         errors, finished = [], 0
         for seed in range(runs):
-            robot = SimRobot(SimParams(**REAL_ROOM), start=START, seed=1000 + seed)
+            robot = SimRobot(REAL_ROOM, start=START, seed=1000 + seed)
             res = run_closed_loop(robot, make(), reference, pose_source=GatedEkfPose(),
                                   pose0=START)
             errors.append(localize.path_error(spline.samples, res.driven))

@@ -21,6 +21,7 @@ recomputed every time (filterpy's stale ``SI`` is the lesson).
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -34,6 +35,8 @@ from localize.odometry import THESIS_TRACK_WIDTH_M, _chord, _model_flag, _positi
 THESIS_UWB_BIAS = (-0.074, -0.013)
 #: Pozyx observation noise covariance, eq. 3.10, m^2.
 THESIS_UWB_R = ((0.0015, 0.0002), (0.0002, 0.0005))
+
+_Arr = NDArray[np.float64]  # what the compiled kernels read and write in place
 
 
 @dataclass(frozen=True)
@@ -115,11 +118,12 @@ def _spd(name: str, value: ArrayLike, n: int) -> NDArray[np.float64]:
     return arr
 
 
-def _two_finite(name: str, value: ArrayLike) -> tuple[float, float]:
-    """Two finite floats from a pair; cheap enough for the per-step API."""
+def _two_finite(name: str, value: object) -> tuple[float, float]:
+    """Two finite floats from a pair; cheap enough for the per-step API (no array is built)."""
+    # Anything not iterable, and strings (iterable, never a pair), unpack as () and fail below.
+    items = value if isinstance(value, Iterable) and not isinstance(value, (str, bytes)) else ()
     try:
-        a, b = value  # type: ignore[misc]
-        a, b = float(a), float(b)
+        a, b = (float(v) for v in items)
     except (TypeError, ValueError):
         raise InvalidInputError(f"{name} must be a pair of numbers, got {value!r}") from None
     if not (math.isfinite(a) and math.isfinite(b)):
@@ -128,7 +132,10 @@ def _two_finite(name: str, value: ArrayLike) -> tuple[float, float]:
 
 
 @njit(cache=True)
-def _predict(x, P, v, w, dt, qv, qn, qw, qb, arc):  # type: ignore[no-untyped-def]
+def _predict(
+    x: _Arr, P: _Arr, v: float, w: float, dt: float, qv: float, qn: float, qw: float, qb: float,
+    arc: bool,
+) -> None:
     """x, P <- f(x, u), F P F^T + Q in place (eq. 4.8, 4.15)."""
     dx, dy, heading = _chord(x[2], v, w, dt, arc)
     n = x.shape[0]
@@ -155,7 +162,7 @@ def _predict(x, P, v, w, dt, qv, qn, qw, qb, arc):  # type: ignore[no-untyped-de
 
 
 @njit(cache=True)
-def _inv_small(S, Si):  # type: ignore[no-untyped-def]
+def _inv_small(S: _Arr, Si: _Arr) -> None:
     """Inverse of a 1 x 1 or 2 x 2 matrix, closed form (no allocation in the hot loop)."""
     if S.shape[0] == 1:
         Si[0, 0] = 1.0 / S[0, 0]
@@ -166,7 +173,9 @@ def _inv_small(S, Si):  # type: ignore[no-untyped-def]
 
 
 @njit(cache=True)
-def _correct(x, P, y, H, R, S, K, W, gate):  # type: ignore[no-untyped-def]
+def _correct(
+    x: _Arr, P: _Arr, y: _Arr, H: _Arr, R: _Arr, S: _Arr, K: _Arr, W: _Arr, gate: float
+) -> float:
     """Kalman update with innovation y (eq. 4.16-4.19), Joseph-form P; returns the NIS.
 
     W is scratch space (n x (2 m + 2 n)). S and K are written even when the gate rejects the
@@ -228,7 +237,10 @@ def _correct(x, P, y, H, R, S, K, W, gate):  # type: ignore[no-untyped-def]
 
 
 @njit(cache=True)
-def _update_xy(x, P, zx, zy, bias, H, R, y, S, K, W, gate):  # type: ignore[no-untyped-def]
+def _update_xy(
+    x: _Arr, P: _Arr, zx: float, zy: float, bias: _Arr,
+    H: _Arr, R: _Arr, y: _Arr, S: _Arr, K: _Arr, W: _Arr, gate: float,
+) -> float:
     y[0] = zx - bias[0] - x[0]
     y[1] = zy - bias[1] - x[1]
     if x.shape[0] == 5:
@@ -238,7 +250,10 @@ def _update_xy(x, P, zx, zy, bias, H, R, y, S, K, W, gate):  # type: ignore[no-u
 
 
 @njit(cache=True)
-def _update_range(x, P, ax, ay, r, var, H, R, y, S, K, W, gate):  # type: ignore[no-untyped-def]
+def _update_range(
+    x: _Arr, P: _Arr, ax: float, ay: float, r: float, var: float,
+    H: _Arr, R: _Arr, y: _Arr, S: _Arr, K: _Arr, W: _Arr, gate: float,
+) -> float:
     ex, ey = x[0] - ax, x[1] - ay
     h = math.sqrt(ex * ex + ey * ey)
     if h < 1e-9:  # the tag on the anchor: the bearing is undefined, skip

@@ -126,7 +126,8 @@ def multilaterate(
         iterations += 1
         converged = bool(np.linalg.norm(step) < tol)
     h, J = _ranges_jacobian(p, a)
-    cov = sigma**2 * np.linalg.inv(J.T @ J)
+    # numpy's stubs type inv() as floating[Any]; the result is float64 like J.
+    cov = np.asarray(sigma**2 * np.linalg.inv(J.T @ J), dtype=np.float64)
     return Multilateration(p, cov, r - h, iterations, converged)
 
 

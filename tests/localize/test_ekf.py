@@ -219,6 +219,9 @@ def test_errors():
         ekf.update([np.nan, 0.0])
     with pytest.raises(InvalidInputError, match="u must be a pair of numbers"):
         ekf.predict([1.0], 0.1)
+    for not_pair in ("12", 3.0, None):  # a string of two digits is not a pair either
+        with pytest.raises(InvalidInputError, match="z must be a pair of numbers"):
+            ekf.update(not_pair)
     with pytest.raises(InvalidInputError, match="dt must be >= 0"):
         ekf.predict([1.0, 0.0], -0.1)
     with pytest.raises(InvalidInputError, match="sigma must be a positive"):
