@@ -47,7 +47,7 @@ from covplan.errors import CovplanError, InvalidPathError, InvalidProblemError, 
 from covplan.graph import GridGraph, reachable_mask
 from covplan.grid import Cell
 from covplan.problem import CoverageProblem, Status
-from covplan.solvers.heuristic import PRIORITIES
+from covplan.solvers.heuristic import PRIORITIES, least_visited_kernel
 from covplan.solvers.registry import Seed
 
 log = logging.getLogger(__name__)
@@ -633,37 +633,11 @@ def _thesis(graph: GridGraph, s: int, g: int,
     # Every cell keeps being visited (a cell visited finitely often next to one visited infinitely
     # often would become the least visited), so the walk ends; the cap only guards that argument.
     cap = 4 * graph.n * (graph.n + int(counts.max())) + 8
-    walks = [_resumed_walk(graph.neighbor, s, g, np.asarray(p, dtype=np.int64), counts, cap)
-             for p in PRIORITIES]
+    walks = [least_visited_kernel(graph.neighbor, s, g, np.asarray(p, dtype=np.int64), counts,
+                                  cap) for p in PRIORITIES]
     costs = [len(w) for w in walks]
     best = int(np.argmin(costs))
     if walks[best][-1] != g:
         raise CovplanError(f"the least-visited walk passed {cap} steps without finishing")
     return walks[best], {"costs": costs, "priority": list(PRIORITIES[best])}
 
-
-@njit(cache=True)
-def _resumed_walk(neighbor: NDArray[np.int64], start: int, goal: int, priority: NDArray[np.int64],
-                  visits0: NDArray[np.int64], cap: int) -> NDArray[np.int64]:  # pragma: no cover
-    """The rule of :func:`covplan.solvers.heuristic.least_visited_walk` from given visit counts:
-    step to the least-visited neighbour (first in ``priority`` on ties) until no cell has zero
-    visits and the walk stands on ``goal``."""
-    visits = visits0.copy()
-    unvisited = 0
-    for u in range(visits.shape[0]):
-        if visits[u] == 0:
-            unvisited += 1
-    walk = [start]
-    current = start
-    while (unvisited > 0 or current != goal) and len(walk) < cap:
-        best, best_visits = -1, np.iinfo(np.int64).max
-        for k in priority:
-            v = neighbor[current, k]
-            if v >= 0 and visits[v] < best_visits:
-                best, best_visits = v, visits[v]
-        if best_visits == 0:
-            unvisited -= 1
-        visits[best] += 1
-        walk.append(best)
-        current = best
-    return np.array(walk, dtype=np.int64)

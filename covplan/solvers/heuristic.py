@@ -34,21 +34,28 @@ def least_visited_walk(graph: GridGraph, start: int, goal: int,
     which covers a connected graph, and keeps covering it, in at most n * diameter steps; the step
     cap only guards that theorem.
     """
-    walk = _walk_kernel(graph.neighbor, start, goal, np.asarray(priority, dtype=np.int64),
-                        4 * graph.n * graph.n + 8)
+    visits = np.zeros(graph.n, dtype=np.int64)
+    visits[start] = 1
+    walk = least_visited_kernel(graph.neighbor, start, goal, np.asarray(priority, dtype=np.int64),
+                                visits, 4 * graph.n * graph.n + 8)
     if walk[-1] != goal:
         raise CovplanError(f"the least-visited walk passed {len(walk)} steps without finishing")
     return walk
 
 
 @njit(cache=True)
-def _walk_kernel(neighbor: NDArray[np.int64], start: int, goal: int, priority: NDArray[np.int64],
-                 cap: int) -> NDArray[np.int64]:  # pragma: no cover - compiled
-    n = neighbor.shape[0]
-    visits = np.zeros(n, dtype=np.int64)
-    visits[start] = 1
-    unvisited = n - 1
-    walk = np.empty(2 * n + 8, dtype=np.int64)
+def least_visited_kernel(neighbor: NDArray[np.int64], start: int, goal: int,
+                         priority: NDArray[np.int64], visits0: NDArray[np.int64],
+                         cap: int) -> NDArray[np.int64]:  # pragma: no cover - compiled
+    """The rule from the visit counts ``visits0`` (the start's visit included): step to the
+    least-visited neighbour, first in ``priority`` on ties, until no cell has zero visits and the
+    walk stands on ``goal``, or the walk reaches ``cap`` cells."""
+    visits = visits0.copy()
+    unvisited = 0
+    for u in range(visits.shape[0]):
+        if visits[u] == 0:
+            unvisited += 1
+    walk = np.empty(2 * visits.shape[0] + 8, dtype=np.int64)
     walk[0] = start
     length = 1
     current = start
