@@ -173,6 +173,18 @@ def _inv_small(S: _Arr, Si: _Arr) -> None:
 
 
 @njit(cache=True)
+def _mul_add(out: _Arr, A: _Arr, B: _Arr, sign: float, b_transposed: bool) -> None:
+    """``out += sign * A @ B`` (``B.T`` when ``b_transposed``) by loops: the matrices are at most
+    5 x 5, where a BLAS call costs more than the arithmetic, and nothing is allocated."""
+    for i in range(out.shape[0]):
+        for j in range(out.shape[1]):
+            acc = out[i, j]
+            for k in range(A.shape[1]):
+                acc += sign * A[i, k] * (B[j, k] if b_transposed else B[k, j])
+            out[i, j] = acc
+
+
+@njit(cache=True)
 def _correct(
     x: _Arr, P: _Arr, y: _Arr, H: _Arr, R: _Arr, S: _Arr, K: _Arr, W: _Arr, gate: float
 ) -> float:
@@ -182,31 +194,37 @@ def _correct(
     observation; x and P then stay."""
     n, m = x.shape[0], y.shape[0]
     PHt, Si, A, T = W[:, :m], W[:m, m : 2 * m], W[:, 2 * m : 2 * m + n], W[:, 2 * m + n :]
-    for i in range(n):
-        for j in range(m):
-            acc = 0.0
-            for k in range(n):
-                acc += P[i, k] * H[j, k]
-            PHt[i, j] = acc
-    for i in range(m):
-        for j in range(m):
-            acc = R[i, j]
-            for k in range(n):
-                acc += H[i, k] * PHt[k, j]
-            S[i, j] = acc
+    PHt[:] = 0.0
+    _mul_add(PHt, P, H, 1.0, True)
+    S[:] = R
+    _mul_add(S, H, PHt, 1.0, False)
     _inv_small(S, Si)
     nis = 0.0
     for i in range(m):
         for j in range(m):
             nis += y[i] * Si[i, j] * y[j]
-    for i in range(n):
-        for j in range(m):
-            acc = 0.0
-            for k in range(m):
-                acc += PHt[i, k] * Si[k, j]
-            K[i, j] = acc
+    K[:] = 0.0
+    _mul_add(K, PHt, Si, 1.0, False)
     if nis > gate:
         return nis
+    for i in range(n):
+        for k in range(m):
+            x[i] += K[i, k] * y[k]
+    x[2] = _wrap(x[2])
+    # Joseph form: P <- A P A^T + (K R) K^T with A = I - K H; K R goes where P H^T was.
+    A[:] = 0.0
+    for i in range(n):
+        A[i, i] = 1.0
+    _mul_add(A, K, H, -1.0, False)
+    T[:] = 0.0
+    _mul_add(T, A, P, 1.0, False)
+    KR = PHt
+    KR[:] = 0.0
+    _mul_add(KR, K, R, 1.0, False)
+    P[:] = 0.0
+    _mul_add(P, T, A, 1.0, True)
+    _mul_add(P, KR, K, 1.0, True)
+    return nis
     for i in range(n):
         for k in range(m):
             x[i] += K[i, k] * y[k]

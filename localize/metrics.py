@@ -19,6 +19,18 @@ def _points(name: str, value: ArrayLike, min_rows: int = 1) -> NDArray[np.float6
     return arr
 
 
+def _paired_points(
+    name_a: str, a: ArrayLike, name_b: str, b: ArrayLike
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Two (k, 2) arrays of the same k: positions compared row by row."""
+    pa, pb = _points(name_a, a), _points(name_b, b)
+    if pa.shape != pb.shape:
+        raise InvalidInputError(
+            f"{name_a} and {name_b} must have equal shapes, got {pa.shape}, {pb.shape}"
+        )
+    return pa, pb
+
+
 def point_to_polyline_sq(points: ArrayLike, polyline: ArrayLike) -> NDArray[np.float64]:
     """Squared distance from each point to the nearest point of a polyline.
 
@@ -100,10 +112,7 @@ def rmse(estimate: ArrayLike, truth: ArrayLike) -> float:
     >>> rmse([[0, 0], [3, 4]], [[0, 0], [0, 0]])
     3.5355339059327378
     """
-    e = _points("estimate", estimate)
-    t = _points("truth", truth)
-    if e.shape != t.shape:
-        raise InvalidInputError(f"estimate and truth must match in shape, got {e.shape}, {t.shape}")
+    e, t = _paired_points("estimate", estimate, "truth", truth)
     return float(np.sqrt(np.mean(np.sum((e - t) ** 2, axis=1))))
 
 
@@ -184,9 +193,6 @@ def calibrate_uwb_bias(fixes: ArrayLike, truth: ArrayLike) -> tuple[float, float
     >>> round(bx, 9), round(by, 9)
     (0.1, 0.0)
     """
-    f = _points("fixes", fixes)
-    t = _points("truth", truth)
-    if f.shape != t.shape:
-        raise InvalidInputError(f"fixes and truth must have equal shapes, got {f.shape}, {t.shape}")
+    f, t = _paired_points("fixes", fixes, "truth", truth)
     bx, by = np.median(f - t, axis=0)
     return float(bx), float(by)

@@ -53,3 +53,12 @@ def test_rmse_nees_nis_and_band():
         chi2_band(0)
     with pytest.raises(InvalidInputError, match="errors must be"):
         nis([[1.0, 1.0]], [np.eye(3)])
+
+
+def test_paired_positions_must_have_equal_shapes():
+    from localize import calibrate_uwb_bias, rmse
+
+    with pytest.raises(InvalidInputError, match=r"estimate and truth must have equal shapes"):
+        rmse([[0, 0], [1, 1]], [[0, 0]])
+    with pytest.raises(InvalidInputError, match=r"fixes and truth must have equal shapes"):
+        calibrate_uwb_bias([[0, 0]], [[0, 0], [1, 1]])
