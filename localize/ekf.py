@@ -225,33 +225,6 @@ def _correct(
     _mul_add(P, T, A, 1.0, True)
     _mul_add(P, KR, K, 1.0, True)
     return nis
-    for i in range(n):
-        for k in range(m):
-            x[i] += K[i, k] * y[k]
-    x[2] = _wrap(x[2])
-    # Joseph form: P <- A P A^T + K R K^T with A = I - K H.
-    for i in range(n):
-        for j in range(n):
-            acc = 1.0 if i == j else 0.0
-            for k in range(m):
-                acc -= K[i, k] * H[k, j]
-            A[i, j] = acc
-    for i in range(n):
-        for j in range(n):
-            acc = 0.0
-            for k in range(n):
-                acc += A[i, k] * P[k, j]
-            T[i, j] = acc
-    for i in range(n):
-        for j in range(n):
-            acc = 0.0
-            for k in range(n):
-                acc += T[i, k] * A[j, k]
-            for a in range(m):
-                for b in range(m):
-                    acc += K[i, a] * R[a, b] * K[j, b]
-            P[i, j] = acc
-    return nis
 
 
 @njit(cache=True)
