@@ -11,7 +11,8 @@ Every (case, method) runs in a fresh ``spawn`` process that imports the librarie
 method up on a tiny grid (numba kernels compiled or loaded), then times the real runs: a median of
 up to ``REPEATS`` runs on grids below 100x100 (only one when the first run is longer than
 ``REPEAT_MAX_S``), one run at 100x100 and 200x200. The process's peak RSS
-(``ru_maxrss``) is read after the timed runs; an extra untimed run under :mod:`tracemalloc` then
+(``VmHWM``; ``ru_maxrss`` would include the parent's, see :func:`_rss_mib`) is read
+after the timed runs; an extra untimed run under :mod:`tracemalloc` then
 gives the peak Python allocation (skipped when the timed run took longer than ``TRACE_MAX_S``, to
 keep the suite's wall time down, except on the largest grids where memory is the point). A worker
 that only imports the libraries gives the baseline RSS. Every walk is validated again in the
@@ -172,7 +173,8 @@ def _tasks(case: Case, problem: covplan.CoverageProblem,
         tasks.append({**base, "label": "exact", "method": "exact",
                       "time_limit": settings["exact_time_limit_s"][case.size]})
     tasks.append({**base, "label": "heuristic", "method": "heuristic", "time_limit": limit})
-    if settings["peers"] and problem.n_cells <= PEER_MAX_CELLS and case.obstacles != 0.0:
+    if (settings["peers"] and problem.n_cells <= PEER_MAX_CELLS and case.kind == "random"
+            and case.obstacles > 0):
         tasks.append({**base, "label": f"lkh3 runs={LKH_RUNS}", "peer": "lkh3",
                       "options": {"runs": LKH_RUNS}, "time_limit": None})
         tasks.append({**base, "label": f"ortools {limit:g}s", "peer": "ortools-routing",
@@ -245,9 +247,12 @@ def _call(task: dict[str, Any], problem: covplan.CoverageProblem,
 
 
 def _rss_mib() -> float:
-    import resource
-
-    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024  # KiB on Linux
+    """Peak RSS of this process, MiB: VmHWM of /proc/self/status. Not ``ru_maxrss``: a spawned
+    child is forked before it execs, and Linux carries the parent's peak over into the child's
+    ``ru_maxrss``, which then reads at least the (growing) benchmark parent's RSS."""
+    with open("/proc/self/status") as status:
+        line = next(v for v in status if v.startswith("VmHWM:"))
+    return int(line.split()[1]) / 1024  # kB
 
 
 def _case_row(entry: dict[str, Any]) -> list[Any]:
@@ -283,7 +288,8 @@ def _notes(settings: dict[str, Any], baseline: float) -> str:
         "expand the tour). RSS MiB = the worker's peak RSS; RSS growth = peak minus after the "
         f"warm-up; baseline worker (libraries imported only): {baseline:.1f} MiB. py peak = peak "
         "Python allocation (tracemalloc) in an extra untimed run ('-': skipped, the run is over "
-        f"{TRACE_MAX_S:g} s). Peers skipped on 0 % grids and above {PEER_MAX_CELLS} cells."
+        f"{TRACE_MAX_S:g} s). Peers skipped on the rooms, on 0 % grids and above "
+        f"{PEER_MAX_CELLS} cells."
     )
 
 
