@@ -4,6 +4,9 @@ Simulated runs of the thesis room tour on ``hwio.SimRobot`` (stepper odometry wi
 with the eq. 3.8-3.10 error model and optional outliers, anchor ranges of Table 5.11), filtered by
 ``localize.Ekf`` in several configurations; the laser circle finder on simulated URG-04LX scans; the
 thesis controllers closed around the EKF in real-room conditions (eq. 5.1 next to Table 5.14).
+
+The JSON's ``runs`` (issue 7) hold runs in full, ``{"scenario", "seed", "truth", "uwb", "ekf",
+"ekf_cov"}``: every closed-loop run, and the first ``--store-runs`` Monte Carlo runs.
 """
 
 from __future__ import annotations
@@ -27,6 +30,14 @@ SIGMA_N = 1e-4  # the simulator has no sideways slip; a token normal-velocity no
 P0 = np.diag([0.02**2, 0.02**2, 0.02**2])
 START = np.array([0.67, 0.67, math.pi / 2])
 THESIS_REAL = {"point-following": 0.4245, "segment-following": 0.7658}
+#: Monte Carlo scenarios: name -> probability of a UWB outlier per fix.
+SCENARIOS = {"thesis noise": 0.0, "thesis noise + 5 % outliers": 0.05}
+STORED_FILTER = "EKF, gates + calibrated"  # the filter whose Monte Carlo runs go to the JSON
+#: Monte Carlo runs written in full by default. In the indented JSON a Monte Carlo run is ~1.3 MB
+#: (3536 steps) and a closed-loop run ~2.9 MB (~8500 control periods); the 2 x 5 closed-loop runs,
+#: from which every closed-loop figure re-computes, take ~28.6 MB, so one Monte Carlo run (the one
+#: --plot draws) keeps the default file under 30 MB (29.9 MB). All 50 of a scenario add ~65 MB.
+DEFAULT_STORE_RUNS = 1
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -34,6 +45,19 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--scans", type=int, default=200, help="simulated laser scans")
     parser.add_argument("--loop-runs", type=int, default=5, help="closed-loop runs per controller")
     parser.add_argument("--plot", type=Path, help="draw odometry, UWB, EKF and truth here")
+    parser.add_argument(
+        "--store-runs", type=_count, default=DEFAULT_STORE_RUNS, metavar="N",
+        help=f"Monte Carlo runs of '{STORED_FILTER}' written to the JSON in full (truth, raw UWB, "
+             "EKF and covariance every step): the first N in the order they run, seeds 0.. of "
+             "the first scenario, then the second; the closed-loop runs are always written "
+             f"(default {DEFAULT_STORE_RUNS})")
+
+
+def _count(text: str) -> int:
+    n = int(text)
+    if n < 0:
+        raise argparse.ArgumentTypeError(f"--store-runs must be >= 0, got {n}")
+    return n
 
 
 def waypoints() -> np.ndarray:
@@ -140,7 +164,10 @@ def multilateration_fixes(log: dict[str, Any]) -> tuple[np.ndarray, np.ndarray]:
     return np.array(pos), log["truth"][idx, :2]
 
 
-def monte_carlo(runs: int) -> tuple[list[list[Any]], dict[str, Any], list[dict]]:
+def monte_carlo(
+    runs: int, store_runs: int
+) -> tuple[list[list[Any]], dict[str, Any], list[dict[str, Any]]]:
+    """The Monte Carlo table; the first ``store_runs`` runs of STORED_FILTER in full (JSON)."""
     rng = np.random.default_rng(2018)
     bias = localize.THESIS_UWB_BIAS
     filters = {
@@ -155,8 +182,8 @@ def monte_carlo(runs: int) -> tuple[list[list[Any]], dict[str, Any], list[dict]]
     nees_t: dict[tuple[str, str], list[np.ndarray]] = {}
     nis_all: dict[tuple[str, str], list[np.ndarray]] = {}
     nis_dof: dict[tuple[str, str], int] = {}
-    json_runs: list[dict] = []
-    for scenario, outliers in (("thesis noise", 0.0), ("thesis noise + 5 % outliers", 0.05)):
+    json_runs: list[dict[str, Any]] = []
+    for scenario, outliers in SCENARIOS.items():
         for seed in range(runs):
             log = simulate(seed, outliers)
             truth = log["truth"]
@@ -175,8 +202,9 @@ def monte_carlo(runs: int) -> tuple[list[list[Any]], dict[str, Any], list[dict]]
                 nees_t.setdefault(key, []).append(localize.nees(out["est"], truth, out["cov"]))
                 nis_all.setdefault(key, []).append(out["nis"])
                 nis_dof[key] = out["nis_dof"]
-                if name == "EKF, gates + calibrated":
-                    json_runs.append(_json_run(scenario, seed, log, out))
+                if name == STORED_FILTER and len(json_runs) < store_runs:
+                    json_runs.append(_json_run(scenario, seed, log["t"], truth, log["fix"],
+                                               out["est"], out["cov"]))
     rows, figures = [], {}
     for (scenario, name), values in acc.items():
         key = (scenario, name)
@@ -206,17 +234,33 @@ def _consistency(nees_runs: np.ndarray, nis_runs: list[np.ndarray], dof: int) ->
     }
 
 
-def _json_run(scenario: str, seed: int, log: dict[str, Any], out: dict) -> dict:
-    t = log["t"]
-    r = lambda a: np.round(a, 6).tolist()  # noqa: E731
+def _json_run(
+    scenario: str, seed: int, t: np.ndarray, truth: np.ndarray, fixes: list[Any],
+    est: np.ndarray, cov: np.ndarray,
+) -> dict[str, Any]:
+    """One run as issue 7 asks: rows [t, x, y, theta] of the truth and the EKF, [t, x, y] of each
+    raw UWB fix (None where a period had none) and the 3 x 3 EKF pose covariance row by row."""
+    def r(a: Any) -> Any:
+        return np.round(a, 6).tolist()
+
     return {
         "scenario": scenario,
         "seed": seed,
-        "truth": r(np.c_[t, log["truth"]]),
-        "uwb": r([(tk, *f) for tk, f in zip(t, log["fix"], strict=True) if f is not None]),
-        "ekf": r(np.c_[t, out["est"]]),
-        "ekf_cov": [[float(f"{v:.6g}") for v in c.ravel()] for c in out["cov"]],
+        "truth": r(np.c_[t, truth]),
+        "uwb": r([(tk, *f) for tk, f in zip(t, fixes, strict=True) if f is not None]),
+        "ekf": r(np.c_[t, est]),
+        "ekf_cov": [[float(f"{v:.6g}") for v in c.ravel()] for c in cov],
     }
+
+
+def _seeds(runs: list[dict[str, Any]]) -> str:
+    """'scenario seeds a-b' per scenario, in the order stored (seeds are consecutive)."""
+    parts = []
+    for scenario in dict.fromkeys(r["scenario"] for r in runs):
+        seeds = [r["seed"] for r in runs if r["scenario"] == scenario]
+        span = f"{seeds[0]}" if len(seeds) == 1 else f"{seeds[0]}-{seeds[-1]}"
+        parts.append(f"'{scenario}' seed{'s' if len(seeds) > 1 else ''} {span}")
+    return ", ".join(parts)
 
 
 def filterpy_side_by_side() -> tuple[list[list[Any]], dict[str, Any]]:
@@ -337,8 +381,9 @@ REAL_ROOM = SimParams(left_diameter_scale=1.002, right_diameter_scale=0.998,
 REAL_SIGMA_O = 0.01  # tuned up to cover the systematic errors, as the thesis tunes by experiment
 
 
-def closed_loop(runs: int) -> tuple[list[list[Any]], dict[str, Any]]:
-    """Thesis controllers (real-robot gains, Tables 5.12-5.13) driven by the gated EKF."""
+def closed_loop(runs: int) -> tuple[list[list[Any]], dict[str, Any], list[dict[str, Any]]]:
+    """Thesis controllers (real-robot gains, Tables 5.12-5.13) driven by the gated EKF; every run
+    in full for the JSON (truth, raw fixes, EKF and covariance each control period)."""
     from trajopt import thesis_spline
     from trajopt.control import (
         PointFollower,
@@ -362,6 +407,8 @@ def closed_loop(runs: int) -> tuple[list[list[Any]], dict[str, Any]]:
                                      uwb_bias=localize.THESIS_UWB_BIAS, gate_probability=0.999)
             self.ekf = localize.Ekf(pose0, P0, cfg)
             self.gate = localize.MedianGate(window=5, threshold=0.3)
+            self.fixes: list[tuple[float, float] | None] = []
+            self.covs: list[np.ndarray] = []
 
         def pose(self, robot: Any) -> np.ndarray:
             r = robot.read_odometry()
@@ -371,28 +418,36 @@ def closed_loop(runs: int) -> tuple[list[list[Any]], dict[str, Any]]:
                 self.ekf.predict(vw, r.t_s - self.t)
                 self.t = r.t_s
             fix = robot.read_uwb()
+            self.fixes.append(None if fix is None else (fix.x, fix.y))
             if fix is not None and self.gate((fix.x, fix.y)):
                 self.ekf.update((fix.x, fix.y))
+            self.covs.append(self.ekf.P[:3, :3])
             return self.ekf.x[:3]
 
     spline = thesis_spline(waypoints())
     reference = Reference.from_path(spline.path(), speed=WHEEL_MPS)
     controllers = {"point-following": lambda: PointFollower(),
                    "segment-following": lambda: SegmentFollower(k_theta=6.0, k_error=22.0)}
-    rows, fig = [], {}
+    rows: list[list[Any]] = []
+    fig: dict[str, Any] = {}
+    json_runs: list[dict[str, Any]] = []
     for name, make in controllers.items():
         errors, finished = [], 0
-        for seed in range(runs):
-            robot = SimRobot(REAL_ROOM, start=START, seed=1000 + seed)
-            res = run_closed_loop(robot, make(), reference, pose_source=GatedEkfPose(),
-                                  pose0=START)
+        for seed in range(1000, 1000 + runs):
+            source = GatedEkfPose()
+            res = run_closed_loop(SimRobot(REAL_ROOM, start=START, seed=seed), make(), reference,
+                                  pose_source=source, pose0=START)
             errors.append(localize.path_error(spline.samples, res.driven))
             finished += int(res.finished)
+            assert res.true_pose is not None, "SimRobot reports its true pose"
+            stored = _json_run(f"closed loop, {name}", seed, res.t, res.true_pose, source.fixes,
+                               res.estimate, np.array(source.covs))
+            json_runs.append({**stored, "finished": res.finished})
         e = np.array(errors)
         fig[name] = {"eq_5_1": e.tolist(), "mean": float(e.mean()), "std": float(e.std()),
                      "finished": finished, "thesis_real_robot": THESIS_REAL[name]}
         rows.append([name, runs, finished, float(e.mean()), float(e.std()), THESIS_REAL[name]])
-    return rows, fig
+    return rows, fig, json_runs
 
 
 def plot(directory: Path, run: dict, odo: np.ndarray) -> Path:
@@ -423,7 +478,7 @@ def plot(directory: Path, run: dict, odo: np.ndarray) -> Path:
 
 
 def run(args: argparse.Namespace) -> dict[str, Any]:
-    mc_rows, mc, json_runs = monte_carlo(args.runs)
+    mc_rows, mc, json_runs = monte_carlo(args.runs, args.store_runs)
     print(f"Monte Carlo: {args.runs} runs per scenario of the thesis room tour on hwio.SimRobot "
           f"({len(tour_script())} legs, {PERIOD_S} s filter period)")
     print(table(["scenario", "estimator", "RMSE m", "mean NEES", "NEES in band", "mean NIS"],
@@ -431,7 +486,8 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     lo, hi = localize.chi2_band(3, args.runs)
     print(f"NEES: 3 dof, 95 % band of the {args.runs}-run mean [{lo:.3f}, {hi:.3f}]; 'in band' ="
           " share of time steps whose run-averaged NEES lies in it. NIS: expected mean 2 for fixes,"
-          " 1 for anchor ranges.\n")
+          " 1 for anchor ranges.")
+    print(_mc_footer(json_runs, args.runs) + "\n")
     fp_rows, fp = filterpy_side_by_side()
     tp_row, tp = throughput()
     print(table(["filter (same model, same data)", "steps", "updates", "median s", "min s", "max s",
@@ -444,16 +500,41 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
                 laser_rows))
     report: dict[str, Any] = {"monte_carlo": mc, "filterpy": fp, "throughput": tp, "laser": laser}
     try:
-        loop_rows, loop = closed_loop(args.loop_runs)
+        loop_rows, loop, loop_runs = closed_loop(args.loop_runs)
     except ImportError as exc:  # the controllers of trajopt.control are optional here
         print(f"closed loop skipped: {exc}")
     else:
         print()
         print(table(["controller (EKF in loop)", "runs", "finished", "eq. 5.1 mean", "std",
                      "thesis real"], loop_rows))
+        print(f"JSON 'runs' also holds all {args.loop_runs} runs of each controller in full "
+              f"({_seeds(loop_runs)}; truth, raw UWB, EKF and covariance every control period, "
+              "and 'finished'): every figure of this table re-computes from them.")
         report["closed_loop"] = loop
+        json_runs += loop_runs
     if args.plot is not None:
-        log = simulate(json_runs[-1]["seed"], 0.05)
-        print(f"plot written to {plot(args.plot, json_runs[-1], odometry_only(log))}")
+        _plot_stored(args.plot, [r for r in json_runs if r["scenario"] in SCENARIOS])
     report["runs"] = json_runs
     return report
+
+
+def _mc_footer(stored: list[dict[str, Any]], runs: int) -> str:
+    """Which Monte Carlo runs the JSON holds, and which rows of the table re-compute from them."""
+    if not stored:
+        return "JSON 'runs': no Monte Carlo run (--store-runs 0)."
+    text = (f"JSON 'runs': '{STORED_FILTER}' in full (truth, raw UWB, EKF and covariance every "
+            f"step) for {_seeds(stored)} (--store-runs {len(stored)})")
+    whole = [sc for sc in SCENARIOS if sum(r["scenario"] == sc for r in stored) == runs]
+    if whole:
+        return (f"{text}: all {runs} runs of {', '.join(repr(sc) for sc in whole)}, so the RMSE, "
+                "mean NEES and NEES in band of its row re-compute from them.")
+    return f"{text}: a sample; the table's figures are over all {runs} runs per scenario."
+
+
+def _plot_stored(directory: Path, stored: list[dict[str, Any]]) -> None:
+    if not stored:
+        print("plot skipped: it draws a stored Monte Carlo run and --store-runs is 0")
+        return
+    last = stored[-1]
+    log = simulate(last["seed"], SCENARIOS[last["scenario"]])
+    print(f"plot written to {plot(directory, last, odometry_only(log))}")
