@@ -127,7 +127,8 @@ class _WindowSearch:
         fixed = self.degree[members] - local.incidence() @ current
         terminals = self.terminals[members]
         model = CoverMIP(local, (terminals - fixed) % 2,
-                         np.maximum(0, 2 * self.forced[members] - terminals - fixed))
+                         np.maximum(0, 2 * self.forced[members] - terminals - fixed),
+                         presolve=False)
         sets = small_sets(local)
         model.add_cuts(sets, cut_need(sets, terminals, fixed))
         model.warm_start(current)

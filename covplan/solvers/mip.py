@@ -35,10 +35,13 @@ class CoverMIP:
         Lower bound on each cell's degree.
     integer : bool
         False drops integrality: the linear relaxation, whose optimum is a lower bound.
+    presolve : bool
+        HiGHS presolve; on tiny models (the large-grid windows) it costs more than it saves.
     """
 
     def __init__(self, graph: GridGraph, parity: NDArray[np.int64],
-                 min_degree: NDArray[np.int64], integer: bool = True) -> None:
+                 min_degree: NDArray[np.int64], integer: bool = True,
+                 presolve: bool = True) -> None:
         import highspy
         from scipy.sparse import hstack, identity
 
@@ -53,6 +56,8 @@ class CoverMIP:
         h.setOptionValue("mip_rel_gap", 0.0)
         h.setOptionValue("mip_abs_gap", 1.0 - 1e-6)  # the objective is integral
         h.setOptionValue("threads", 1)
+        if not presolve:
+            h.setOptionValue("presolve", "off")
         z_low = np.maximum(0, (min_degree - parity + 1) // 2)
         h.addVars(m + n, np.concatenate([np.zeros(m), z_low]).astype(float),
                   np.concatenate([np.full(m, 2.0), z_low + 4.0]))
