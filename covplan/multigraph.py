@@ -70,9 +70,9 @@ def patch(graph: GridGraph, x: NDArray[np.int64], budget: int = 400) -> NDArray[
 
     Where a unit square has two opposite sides used by different components, one copy of each is
     replaced by the other two sides: degrees and the edge count stay the same (the classic subtour
-    patching move). A side used once is given up only when a breadth-first search of at most
-    ``budget`` cells finds another way round it, so its component stays connected. Returns a new
-    array; what this cannot join is left to :func:`connect`.
+    patching move). The swap joins the two components unless both sides were bridges (used once,
+    with no other way round); a breadth-first search of at most ``budget`` cells looks for that
+    other way. Returns a new array; what this cannot join is left to :func:`connect`.
     """
     x = x.copy()
     label = components(graph, x)
@@ -110,14 +110,16 @@ def _patch_kernel(neighbor: NDArray[np.int64], edge_of: NDArray[np.int64], x: ND
                 ra, rb = _find(parent, label[p1]), _find(parent, label[q1])
                 if ra == rb:
                     continue
+                # Without a side the two components each split at most in two, and the new
+                # sides join the halves crosswise: all of it stays one piece unless both sides
+                # were bridges.
                 mark += 1
                 if x[e1] == 1 and not _detour(neighbor, edge_of, x, p1, p2, e1, stamp, mark,
                                               queue, budget):
-                    continue
-                mark += 1
-                if x[e2] == 1 and not _detour(neighbor, edge_of, x, q1, q2, e2, stamp, mark,
-                                              queue, budget):
-                    continue
+                    mark += 1
+                    if x[e2] == 1 and not _detour(neighbor, edge_of, x, q1, q2, e2, stamp, mark,
+                                                  queue, budget):
+                        continue
                 x[e1] -= 1
                 x[e2] -= 1
                 x[f1] += 1

@@ -14,7 +14,7 @@ from covplan.solvers.exact import solve_exact
 from covplan.solvers.lns import solve_lns
 from covplan.solvers.registry import SolverOutput, register
 
-EXACT_FIRST_CELLS = 300  # below this the exact method proves optima in well under a second
+EXACT_FIRST_CELLS = 100  # below this the exact method proves optima in milliseconds
 EXACT_AFTER_CELLS = 2500  # above this the MIP rarely closes the gap; the LNS result stands
 LNS_SHARE = 0.5
 
@@ -23,7 +23,7 @@ LNS_SHARE = 0.5
 def solve_auto(problem: CoverageProblem, *, time_limit: float, rng: np.random.Generator,
                **options: Any) -> SolverOutput:
     """Small grids go straight to ``"exact"``. Larger ones get ``"lns"`` (with its linear
-    relaxation bound) on up to half the time; if a gap is left and the grid is not too large,
+    relaxation bound): all the time on very large grids, else up to half of it; if a gap is left,
     ``"exact"`` spends the rest warm-started from that walk and bound.
     """
     if options:
@@ -31,7 +31,9 @@ def solve_auto(problem: CoverageProblem, *, time_limit: float, rng: np.random.Ge
     deadline = time.perf_counter() + time_limit
     if problem.n_cells <= EXACT_FIRST_CELLS:
         return solve_exact(problem, time_limit=time_limit, rng=rng)
-    near = solve_lns(problem, time_limit=LNS_SHARE * time_limit, rng=rng)
+    share = 1.0 if problem.n_cells > EXACT_AFTER_CELLS else LNS_SHARE
+    near = solve_lns(problem, time_limit=share * time_limit, rng=rng)
+    lns_time = time_limit - (deadline - time.perf_counter())
     remaining = deadline - time.perf_counter()
     if len(near.path) == near.lower_bound or problem.n_cells > EXACT_AFTER_CELLS or remaining <= 0:
         near.timed_out = near.timed_out or remaining <= 0
@@ -39,6 +41,6 @@ def solve_auto(problem: CoverageProblem, *, time_limit: float, rng: np.random.Ge
     walk = problem.graph.cells[np.asarray(near.path)]
     proof = solve_exact(problem, time_limit=remaining, rng=rng, initial_path=walk,
                         known_bound=near.lower_bound)
-    proof.history = near.history + [(t + time_limit * LNS_SHARE, c) for t, c in proof.history]
+    proof.history = near.history + [(t + lns_time, c) for t, c in proof.history]
     proof.info = {"lns": near.info, "exact": proof.info}
     return proof

@@ -34,21 +34,27 @@ from covplan.solvers.registry import SolverOutput, register
 from covplan.solvers.relaxation import relaxation
 
 WINDOW_CELLS = 6
+MAX_WINDOW_CELLS = 10
 WINDOW_TIME_S = 0.5
 MAX_CUT_ROUNDS = 6
 
 
 @register("lns")
 def solve_lns(problem: CoverageProblem, *, time_limit: float, rng: np.random.Generator,
-              window: int = WINDOW_CELLS, **options: Any) -> SolverOutput:
-    """Greedy walk, then windowed exact re-optimisation until no window improves or time is up.
+              window: int = WINDOW_CELLS, max_window: int = MAX_WINDOW_CELLS,
+              **options: Any) -> SolverOutput:
+    """Rounded relaxation, then windowed exact re-optimisation until no window improves or time
+    is up; when no window of one size improves, windows two cells wider are tried.
 
-    Options: ``window`` (side of the square window in cells, default 6).
+    Options: ``window`` (side of the first square window in cells, default 6) and ``max_window``
+    (the widest, default 10).
     """
     if options:
-        raise CovplanError(f"method 'lns' takes only the option 'window', got {sorted(options)}")
-    if not isinstance(window, int) or window < 2:
-        raise CovplanError(f"window must be an integer >= 2, got {window!r}")
+        raise CovplanError(f"method 'lns' takes only the options 'window' and 'max_window', got "
+                           f"{sorted(options)}")
+    for name, value in (("window", window), ("max_window", max_window)):
+        if not isinstance(value, int) or value < 2:
+            raise CovplanError(f"{name} must be an integer >= 2, got {value!r}")
     t0 = time.perf_counter()
     deadline = t0 + time_limit
     graph, s = problem.graph, problem.start_index
@@ -59,7 +65,12 @@ def solve_lns(problem: CoverageProblem, *, time_limit: float, rng: np.random.Gen
         start = rounded_relaxation(problem, x_lp)
     search = _WindowSearch(problem, start, window)
     history = [(time.perf_counter() - t0, search.cost())]
-    timed_out = search.run(deadline, rng, history, t0)
+    timed_out = False
+    for size in range(window, max(window, max_window) + 1, 2):
+        search.window = size
+        timed_out = search.run(deadline, rng, history, t0)
+        if timed_out or search.cost() == bound:
+            break
     path = euler_walk(graph, search.x, s)
     return SolverOutput(path=path, lower_bound=bound, timed_out=timed_out, history=history,
                         info={"windows": search.windows, "improved": search.improved})

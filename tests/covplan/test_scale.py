@@ -94,7 +94,7 @@ def test_auto_is_the_default_and_proves_small_optima() -> None:
 
 @pytest.mark.parametrize(("kwargs", "message"), [
     ({"window": 1}, r"window must be an integer >= 2, got 1"),
-    ({"radius": 3}, r"method 'lns' takes only the option 'window'"),
+    ({"radius": 3}, r"method 'lns' takes only the options 'window' and 'max_window'"),
 ])
 def test_lns_bad_options(kwargs: dict, message: str) -> None:
     with pytest.raises(covplan.CovplanError, match=message):
