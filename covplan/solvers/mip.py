@@ -21,6 +21,7 @@ from numpy.typing import NDArray
 from covplan.graph import GridGraph
 
 SUPPORT_EPS = 1e-6
+MIP_TIME_SHARE = 0.8
 
 
 class CoverMIP:
@@ -133,7 +134,9 @@ class CoverMIP:
         import highspy
 
         h = self.highs
-        h.setOptionValue("time_limit", max(time_limit, 1e-3))
+        # HiGHS looks at its clock between phases of the MIP search and overshoots by up to a
+        # fifth on thousands of cells (6.8 s on a 5.7 s limit at 1936 cells), so it gets 4/5.
+        h.setOptionValue("time_limit", max(MIP_TIME_SHARE * time_limit, 1e-3))
         h.run()
         info = h.getInfo()
         dual = float(info.mip_dual_bound) if np.isfinite(info.mip_dual_bound) else 0.0
