@@ -210,6 +210,8 @@ def _worker(task: dict[str, Any]) -> dict[str, Any]:
         if times[0] > REPEAT_MAX_S:
             break
     rss_peak = _rss_mib()
+    if result is None:
+        raise ValueError(f"task {task['label']!r} asks for no repeats")
     out: dict[str, Any] = {
         "label": task["label"], "method": task.get("method") or task["peer"],
         "peer": "peer" in task, "options": task.get("options", {}),
@@ -330,10 +332,14 @@ def _goals(cases: list[dict[str, Any]]) -> list[dict[str, Any]]:
 
     quick3 = _find(cases, "random", 48, "auto@3s")
     lkh = _find(cases, "random", 48, f"lkh3 runs={LKH_RUNS}")
-    add("48x48 15 %: auto cost <= LKH-3's in <= 3 s", lkh and quick3,
-        lambda: quick3["result"]["cost"] <= lkh["result"]["cost"] and fits(quick3, 3.0),
-        lambda: f"{said(quick3)}; LKH-3 cost {lkh['result']['cost']} in "
-                f"{lkh['time_s']['median']:.1f} s", 3.0)
+    goal_48 = "48x48 15 %: auto cost <= LKH-3's in <= 3 s"
+    if quick3 is None or lkh is None:
+        add(goal_48, None, None, None, 3.0)
+    else:
+        q, k = quick3, lkh
+        add(goal_48, q, lambda: q["result"]["cost"] <= k["result"]["cost"] and fits(q, 3.0),
+            lambda: f"{said(q)}; LKH-3 cost {k['result']['cost']} in "
+                    f"{k['time_s']['median']:.1f} s", 3.0)
     for size, gap, seconds in ((100, 0.01, 10.0), (200, 0.02, 60.0)):
         for label in ("auto", "lns"):
             m = _find(cases, "random", size, label)
