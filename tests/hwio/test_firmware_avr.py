@@ -12,16 +12,23 @@ measuring in simulated time only.
 from __future__ import annotations
 
 import random
-import shutil
-import subprocess
-import threading
 import time
 from collections.abc import Callable, Iterator
-from dataclasses import dataclass
-from pathlib import Path
 
 import pytest
 
+from hwio.fakes.avr import (
+    CYCLES_PER_MS,
+    CYCLES_PER_S,
+    PACKAGES,
+    UNO_FLASH,
+    UNO_RAM,
+    Build,
+    SimulatedBoard,
+    build_firmware,
+    missing_tools,
+    step_rate,
+)
 from hwio.framing import FrameDecoder, encode_frame
 from hwio.motorboard import (
     MAX_STEPS_PER_S,
@@ -35,36 +42,6 @@ from hwio.motorboard import (
     speed_payload,
 )
 
-ROOT = Path(__file__).resolve().parents[2]
-BUILD = ROOT / "build" / "avr"
-ARDUINO_CORE = Path("/usr/share/arduino/hardware/arduino/avr/cores/arduino/Arduino.h")
-PACKAGES = "gcc-avr avr-libc arduino-core-avr simavr libsimavr-dev libelf-dev"
-CYCLES_PER_S = 16_000_000
-CYCLES_PER_MS = CYCLES_PER_S // 1000
-UNO_FLASH = 32256  # 32 KiB less the bootloader
-UNO_RAM = 2048
-
-
-def missing_tools() -> list[str]:
-    """What the AVR build and the harness need that this machine lacks."""
-    tools = ["avr-gcc", "avr-g++", "avr-objcopy", "avr-size", "gcc", "make", "pkg-config"]
-    missing = [t for t in tools if shutil.which(t) is None]
-    if not ARDUINO_CORE.exists():
-        missing.append("the Arduino AVR core")
-    if shutil.which("pkg-config") is not None:
-        probe = subprocess.run(["pkg-config", "--exists", "simavr", "simavrparts"], check=False)
-        if probe.returncode != 0:
-            missing.append("libsimavr")
-    return missing
-
-
-@dataclass(frozen=True)
-class Build:
-    elf: Path
-    sim: Path
-    flash: int
-    ram: int
-
 
 @pytest.fixture(scope="session")
 def avr_build() -> Build:
@@ -74,113 +51,9 @@ def avr_build() -> Build:
             f"AVR toolchain missing ({', '.join(missing)}): `make firmware-deps` installs the "
             f"Debian packages {PACKAGES}"
         )
-    out = subprocess.run(
-        ["make", "-C", str(ROOT / "firmware" / "avr"), f"BUILD={BUILD}"],
-        check=True,
-        capture_output=True,
-        text=True,
-    ).stdout
-    sizes = subprocess.run(
-        ["avr-size", "-A", str(BUILD / "radscan_motor.elf")],
-        check=True,
-        capture_output=True,
-        text=True,
-    ).stdout
-    section = {
-        f[0]: int(f[1])
-        for f in map(str.split, sizes.splitlines())
-        if len(f) == 3 and f[1].isdigit()
-    }
-    assert "firmware size: flash" in out  # the build prints the sizes
-    return Build(
-        elf=BUILD / "radscan_motor.elf",
-        sim=BUILD / "radscan_sim",
-        flash=section[".text"] + section[".data"],
-        ram=section[".data"] + section.get(".bss", 0),
-    )
-
-
-@dataclass(frozen=True)
-class Sample:
-    """Pin counters at one instant of simulated time (``cycle`` at 16 MHz)."""
-
-    cycle: int
-    left: int
-    right: int
-    enabled: bool
-    geiger: int
-    left_last_step: int
-    right_last_step: int
-
-
-class SimulatedBoard:
-    """radscan_sim running the firmware; ``port`` is its UART0 opened through pyserial."""
-
-    def __init__(self, build: Build, *args: str) -> None:
-        self._proc = subprocess.Popen(
-            [str(build.sim), str(build.elf), *args], stdout=subprocess.PIPE, text=True
-        )
-        self.samples: list[Sample] = []
-        self.enables: list[tuple[int, bool]] = []
-        """(cycle, enabled) at each change of the drivers' enable."""
-        self.delimiters: list[int] = []
-        """Cycle at which each 0x00 frame delimiter reached the board's UART."""
-        self.stopped: str | None = None
-        pty = self._read_pty()
-        threading.Thread(target=self._read_events, daemon=True).start()
-        import serial
-
-        self.port = serial.Serial(pty, 115200, timeout=0.01)
-
-    def _read_pty(self) -> str:
-        assert self._proc.stdout is not None
-        for line in self._proc.stdout:
-            if line.startswith("PTY "):
-                return line.split()[1]
-        raise RuntimeError("radscan_sim exited before it opened its pty")
-
-    def _read_events(self) -> None:
-        assert self._proc.stdout is not None
-        for line in self._proc.stdout:
-            kind, *fields = line.split() or [""]
-            if kind == "S":
-                s = [int(f) for f in fields]
-                self.samples.append(Sample(s[0], s[1], s[2], s[3] == 1, s[4], s[5], s[6]))
-            elif kind == "E":
-                self.enables.append((int(fields[0]), fields[1] == "1"))
-            elif kind == "R":
-                self.delimiters.append(int(fields[0]))
-            elif kind == "X":
-                self.stopped = fields[0]
-
-    @property
-    def now(self) -> Sample:
-        while not self.samples:
-            self._check_running()
-            time.sleep(0.005)
-        return self.samples[-1]
-
-    def wait(self, seconds: float, board: MotorBoard | None = None) -> Sample:
-        """Let ``seconds`` of simulated time pass, reading the board's reports meanwhile."""
-        target = self.now.cycle + round(seconds * CYCLES_PER_S)
-        deadline = time.monotonic() + 30 * seconds + 10  # a loaded machine runs the AVR slower
-        while self.now.cycle < target:
-            self._check_running()
-            assert time.monotonic() < deadline, "the simulation stalled"
-            if board is not None:
-                board.poll()
-            else:
-                time.sleep(0.005)
-        return self.now
-
-    def _check_running(self) -> None:
-        assert self.stopped is None, f"the simulated CPU stopped (simavr state {self.stopped})"
-        assert self._proc.poll() is None, f"radscan_sim exited with {self._proc.returncode}"
-
-    def close(self) -> None:
-        self.port.close()
-        self._proc.terminate()
-        self._proc.wait(timeout=5)
+    build = build_firmware()
+    assert "firmware size: flash" in build.report  # the build prints the sizes
+    return build
 
 
 @pytest.fixture()
@@ -201,21 +74,6 @@ def open_board(sim: SimulatedBoard) -> MotorBoard:
     return MotorBoard(sim.port, ack_timeout_s=2.0, retries=1)
 
 
-def rate(first: Sample, last: Sample, wheel: str) -> float:
-    """Mean step rate between the last pulses before two samples: exact up to the step timing."""
-    steps = getattr(last, wheel) - getattr(first, wheel)
-    cycles = getattr(last, f"{wheel}_last_step") - getattr(first, f"{wheel}_last_step")
-    return steps * CYCLES_PER_S / cycles
-
-
-def hold(sim: SimulatedBoard, board: MotorBoard, left: int, right: int, seconds: float) -> None:
-    """Command the speeds and keep re-sending them (feeding the watchdog) for ``seconds``."""
-    end = sim.now.cycle + round(seconds * CYCLES_PER_S)
-    while sim.now.cycle < end:
-        board.set_speeds(left, right)
-        sim.wait(0.05, board)
-
-
 def test_firmware_fits_the_uno(avr_build: Build) -> None:
     assert 0 < avr_build.flash <= UNO_FLASH
     # static RAM must leave a quarter of the 2 KiB to the stack
@@ -230,13 +88,13 @@ def test_wheel_speeds_become_step_rates_and_odometry(
 ) -> None:
     sim = simulate()
     with open_board(sim) as board:
-        hold(sim, board, left, right, 0.1)  # past the start, the speeds are in force
+        sim.hold(board, left, right, 0.1)  # past the start, the speeds are in force
         first, odo_first = sim.now, board.wait_odometry(1.0)
-        hold(sim, board, left, right, 1.0)
+        sim.hold(board, left, right, 1.0)
         last, odo_last = sim.now, board.wait_odometry(1.0)
         # the right motor is mounted mirrored: forward is DIR low on its driver
-        assert rate(first, last, "left") == pytest.approx(left, rel=2e-3)
-        assert rate(first, last, "right") == pytest.approx(-right, rel=2e-3)
+        assert step_rate(first, last, "left") == pytest.approx(left, rel=2e-3)
+        assert step_rate(first, last, "right") == pytest.approx(-right, rel=2e-3)
         dt = (odo_last.t_ms - odo_first.t_ms) / 1000
         for wheel, sps in (("left_steps", left), ("right_steps", right)):
             steps = getattr(odo_last, wheel) - getattr(odo_first, wheel)
@@ -253,7 +111,7 @@ def test_watchdog_stops_the_wheels_half_a_second_after_the_last_command(
 ) -> None:
     sim = simulate()
     board = open_board(sim)
-    hold(sim, board, 800, -800, 0.2)
+    sim.hold(board, 800, -800, 0.2)
     sim.wait(1.0, board)  # no more commands
     last_command = sim.delimiters[-1]
     first_enable, *_, (stop, enabled) = sim.enables
@@ -301,7 +159,7 @@ def test_bad_frames_are_rejected_and_counted_while_good_ones_pass(
     assert reference.feed(b"".join(injected)) == []
     sent_at = sim.now.cycle
     while board.status is None or board.status.t_ms * CYCLES_PER_MS < sent_at:
-        hold(sim, board, 10, 10, 0.1)
+        sim.hold(board, 10, 10, 0.1)
     assert board.status.rx_errors == reference.errors
     assert (board.bad_frames, board.lost_frames) == (0, 0)
 
