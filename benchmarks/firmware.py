@@ -15,7 +15,7 @@ from hwio.fakes.avr import (
     build_firmware,
     step_rate,
 )
-from hwio.motorboard import MAX_STEPS_PER_S, MotorBoard
+from hwio.motorboard import MAX_STEPS_PER_S, WATCHDOG_MS, MotorBoard
 
 SPEEDS = [(1000, -600), (MAX_STEPS_PER_S, -MAX_STEPS_PER_S), (37, 250), (200, 200)]
 
@@ -61,7 +61,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         rows.append([str(k), f"{w['last_step_ms']:.1f}", f"{w['drivers_off_ms']:.1f}"])
     print(table(["run", "last step pulse ms", "drivers off ms"], rows))
     print("times after the last command's final byte reached the board's UART, simulated time; "
-          "the firmware counts 500 ms from the loop pass that parsed it")
+          f"the firmware counts WATCHDOG_MS = {WATCHDOG_MS} ms from the loop pass that parsed it")
     return report
 
 

@@ -36,7 +36,7 @@ from hwio.serialport import SerialLike, open_port
 
 log = logging.getLogger(__name__)
 
-WATCHDOG_MS = 500
+WATCHDOG_MS = 497  # mirrors kWatchdogMs: a stop within 0.5 s, latency included
 MAX_STEPS_PER_S = 4000
 """Largest wheel speed the board accepts, steps/s (about 6.3 m/s on the thesis wheels: never a limit
 in practice, it only rejects garbage)."""

@@ -20,7 +20,10 @@ enum MsgType {
 enum AckStatus { kAckOk = 0, kAckBadLength = 1, kAckUnknownType = 2, kAckOutOfRange = 3 };
 
 const uint8_t kFlagWatchdogStop = 0x01;
-const uint16_t kWatchdogMs = 500;
+// The wheels must stand within 0.5 s of the last valid command's arrival; counting starts when
+// the loop parses the frame, and the stop takes effect on a later loop pass (measured under
+// simavr: up to 1.5 ms after a 500 ms count), so the count is 497 ms.
+const uint16_t kWatchdogMs = 497;
 const int16_t kMaxStepsPerS = 4000;
 const uint16_t kOdometryPeriodMs = 50;
 const uint16_t kSlowPeriodMs = 1000;  // battery, status, Geiger

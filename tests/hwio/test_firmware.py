@@ -15,7 +15,15 @@ from hypothesis import strategies as st
 
 from hwio.fakes import FakeMotorBoard
 from hwio.framing import MAX_PAYLOAD, FrameDecoder, crc16_ccitt_false, encode_frame
-from hwio.motorboard import Ack, AckStatus, BoardStatus, MsgType, Odometry, parse_message
+from hwio.motorboard import (
+    WATCHDOG_MS,
+    Ack,
+    AckStatus,
+    BoardStatus,
+    MsgType,
+    Odometry,
+    parse_message,
+)
 
 FIRMWARE = Path(__file__).resolve().parents[2] / "firmware"
 Harness = Any  # the conftest's Harness: ask(), decode(), close()
@@ -145,24 +153,24 @@ def acks(msgs: list) -> list[Ack]:
     return [m for m in msgs if isinstance(m, Ack)]
 
 
-def test_board_watchdog_stops_wheels_500ms_after_last_command(board: CppBoard | PyBoard) -> None:
+def test_board_watchdog_stops_wheels_after_last_command(board: CppBoard | PyBoard) -> None:
     left, right, stopped, msgs = board.step(10, speed(1, 120, -80))
     assert (left, right, stopped) == (120, -80, False)
     assert acks(msgs) == [Ack(1, AckStatus.OK)]
-    assert board.step(509)[:3] == (120, -80, False)
-    assert board.step(510)[:3] == (0, 0, True)
+    assert board.step(10 + WATCHDOG_MS - 1)[:3] == (120, -80, False)
+    assert board.step(10 + WATCHDOG_MS)[:3] == (0, 0, True)
 
 
 def test_board_watchdog_is_fed_only_by_valid_speed_commands(board: CppBoard | PyBoard) -> None:
     board.step(0, speed(1, 50, 50))
-    board.step(400, speed(2, 60, 60))  # feeds: the deadline moves to 900
+    board.step(400, speed(2, 60, 60))  # feeds: the deadline moves to 400 + WATCHDOG_MS
     _, _, _, msgs = board.step(800, encode_frame(3, MsgType.HEARTBEAT))
     assert acks(msgs) == [Ack(3, AckStatus.OK)]
     corrupt = bytearray(speed(4, 70, 70))
     corrupt[3] ^= 0x40
     assert acks(board.step(850, bytes(corrupt))[3]) == []  # dropped, no ACK, no feed
-    assert board.step(899)[:3] == (60, 60, False)
-    assert board.step(900)[:3] == (0, 0, True)
+    assert board.step(399 + WATCHDOG_MS)[:3] == (60, 60, False)
+    assert board.step(400 + WATCHDOG_MS)[:3] == (0, 0, True)
 
 
 def test_board_refuses_bad_commands_and_keeps_speeds(board: CppBoard | PyBoard) -> None:
@@ -194,8 +202,8 @@ def test_cpp_board_watchdog_survives_millis_wrap(harness: Harness) -> None:
     board = CppBoard(harness)
     start = 2**32 - 100
     assert board.step(start, speed(1, 5, 5))[:3] == (5, 5, False)
-    assert board.step((start + 499) % 2**32)[:3] == (5, 5, False)
-    assert board.step((start + 500) % 2**32)[:3] == (0, 0, True)
+    assert board.step((start + WATCHDOG_MS - 1) % 2**32)[:3] == (5, 5, False)
+    assert board.step((start + WATCHDOG_MS) % 2**32)[:3] == (0, 0, True)
 
 
 def test_cpp_board_reports_sensor_values(harness: Harness) -> None:
@@ -218,7 +226,7 @@ events = st.lists(
 @given(events)
 def test_watchdog_model_on_both_boards(make_harness: Callable[[], Harness], script: list) -> None:
     # any mix of valid and corrupt commands, heartbeats and idle ticks: the wheels turn exactly
-    # while the last valid SET_SPEED is less than 500 ms old
+    # while the last valid SET_SPEED is less than WATCHDOG_MS old
     h = make_harness()
     try:
         for board in (CppBoard(h), PyBoard()):
@@ -234,7 +242,7 @@ def test_watchdog_model_on_both_boards(make_harness: Callable[[], Harness], scri
                 left, _, stopped, _ = board.step(now, wire)
                 if kind == "cmd":
                     last_valid = now
-                running = last_valid is not None and now - last_valid < 500
+                running = last_valid is not None and now - last_valid < WATCHDOG_MS
                 assert (left == 100, stopped) == (running, not running)
     finally:
         h.close()

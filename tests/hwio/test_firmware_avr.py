@@ -32,6 +32,7 @@ from hwio.fakes.avr import (
 from hwio.framing import FrameDecoder, encode_frame
 from hwio.motorboard import (
     MAX_STEPS_PER_S,
+    WATCHDOG_MS,
     Ack,
     AckStatus,
     Battery,
@@ -118,8 +119,9 @@ def test_watchdog_stops_the_wheels_half_a_second_after_the_last_command(
     assert first_enable[0] > sim.delimiters[0]  # drivers off until the first command
     assert not enabled and stop > last_command
     stop_s = (stop - last_command) / CYCLES_PER_S
-    # 0.5 s counted in the firmware's millis() from the loop pass that took the command
-    assert 0.498 <= stop_s <= 0.505
+    # WATCHDOG_MS counted in the firmware's millis() from the loop pass that took the command,
+    # then at most a few loop passes: the drivers are off within 0.5 s
+    assert WATCHDOG_MS / 1000 <= stop_s <= 0.5
     after = [s for s in sim.samples if s.cycle > stop]
     assert after and all((s.left, s.right) == (after[0].left, after[0].right) for s in after)
     assert max(after[-1].left_last_step, after[-1].right_last_step) < stop
