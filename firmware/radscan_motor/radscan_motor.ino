@@ -4,7 +4,7 @@
 // framed protocol of link.h / messages.h (host side: hwio/motorboard.py). The protocol logic lives
 // in board.cpp so the host's g++ can test it; this file only touches the hardware.
 //
-// Safety: Board stops both wheels 500 ms after the last valid SET_SPEED (watchdog); the stepper
+// Safety: Board stops both wheels within 0.5 s of the last valid SET_SPEED (watchdog); the stepper
 // drivers are disabled while stopped.
 #include "board.h"
 #include "link.h"
