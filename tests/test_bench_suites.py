@@ -1,0 +1,68 @@
+"""Smoke tests of the benchmark CLI: each quick suite runs, prints its table, and writes a JSON
+report whose figures agree with what it re-checks (paths valid, costs consistent)."""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import covplan
+from benchmarks import __main__ as cli
+from hwio.fakes.avr import missing_tools
+
+
+def run_suite(tmp_path: Path, *argv: str) -> tuple[dict, str]:
+    path = tmp_path / "report.json"
+    printed = io.StringIO()
+    with contextlib.redirect_stdout(printed):
+        assert cli.main([*argv, "--json", str(path)]) == 0
+    return json.loads(path.read_text()), printed.getvalue()
+
+
+def test_every_suite_is_listed() -> None:
+    assert {"thesis", "scale", "replan", "trajopt", "control", "localize", "hwio",
+            "firmware"} <= set(cli.suite_names())
+
+
+def test_thesis_suite_on_the_5x5_room(tmp_path: Path) -> None:
+    report, printed = run_suite(tmp_path, "thesis", "--instances", "thesis-5x5", "--seeds", "2",
+                                "--repeats", "1", "--no-peers")
+    assert "thesis-5x5" in printed
+    (entry,) = report["instances"]
+    problem = covplan.load_instance("thesis-5x5")
+    exact = entry["methods"]["exact"]
+    assert exact["cost"] == 25 and exact["optimal"]
+    covplan.validate_path(problem, np.array(exact["path"]))
+
+
+def test_hwio_suite(tmp_path: Path) -> None:
+    report, printed = run_suite(tmp_path, "hwio", "--repeats", "5", "--batch", "5")
+    assert "GD full (682 steps)" in printed
+    assert json.dumps(report)  # every figure serialisable
+
+
+@pytest.mark.skipif(bool(missing_tools()), reason="AVR toolchain missing: make firmware-deps")
+def test_firmware_suite(tmp_path: Path) -> None:
+    report, printed = run_suite(tmp_path, "firmware", "--watchdog-runs", "1", "--seconds", "0.2")
+    assert report["flash_bytes"] <= report["flash_max"]
+    (stop,) = report["watchdog"]
+    assert stop["last_step_ms"] <= stop["drivers_off_ms"] <= 500.0
+    for rate in report["step_rates"]:
+        assert np.allclose(rate["counted"], rate["commanded"], rtol=2e-3)
+
+
+def test_replan_suite(tmp_path: Path) -> None:
+    report, printed = run_suite(tmp_path, "replan", "--seeds", "1", "--repeats", "1",
+                                "--plan-time", "0.5")
+    assert "random 8x8" in printed and "thesis" in printed
+    for runs in report["layouts"].values():
+        for run in runs:
+            for strategy in ("fast", "thesis"):
+                drive = run["strategies"][strategy]
+                assert drive["driven"] >= run["hindsight_bound"]
+                assert all(c >= b for c, b in zip(drive["costs"], drive["bounds"], strict=True))
