@@ -30,13 +30,13 @@ def edge_ids(graph: GridGraph) -> dict[tuple[int, int], int]:
     return {(int(u), int(v)): k for k, (u, v) in enumerate(graph.edges)}
 
 
-def connect(graph: GridGraph, x: NDArray[np.int64], start: int) -> NDArray[np.int64]:
+def connect(graph: GridGraph, x: NDArray[np.int64]) -> NDArray[np.int64]:
     """Join the components of ``x`` by doubling grid edges between them (+2 each), keeping every
     degree's parity.
 
     The components partition the cells and the grid is connected, so some grid edge always joins
     two components: a spanning tree of such edges (Kruskal with union-find) joins them all.
-    Returns a new array; ``start`` is kept for callers that grow from the start's component.
+    Returns a new array.
     """
     x = x.copy()
     _connect_kernel(graph.edges, x, components(graph, x))

@@ -67,7 +67,7 @@ def solve_exact(problem: CoverageProblem, *, time_limit: float, rng: np.random.G
             return SolverOutput(path=best, lower_bound=bound, timed_out=True, history=history,
                                 info={"rounds": rounds})
         label = components(graph, x)
-        joined = connect(graph, patch(graph, x), s) if label.max() > 0 else x
+        joined = connect(graph, patch(graph, x)) if label.max() > 0 else x
         if int(joined.sum()) + 1 < len(best):
             best = np.asarray(euler_walk(graph, joined, s))
             history.append((time.perf_counter() - deadline + time_limit, len(best)))

@@ -172,7 +172,7 @@ def rounded_relaxation(problem: CoverageProblem, x_lp: NDArray[np.float64]) -> N
     x = np.clip(np.rint(x_lp), 0, 2).astype(np.int64)
     odd = ((graph.incidence() @ x).astype(np.int64) - problem.terminals()) % 2 == 1
     _pair_odd_cells(graph.neighbor, graph.edge_of, x, odd)
-    return connect(graph, patch(graph, x), problem.start_index)
+    return connect(graph, patch(graph, x))
 
 
 @njit(cache=True)

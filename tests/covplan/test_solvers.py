@@ -124,7 +124,7 @@ def test_patch_and_connect_join_two_cycles() -> None:
     assert patched.sum() == x.sum()  # merged at no cost
     walk = euler_walk(g, patched, problem.start_index)
     covplan.validate_path(problem, g.cells[walk])
-    joined = connect(g, x, problem.start_index)
+    joined = connect(g, x)
     assert joined.sum() == x.sum() + 2
 
 
