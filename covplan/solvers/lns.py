@@ -133,7 +133,7 @@ class _WindowSearch:
         local_mask = np.zeros(graph.n, dtype=bool)
         local_mask[cells] = True
         local, members = _subgraph(graph, cells)
-        edge_ids = graph.edge_of[members[local.edges[:, 0]], _direction(graph, local, members)]
+        edge_ids = graph.edge_of[members[local.edges[:, 0]], _direction(local)]
         current = self.x[edge_ids]
         fixed = self.degree[members] - local.incidence() @ current
         terminals = self.terminals[members]
@@ -214,7 +214,7 @@ def _subgraph(graph: GridGraph, cells: NDArray[np.int64]) -> tuple[GridGraph, ND
     return local, members
 
 
-def _direction(graph: GridGraph, local: GridGraph, members: NDArray[np.int64]) -> NDArray[np.int64]:
+def _direction(local: GridGraph) -> NDArray[np.int64]:
     """Direction (index of ``MOVES``) from the first to the second cell of each local edge."""
     delta = local.cells[local.edges[:, 1]] - local.cells[local.edges[:, 0]]
     return np.where(delta[:, 0] == 1, 0, 1)  # u < v in row-major order: north or east
