@@ -224,6 +224,7 @@ def _worker(task: dict[str, Any]) -> dict[str, Any]:
     if "peer" in task:
         from covplan.peers import distance_matrix
 
+        distance_matrix.cache_clear()  # time a fresh build, not the peer's cached one
         t0 = time.perf_counter()
         distance_matrix(problem)
         out["matrix_s"] = time.perf_counter() - t0
@@ -286,8 +287,7 @@ def _notes(settings: dict[str, Any], baseline: float) -> str:
         "their limit), gap = cost/bound - 1. LKH-3 (elkai) ran with runs="
         f"{LKH_RUNS}; OR-Tools routing used guided local search with auto's time limit. Peers "
         "build the N^2 shortest-path matrix: 'matrix s' is one build timed apart (their time "
-        "includes it, twice: covplan.peers.solve_peer builds it for the solver and again to "
-        "expand the tour). RSS MiB = the worker's peak RSS; RSS growth = peak minus after the "
+        "includes it once: the solver and the expansion of its tour share it). RSS MiB = the worker's peak RSS; RSS growth = peak minus after the "
         f"warm-up; baseline worker (libraries imported only): {baseline:.1f} MiB. py peak = peak "
         "Python allocation (tracemalloc) in an extra untimed run ('-': skipped, the run is over "
         f"{TRACE_MAX_S:g} s). Peers skipped on the rooms, on 0 % grids and above "

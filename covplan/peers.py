@@ -19,6 +19,7 @@ the benchmark and the tests drive them in one way.
 
 from __future__ import annotations
 
+import functools
 import time
 from collections.abc import Callable
 from typing import Any
@@ -34,8 +35,12 @@ from covplan.solvers import genetic_ops as ops
 Order = NDArray[np.int64]
 
 
+@functools.lru_cache(maxsize=1)
 def distance_matrix(problem: CoverageProblem) -> NDArray[np.int64]:
     """Steps of a shortest 4-connected walk between every pair of the problem's cells.
+
+    Read-only, and kept for the last problem asked: a peer's solve and the expansion of its tour
+    share one N^2 build.
 
     Examples
     --------
@@ -44,7 +49,9 @@ def distance_matrix(problem: CoverageProblem) -> NDArray[np.int64]:
     >>> d.shape, int(d[0, 24])
     ((25, 25), 8)
     """
-    return ops.all_pairs_distances(problem.graph.neighbor)
+    dist = ops.all_pairs_distances(problem.graph.neighbor)
+    dist.setflags(write=False)
+    return dist
 
 
 def tour_to_walk(problem: CoverageProblem, order: Any,
