@@ -11,8 +11,11 @@ Works on the sparse grid graph only (memory linear in the cells), in two steps.
    visits, :func:`covplan.bounds.forced_visits`), a window of cells is re-optimised exactly with
    :class:`covplan.solvers.mip.CoverMIP` while every edge outside stays fixed: degrees keep their
    parity, and connectivity cuts are added until the whole multigraph is connected again. A window
-   is kept only when it lowers the cost. Windows are drawn until no excess cell is left untried or
-   the time runs out.
+   is kept only when it lowers the cost. Windows are drawn until no excess cell is left untried,
+   then two cells wider, up to a largest size.
+3. *Restarts*: the local optimum depends on the random order of the windows, so while time is
+   left the search starts again from the same walk and the best result is kept, until a few
+   restarts in a row find nothing better.
 """
 
 from __future__ import annotations
@@ -37,24 +40,28 @@ WINDOW_CELLS = 6
 MAX_WINDOW_CELLS = 10
 WINDOW_TIME_S = 0.5
 MAX_CUT_ROUNDS = 6
+RESTARTS_IN_VAIN = 4
 
 
 @register("lns")
 def solve_lns(problem: CoverageProblem, *, time_limit: float, rng: np.random.Generator,
               window: int = WINDOW_CELLS, max_window: int = MAX_WINDOW_CELLS,
-              **options: Any) -> SolverOutput:
-    """Rounded relaxation, then windowed exact re-optimisation until no window improves or time
-    is up; when no window of one size improves, windows two cells wider are tried.
+              restarts: int = RESTARTS_IN_VAIN, **options: Any) -> SolverOutput:
+    """Rounded relaxation, then windowed exact re-optimisation until no window improves; when
+    no window of one size improves, windows two cells wider are tried. Restarts in a new window
+    order until the time is up, the walk meets the bound or restarts stop paying.
 
-    Options: ``window`` (side of the first square window in cells, default 6) and ``max_window``
-    (the widest, default 10).
+    Options: ``window`` (side of the first square window in cells, default 6), ``max_window``
+    (the widest, default 10) and ``restarts`` (how many restarts in a row may find nothing
+    better before the search stops, default 4; 0: one search, no restart).
     """
     if options:
-        raise CovplanError(f"method 'lns' takes only the options 'window' and 'max_window', got "
-                           f"{sorted(options)}")
-    for name, value in (("window", window), ("max_window", max_window)):
-        if not isinstance(value, int) or value < 2:
-            raise CovplanError(f"{name} must be an integer >= 2, got {value!r}")
+        raise CovplanError(f"method 'lns' takes only the options 'window', 'max_window' and "
+                           f"'restarts', got {sorted(options)}")
+    for name, value, least in (("window", window, 2), ("max_window", max_window, 2),
+                               ("restarts", restarts, 0)):
+        if not isinstance(value, int) or value < least:
+            raise CovplanError(f"{name} must be an integer >= {least}, got {value!r}")
     t0 = time.perf_counter()
     deadline = t0 + time_limit
     graph, s = problem.graph, problem.start_index
@@ -63,17 +70,23 @@ def solve_lns(problem: CoverageProblem, *, time_limit: float, rng: np.random.Gen
         start = multiplicity(graph, greedy_walk(graph.neighbor, s, problem.goal_index))
     else:
         start = rounded_relaxation(problem, x_lp)
-    search = _WindowSearch(problem, start, window)
-    history = [(time.perf_counter() - t0, search.cost())]
+    history = [(time.perf_counter() - t0, int(start.sum()) + 1)]
+    best, windows, improved, searches, in_vain = start, 0, 0, 0, 0
     timed_out = False
-    for size in range(window, max(window, max_window) + 1, 2):
-        search.window = size
-        timed_out = search.run(deadline, rng, history, t0)
-        if timed_out or search.cost() == bound:
-            break
-    path = euler_walk(graph, search.x, s)
+    # Each search ends in a local optimum that depends on the order of its windows: while time
+    # is left, search again from the same start in a new random order and keep the best.
+    while not timed_out and int(best.sum()) + 1 > bound and (searches == 0 or in_vain < restarts):
+        search = _WindowSearch(problem, start.copy(), window)
+        timed_out = search.descend(max_window, deadline, rng, history, t0, int(best.sum()) + 1)
+        windows, improved = windows + search.windows, improved + search.improved
+        in_vain = in_vain + 1 if searches and search.x.sum() >= best.sum() else 0
+        searches += 1
+        if search.x.sum() < best.sum():
+            best = search.x
+    path = euler_walk(graph, best, s)
     return SolverOutput(path=path, lower_bound=bound, timed_out=timed_out, history=history,
-                        info={"windows": search.windows, "improved": search.improved})
+                        info={"windows": windows, "improved": improved,
+                              "restarts": max(0, searches - 1)})
 
 
 class _WindowSearch:
@@ -97,8 +110,20 @@ class _WindowSearch:
         visits = (self.degree + self.terminals) // 2
         return np.flatnonzero(visits > self.forced)
 
+    def descend(self, max_window: int, deadline: float, rng: np.random.Generator,
+                history: list[tuple[float, int]], t0: float, best_cost: int) -> bool:
+        """Windows from the first size up to ``max_window``, two cells wider whenever one size
+        no longer improves; True when the deadline stopped it. ``history`` gets each cost below
+        ``best_cost``."""
+        first = self.window
+        for size in range(first, max(first, max_window) + 1, 2):
+            self.window = size
+            if self.run(deadline, rng, history, t0, best_cost):
+                return True
+        return False
+
     def run(self, deadline: float, rng: np.random.Generator,
-            history: list[tuple[float, int]], t0: float) -> bool:
+            history: list[tuple[float, int]], t0: float, best_cost: int) -> bool:
         """Improve until no untried excess cell is left; True when the deadline stopped it."""
         tried = np.zeros(self.graph.n, dtype=bool)
         while True:
@@ -114,7 +139,9 @@ class _WindowSearch:
             if self._improve(cells, deadline):
                 self.improved += 1
                 tried[cells] = False
-                history.append((time.perf_counter() - t0, self.cost()))
+                if self.cost() < best_cost:
+                    best_cost = self.cost()
+                    history.append((time.perf_counter() - t0, best_cost))
             else:
                 tried[centre] = True
 

@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 
 import covplan
 from covplan.generators import random_problem, room_problem
-from covplan.solvers.lns import greedy_walk, rounded_relaxation
+from covplan.solvers.lns import RESTARTS_IN_VAIN, greedy_walk, rounded_relaxation
 from covplan.solvers.relaxation import relaxation
 from tests.covplan.conftest import problems
 
@@ -87,6 +87,19 @@ def test_lns_same_seed_same_walk() -> None:
     assert np.array_equal(a.path, b.path)
 
 
+def test_lns_restarts_keep_the_best_walk() -> None:
+    problem = random_problem(20, 20, 0.15, seed=4)  # its first search ends above the bound
+    result = covplan.solve(problem, method="lns", time_limit=20.0, seed=0)
+    costs = [cost for _, cost in result.history]
+    assert costs == sorted(set(costs), reverse=True)  # best-so-far: strictly falling
+    assert costs[-1] == result.cost
+    if result.cost > result.lower_bound:
+        assert result.info["restarts"] >= RESTARTS_IN_VAIN  # it stopped because they did not pay
+    assert result.runtime_s < 20.0
+    single = covplan.solve(problem, method="lns", time_limit=20.0, seed=0, restarts=0)
+    assert single.info["restarts"] == 0 and single.cost >= result.cost
+
+
 def test_auto_is_the_default_and_proves_small_optima() -> None:
     result = covplan.solve(random_problem(12, 12, 0.15, seed=4))
     assert result.method == "auto" and result.optimal
@@ -94,7 +107,8 @@ def test_auto_is_the_default_and_proves_small_optima() -> None:
 
 @pytest.mark.parametrize(("kwargs", "message"), [
     ({"window": 1}, r"window must be an integer >= 2, got 1"),
-    ({"radius": 3}, r"method 'lns' takes only the options 'window' and 'max_window'"),
+    ({"radius": 3}, r"method 'lns' takes only the options 'window', 'max_window' and"),
+    ({"restarts": -1}, r"restarts must be an integer >= 0"),
 ])
 def test_lns_bad_options(kwargs: dict, message: str) -> None:
     with pytest.raises(covplan.CovplanError, match=message):
