@@ -11,36 +11,40 @@ import numpy as np
 from covplan.errors import CovplanError
 from covplan.problem import CoverageProblem
 from covplan.solvers.exact import solve_exact
-from covplan.solvers.lns import RESTARTS_IN_VAIN, solve_lns
+from covplan.solvers.lns import solve_lns
 from covplan.solvers.registry import SolverOutput, register
 
 EXACT_FIRST_CELLS = 100  # below this the exact method proves optima in milliseconds
-EXACT_AFTER_CELLS = 1000  # above this the MIP spends seconds per round of root cuts, which its
-# time limit cannot interrupt, and rarely closes the gap: the LNS result stands
+ONE_SEARCH_CELLS = 1000  # up to this the proof is likely enough to get half the time
+# Above this the MIP rarely closes the gap, and one round of HiGHS's root cuts can outlast the time
+# left (7 s on a 5 s limit at 1936 cells): the LNS result stands.
+EXACT_AFTER_CELLS = 2500
 LNS_SHARE = 0.5
 
 
 @register("auto")
 def solve_auto(problem: CoverageProblem, *, time_limit: float, rng: np.random.Generator,
                **options: Any) -> SolverOutput:
-    """Small grids go straight to ``"exact"``. Larger ones get ``"lns"`` (with its linear
-    relaxation bound): all the time, with restarts, on grids over ``EXACT_AFTER_CELLS`` cells,
-    else one search in up to half of it; if a gap is left, ``"exact"`` spends the rest
-    warm-started from that walk and bound.
+    """Small grids go straight to ``"exact"``. Up to ``ONE_SEARCH_CELLS`` cells, one ``"lns"``
+    search (with its linear relaxation bound) gets up to half the time; larger grids get
+    ``"lns"`` with restarts for all of it, which it leaves early when restarts stop paying. If a
+    gap and time are left and the grid has at most ``EXACT_AFTER_CELLS`` cells, ``"exact"``
+    spends the rest warm-started from that walk and bound.
     """
     if options:
         raise CovplanError(f"method 'auto' takes no options, got {sorted(options)}")
     deadline = time.perf_counter() + time_limit
     if problem.n_cells <= EXACT_FIRST_CELLS:
         return solve_exact(problem, time_limit=time_limit, rng=rng)
-    share = 1.0 if problem.n_cells > EXACT_AFTER_CELLS else LNS_SHARE
-    # with the exact method to follow, one LNS search: the proof needs the time more than
-    # the restarts do
-    near = solve_lns(problem, time_limit=share * time_limit, rng=rng,
-                     restarts=RESTARTS_IN_VAIN if share == 1.0 else 0)
+    if problem.n_cells <= ONE_SEARCH_CELLS:
+        near = solve_lns(problem, time_limit=LNS_SHARE * time_limit, rng=rng, restarts=0)
+    else:
+        near = solve_lns(problem, time_limit=time_limit, rng=rng)
+        if near.timed_out or problem.n_cells > EXACT_AFTER_CELLS:
+            return near
     lns_time = time_limit - (deadline - time.perf_counter())
     remaining = deadline - time.perf_counter()
-    if len(near.path) == near.lower_bound or problem.n_cells > EXACT_AFTER_CELLS or remaining <= 0:
+    if len(near.path) == near.lower_bound or remaining <= 0:
         near.timed_out = near.timed_out or remaining <= 0
         return near
     walk = problem.graph.cells[np.asarray(near.path)]

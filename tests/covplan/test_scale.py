@@ -11,6 +11,7 @@ from hypothesis import strategies as st
 
 import covplan
 from covplan.generators import random_problem, room_problem
+from covplan.solvers.auto import ONE_SEARCH_CELLS
 from covplan.solvers.lns import RESTARTS_IN_VAIN, greedy_walk, rounded_relaxation
 from covplan.solvers.relaxation import relaxation
 from tests.covplan.conftest import problems
@@ -98,6 +99,13 @@ def test_lns_restarts_keep_the_best_walk() -> None:
     assert result.runtime_s < 20.0
     single = covplan.solve(problem, method="lns", time_limit=20.0, seed=0, restarts=0)
     assert single.info["restarts"] == 0 and single.cost >= result.cost
+
+
+def test_auto_proves_with_the_time_lns_leaves_on_a_large_grid() -> None:
+    problem = room_problem(34, 34, seed=0)  # 1009 cells: LNS with restarts, then exact
+    assert problem.n_cells > ONE_SEARCH_CELLS
+    result = covplan.solve(problem, time_limit=20.0, seed=0)
+    assert result.optimal and result.info["lns"]["restarts"] >= 1 and "exact" in result.info
 
 
 def test_auto_is_the_default_and_proves_small_optima() -> None:
