@@ -15,7 +15,7 @@ from covplan.solvers.lns import solve_lns
 from covplan.solvers.registry import SolverOutput, register
 
 EXACT_FIRST_CELLS = 100  # below this the exact method proves optima in milliseconds
-ONE_SEARCH_CELLS = 1000  # up to this the proof is likely enough to get half the time
+ONE_SEARCH_CELLS = 500  # up to this the exact method often proves the optimum: half the time
 # Above this the MIP rarely closes the gap, and one round of HiGHS's root cuts can outlast the time
 # left (7 s on a 5 s limit at 1936 cells): the LNS result stands.
 EXACT_AFTER_CELLS = 2500
