@@ -77,7 +77,8 @@ def solve_lns(problem: CoverageProblem, *, time_limit: float, rng: np.random.Gen
     # is left, search again from the same start in a new random order and keep the best.
     while not timed_out and int(best.sum()) + 1 > bound and (searches == 0 or in_vain < restarts):
         search = _WindowSearch(problem, start.copy(), window)
-        timed_out = search.descend(max_window, deadline, rng, history, t0, int(best.sum()) + 1)
+        timed_out = search.descend(max_window, bound, deadline, rng, history, t0,
+                                   int(best.sum()) + 1)
         windows, improved = windows + search.windows, improved + search.improved
         in_vain = in_vain + 1 if searches and search.x.sum() >= best.sum() else 0
         searches += 1
@@ -110,16 +111,19 @@ class _WindowSearch:
         visits = (self.degree + self.terminals) // 2
         return np.flatnonzero(visits > self.forced)
 
-    def descend(self, max_window: int, deadline: float, rng: np.random.Generator,
+    def descend(self, max_window: int, bound: int, deadline: float, rng: np.random.Generator,
                 history: list[tuple[float, int]], t0: float, best_cost: int) -> bool:
         """Windows from the first size up to ``max_window``, two cells wider whenever one size
-        no longer improves; True when the deadline stopped it. ``history`` gets each cost below
-        ``best_cost``."""
+        no longer improves, until the cost meets ``bound``; True when the deadline stopped it.
+        ``history`` gets each cost below ``best_cost``."""
         first = self.window
         for size in range(first, max(first, max_window) + 1, 2):
             self.window = size
             if self.run(deadline, rng, history, t0, best_cost):
                 return True
+            best_cost = min(best_cost, self.cost())
+            if self.cost() == bound:
+                break
         return False
 
     def run(self, deadline: float, rng: np.random.Generator,
