@@ -20,17 +20,35 @@ from covplan.problem import CoverageProblem
 from covplan.solvers.mip import CoverMIP, cut_need, small_sets
 
 
+class Relaxation:
+    """The relaxation of ``problem`` with its cuts, kept so that it can be solved again, also
+    under other edge costs (the large-grid method's restarts start from such solutions)."""
+
+    def __init__(self, problem: CoverageProblem) -> None:
+        graph = problem.graph
+        self.terminals = problem.terminals()
+        self.model = CoverMIP(graph, self.terminals % 2,
+                              2 * forced_visits(graph, problem.start_index, problem.goal_index)
+                              - self.terminals, integer=False)
+        sets = small_sets(graph)
+        self.model.add_cuts(sets, cut_need(sets, self.terminals))
+
+    def solve(self, deadline: float,
+              costs: NDArray[np.float64] | None = None) -> tuple[int, NDArray[np.float64] | None]:
+        """The proven bound on the cost (0 if not even one round finished in time, and 0 under
+        ``costs``, one per edge instead of 1, which bound nothing) and the last fractional
+        solution (edge multiplicities, or None). Cuts found on the way stay in the model."""
+        m = self.model.m
+        self.model.highs.changeColsCost(m, np.arange(m, dtype=np.int32),
+                                        np.ones(m) if costs is None else costs)
+        objective, x = self.model.separate_support_cuts(self.terminals, deadline)
+        if x is None or costs is not None:
+            return 0, x
+        return int(np.ceil(objective - 1e-6)) + 1, x
+
+
 def relaxation(problem: CoverageProblem,
                time_limit: float = 60.0) -> tuple[int, NDArray[np.float64] | None]:
     """The relaxation's proven bound on the cost (0 if not even one round finished in time)
     and its last fractional solution (edge multiplicities, or None)."""
-    deadline = time.perf_counter() + time_limit
-    graph = problem.graph
-    terminals = problem.terminals()
-    model = CoverMIP(graph, terminals % 2,
-                     2 * forced_visits(graph, problem.start_index, problem.goal_index) - terminals,
-                     integer=False)
-    sets = small_sets(graph)
-    model.add_cuts(sets, cut_need(sets, terminals))
-    objective, x = model.separate_support_cuts(terminals, deadline)
-    return (int(np.ceil(objective - 1e-6)) + 1 if x is not None else 0), x
+    return Relaxation(problem).solve(time.perf_counter() + time_limit)

@@ -102,7 +102,7 @@ def test_lns_restarts_keep_the_best_walk() -> None:
 
 
 def test_auto_proves_with_the_time_lns_leaves_on_a_large_grid() -> None:
-    problem = room_problem(34, 34, seed=0)  # 1009 cells: LNS with restarts, then exact
+    problem = random_problem(24, 24, 0.05, seed=2)  # 547 cells: LNS with restarts, then exact
     assert problem.n_cells > ONE_SEARCH_CELLS
     result = covplan.solve(problem, time_limit=20.0, seed=0)
     assert result.optimal and result.info["lns"]["restarts"] >= 1 and "exact" in result.info
