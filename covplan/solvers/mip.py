@@ -121,7 +121,7 @@ class CoverMIP:
         import highspy
 
         h = self.highs
-        h.setOptionValue("time_limit", max(time_limit, 1e-3))
+        _limit_time(h, time_limit)
         h.run()
         if h.getModelStatus() != highspy.HighsModelStatus.kOptimal:
             return None, 0.0
@@ -130,12 +130,16 @@ class CoverMIP:
 
     def solve(self, time_limit: float) -> tuple[NDArray[np.int64] | None, float, bool]:
         """Solve; return the multiplicities (None if none found), a proven lower bound on
-        ``sum x`` and whether the solve finished (proven optimal for the current cuts)."""
+        ``sum x`` and whether the solve finished (proven optimal for the current cuts).
+
+        ``time_limit`` bounds the run time of all the solves of this model together (HiGHS sums
+        it over runs), so rounds of cuts share one budget: callers pass the time left."""
         import highspy
 
         h = self.highs
         # HiGHS looks at its clock between phases of the MIP search and overshoots by up to a
-        # fifth on thousands of cells (6.8 s on a 5.7 s limit at 1936 cells), so it gets 4/5.
+        # fifth on thousands of cells (6.8 s on a 5.7 s limit at 1936 cells), so it gets 4/5. A
+        # fresh budget per round (see _limit_time) overran more: 74 s on a 60 s limit at 32x32.
         h.setOptionValue("time_limit", max(MIP_TIME_SHARE * time_limit, 1e-3))
         h.run()
         info = h.getInfo()
@@ -192,6 +196,13 @@ def cut_need(membership: Any, terminals: NDArray[np.int64],
         return 2 - t % 2
     f = np.asarray(membership @ fixed).astype(np.int64)
     return np.maximum(2 - t % 2 - f, (t - f) % 2)
+
+
+def _limit_time(highs: Any, seconds: float) -> None:
+    """Let the next run take ``seconds``: HiGHS holds its time limit against the run time summed
+    over every run of the object, which starved later rounds of the relaxation (a second solve
+    under a 1 s limit stopped after 0.34 s, unsolved, at 100x100)."""
+    highs.setOptionValue("time_limit", highs.getRunTime() + max(seconds, 1e-3))
 
 
 @contextlib.contextmanager
