@@ -77,8 +77,8 @@ def solve_lns(problem: CoverageProblem, *, time_limit: float, rng: np.random.Gen
     history = [(time.perf_counter() - t0, int(start.sum()) + 1)]
     best, windows, improved, searches, in_vain = start, 0, 0, 0, 0
     timed_out = False
-    # Each search ends in a local optimum that depends on the order of its windows: while time
-    # is left, search again from the same start in a new random order and keep the best.
+    # Each search ends in a local optimum that depends on its start: while time is left, start
+    # again from the relaxation under perturbed costs (from the same walk when there is none).
     while not timed_out and int(best.sum()) + 1 > bound and (searches == 0 or in_vain < restarts):
         begin = start.copy()
         if searches and x_lp is not None:
