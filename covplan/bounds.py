@@ -58,6 +58,26 @@ def lower_bound(problem: CoverageProblem, lp: bool = False, time_limit: float = 
     return 2 * max(l_own, l_other)
 
 
+def parity_ceil(graph: GridGraph, start: int, goal: int, bound: float) -> int:
+    """The least cost at or above ``bound`` that a walk from ``start`` to ``goal`` can have.
+
+    Each step changes the chessboard colour (step 2 of :func:`lower_bound`), so the number of
+    steps is even when start and goal share a colour and odd otherwise: every walk's cost (steps
+    + 1) has one parity, and a bound of another parity, say a linear relaxation's, rises by one.
+
+    Examples
+    --------
+    >>> import covplan
+    >>> p = covplan.load_instance("thesis-8x8A")  # start and goal share a colour: odd costs
+    >>> parity_ceil(p.graph, p.start_index, p.goal_index, 63.2)
+    65
+    """
+    colour = graph.colour()
+    parity = 1 + int(colour[start] != colour[goal])
+    least = int(np.ceil(bound - 1e-6))
+    return least + (least - parity) % 2
+
+
 def forced_visits(graph: GridGraph, start: int, goal: int) -> NDArray[np.int64]:
     """L(u) of :func:`lower_bound` for every cell: visits that any cover walk makes to u."""
     n = graph.n

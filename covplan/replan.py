@@ -43,6 +43,7 @@ import numpy as np
 from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
+from covplan.bounds import parity_ceil
 from covplan.errors import CovplanError, InvalidPathError, InvalidProblemError, UnknownMethodError
 from covplan.graph import GridGraph, reachable_mask
 from covplan.grid import Cell
@@ -290,8 +291,7 @@ def _bound(graph: GridGraph, from_s: NDArray[np.int32], from_g: NDArray[np.int32
     else:  # both colours equally often
         by_colour = 2 * max(own, other)
     through = int((from_s[must] + from_g[must]).max()) + 1
-    parity = int(colour[s] != colour[g])  # steps = cost - 1 have this parity
-    return max(by_colour, through + (through - 1 - parity) % 2)
+    return max(by_colour, parity_ceil(graph, s, g, through))
 
 
 @dataclass

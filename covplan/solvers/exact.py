@@ -8,6 +8,12 @@ connected, which is then optimal. The cuts of every 2-cell and 2x2-cell set are 
 Each round's disconnected solution, patched at no cost where unit squares allow and joined by
 doubled paths otherwise, is a feasible walk, so the method is anytime: on the time limit it returns
 the best walk with the MIP's dual bound.
+
+Above ``LNS_FIRST_CELLS`` cells HiGHS's own heuristics find poor walks (923 on the 32x32 benchmark
+grid in 60 s, whose optimum is 915), while its bound is usually tight once raised to the parity of
+every walk's cost (:func:`covplan.bounds.parity_ceil`). So, unless given a walk, the method first
+spends up to half its time in ``"lns"`` with restarts, which stops as soon as its walk meets the
+relaxation's bound (a proof), and warm-starts the MIP from the result.
 """
 
 from __future__ import annotations
@@ -17,13 +23,17 @@ from typing import Any
 
 import numpy as np
 
-from covplan.bounds import forced_visits, lower_bound
+from covplan.bounds import forced_visits, lower_bound, parity_ceil
 from covplan.errors import CovplanError
 from covplan.multigraph import components, connect, euler_walk, multiplicity, patch
 from covplan.problem import CoverageProblem, validate_path
 from covplan.solvers.heuristic import solve_heuristic
+from covplan.solvers.lns import solve_lns
 from covplan.solvers.mip import CoverMIP, component_sets, cut_need, small_sets
 from covplan.solvers.registry import SolverOutput, register
+
+LNS_FIRST_CELLS = 500
+LNS_SHARE = 0.5
 
 
 @register("exact")
@@ -37,8 +47,16 @@ def solve_exact(problem: CoverageProblem, *, time_limit: float, rng: np.random.G
     if options:
         raise CovplanError(f"method 'exact' takes only initial_path and known_bound, got "
                            f"{sorted(options)}")
-    deadline = time.perf_counter() + time_limit
+    t0 = time.perf_counter()
+    deadline = t0 + time_limit
     graph, s, g = problem.graph, problem.start_index, problem.goal_index
+    history: list[tuple[float, int]] = []
+    info: dict[str, Any] = {"rounds": 0}
+    if initial_path is None and problem.n_cells > LNS_FIRST_CELLS:
+        near = solve_lns(problem, time_limit=LNS_SHARE * time_limit, rng=rng, restarts=None)
+        history, info["lns"] = near.history, near.info
+        initial_path = graph.cells[np.asarray(near.path)]
+        known_bound = max(int(known_bound), near.lower_bound)
     best = np.asarray(solve_heuristic(problem, time_limit=time_limit, rng=rng).path)
     if initial_path is not None:
         validate_path(problem, initial_path)
@@ -46,36 +64,38 @@ def solve_exact(problem: CoverageProblem, *, time_limit: float, rng: np.random.G
         if len(cells) < len(best):
             best = graph.index[cells[:, 0], cells[:, 1]]
     bound = max(lower_bound(problem), int(known_bound))
-    history = [(0.0, len(best))]
+    if not history or history[-1][1] > len(best):
+        history.append((time.perf_counter() - t0, len(best)))
+
+    def result(proven: bool) -> SolverOutput:
+        return SolverOutput(path=best, lower_bound=len(best) if proven else bound,
+                            proven_optimal=proven, timed_out=not proven, history=history,
+                            info=info)
+
     if len(best) == bound or len(graph.edges) == 0:
-        return SolverOutput(path=best, lower_bound=bound, proven_optimal=True, history=history)
+        return result(True)
     terminals = problem.terminals()
     model = CoverMIP(graph, terminals % 2, 2 * forced_visits(graph, s, g) - terminals)
     sets = small_sets(graph)
     model.add_cuts(sets, cut_need(sets, terminals))
     model.warm_start(multiplicity(graph, best))
-    rounds = 0
     while True:
         remaining = deadline - time.perf_counter()
         if remaining <= 0:
-            return SolverOutput(path=best, lower_bound=bound, timed_out=True, history=history,
-                                info={"rounds": rounds})
+            return result(False)
         x, dual, finished = model.solve(remaining)
-        rounds += 1
-        bound = max(bound, int(np.ceil(dual - 1e-6)) + 1)
+        info["rounds"] += 1
+        bound = max(bound, parity_ceil(graph, s, g, dual + 1))
         if x is None:
-            return SolverOutput(path=best, lower_bound=bound, timed_out=True, history=history,
-                                info={"rounds": rounds})
+            return result(False)
         label = components(graph, x)
         joined = connect(graph, patch(graph, x)) if label.max() > 0 else x
         if int(joined.sum()) + 1 < len(best):
             best = np.asarray(euler_walk(graph, joined, s))
-            history.append((time.perf_counter() - deadline + time_limit, len(best)))
+            history.append((time.perf_counter() - t0, len(best)))
         if len(best) == bound or (label.max() == 0 and finished):
-            return SolverOutput(path=best, lower_bound=len(best), proven_optimal=True,
-                                history=history, info={"rounds": rounds})
+            return result(True)
         if not finished:
-            return SolverOutput(path=best, lower_bound=bound, timed_out=True, history=history,
-                                info={"rounds": rounds})
+            return result(False)
         sets = component_sets(label)
         model.add_cuts(sets, cut_need(sets, terminals))

@@ -49,20 +49,21 @@ COST_NOISE = 0.1  # restarts round the LP solved with each edge's cost drawn fro
 @register("lns")
 def solve_lns(problem: CoverageProblem, *, time_limit: float, rng: np.random.Generator,
               window: int = WINDOW_CELLS, max_window: int = MAX_WINDOW_CELLS,
-              restarts: int = RESTARTS_IN_VAIN, **options: Any) -> SolverOutput:
+              restarts: int | None = RESTARTS_IN_VAIN, **options: Any) -> SolverOutput:
     """Rounded relaxation, then windowed exact re-optimisation until no window improves; when
     no window of one size improves, windows two cells wider are tried. Restarts from perturbed
     relaxations until the time is up, the walk meets the bound or restarts stop paying.
 
     Options: ``window`` (side of the first square window in cells, default 6), ``max_window``
     (the widest, default 10) and ``restarts`` (how many restarts in a row may find nothing
-    better before the search stops, default 4; 0: one search, no restart).
+    better before the search stops, default 10; 0: one search; None: restart until the time is
+    up or the walk meets the bound).
     """
     if options:
         raise CovplanError(f"method 'lns' takes only the options 'window', 'max_window' and "
                            f"'restarts', got {sorted(options)}")
     for name, value, least in (("window", window, 2), ("max_window", max_window, 2),
-                               ("restarts", restarts, 0)):
+                               ("restarts", 0 if restarts is None else restarts, 0)):
         if not isinstance(value, int) or value < least:
             raise CovplanError(f"{name} must be an integer >= {least}, got {value!r}")
     t0 = time.perf_counter()
@@ -79,7 +80,8 @@ def solve_lns(problem: CoverageProblem, *, time_limit: float, rng: np.random.Gen
     timed_out = False
     # Each search ends in a local optimum that depends on its start: while time is left, start
     # again from the relaxation under perturbed costs (from the same walk when there is none).
-    while not timed_out and int(best.sum()) + 1 > bound and (searches == 0 or in_vain < restarts):
+    while (not timed_out and int(best.sum()) + 1 > bound
+           and (searches == 0 or restarts is None or in_vain < restarts)):
         begin = start.copy()
         if searches and x_lp is not None:
             noise = 1.0 + COST_NOISE * rng.random(len(graph.edges))

@@ -55,7 +55,9 @@ class CoverMIP:
         h = self.highs
         h.setOptionValue("output_flag", False)
         h.setOptionValue("mip_rel_gap", 0.0)
-        h.setOptionValue("mip_abs_gap", 1.0 - 1e-6)  # the objective is integral
+        # Each step changes colour on the grid, so the sum over one colour's cells of their
+        # degrees, which is sum x, has one parity for all solutions: a gap below 2 is closed.
+        h.setOptionValue("mip_abs_gap", 2.0 - 1e-6)
         h.setOptionValue("threads", 1)
         if not presolve:
             h.setOptionValue("presolve", "off")

@@ -3,7 +3,8 @@
 Dropping integrality from :class:`covplan.solvers.mip.CoverMIP` and keeping the degree rows, the
 forced-visit bounds, the cuts of every 2-cell and 2x2-cell set, and the cut of every component of
 the fractional support (added in rounds until the support is connected) leaves a linear program
-whose optimum bounds every cover walk from below. On random grids it lies 1-2 % above
+whose optimum bounds every cover walk from below (raised to the parity every walk's cost has, see
+:func:`covplan.bounds.parity_ceil`). On random grids it lies 1-2 % above
 :func:`covplan.bounds.lower_bound`, and its solution is mostly integral, which the large-grid
 method uses as a starting point.
 """
@@ -15,7 +16,7 @@ import time
 import numpy as np
 from numpy.typing import NDArray
 
-from covplan.bounds import forced_visits
+from covplan.bounds import forced_visits, parity_ceil
 from covplan.problem import CoverageProblem
 from covplan.solvers.mip import CoverMIP, cut_need, small_sets
 
@@ -26,6 +27,7 @@ class Relaxation:
 
     def __init__(self, problem: CoverageProblem) -> None:
         graph = problem.graph
+        self.problem = problem
         self.terminals = problem.terminals()
         self.model = CoverMIP(graph, self.terminals % 2,
                               2 * forced_visits(graph, problem.start_index, problem.goal_index)
@@ -44,7 +46,9 @@ class Relaxation:
         objective, x = self.model.separate_support_cuts(self.terminals, deadline)
         if x is None or costs is not None:
             return 0, x
-        return int(np.ceil(objective - 1e-6)) + 1, x
+        problem = self.problem
+        return parity_ceil(problem.graph, problem.start_index, problem.goal_index,
+                           objective + 1), x
 
 
 def relaxation(problem: CoverageProblem,

@@ -11,7 +11,9 @@ from hypothesis import strategies as st
 
 import covplan
 from covplan.generators import random_problem, room_problem
+from covplan.bounds import parity_ceil
 from covplan.solvers.auto import ONE_SEARCH_CELLS
+from covplan.solvers.exact import LNS_FIRST_CELLS
 from covplan.solvers.lns import RESTARTS_IN_VAIN, greedy_walk, rounded_relaxation
 from covplan.solvers.relaxation import relaxation
 from tests.covplan.conftest import problems
@@ -61,6 +63,27 @@ def test_greedy_and_rounded_relaxation_are_cover_walks(problem: covplan.Coverage
     x = rounded_relaxation(problem, x_lp)
     walk = covplan.multigraph.euler_walk(graph, x, problem.start_index)
     covplan.validate_path(problem, graph.cells[walk])
+
+
+@settings(max_examples=40, deadline=None)
+@given(problems(max_side=8), st.floats(-5.0, 5.0))
+def test_every_walk_cost_has_the_parity_that_raises_bounds(
+        problem: covplan.CoverageProblem, offset: float) -> None:
+    graph, s, g = problem.graph, problem.start_index, problem.goal_index
+    for method in ("heuristic", "exact"):
+        cost = covplan.solve(problem, method=method, seed=0).cost
+        assert parity_ceil(graph, s, g, cost) == cost
+        raised = parity_ceil(graph, s, g, cost + offset)
+        assert cost + offset <= raised < cost + offset + 2
+        assert (raised - cost) % 2 == 0  # so a bound below the cost never rises above it
+
+
+def test_exact_proves_a_large_optimum_with_lns_walks() -> None:
+    problem = random_problem(26, 26, 0.15, seed=2)
+    assert problem.n_cells > LNS_FIRST_CELLS
+    result = covplan.solve(problem, method="exact", time_limit=30.0, seed=0)
+    assert result.optimal and "lns" in result.info and result.info["rounds"] == 0
+    assert result.cost == covplan.lower_bound(problem, lp=True)  # the proof is the LP's bound
 
 
 def test_relaxation_bound_is_stronger_on_a_random_grid() -> None:
