@@ -40,7 +40,7 @@ from covplan.solvers.relaxation import Relaxation
 
 WINDOW_CELLS = 6
 MAX_WINDOW_CELLS = 10
-WINDOW_TIME_S = 0.5
+WINDOW_TIME_S = 0.05  # improving windows take less; the rest would only prove there is none
 MAX_CUT_ROUNDS = 6
 RESTARTS_IN_VAIN = 10
 COST_NOISE = 0.1  # restarts round the LP solved with each edge's cost drawn from [1, 1.1)
@@ -187,6 +187,13 @@ class _WindowSearch:
                          presolve=False)
         sets = small_sets(local)
         model.add_cuts(sets, cut_need(sets, terminals, fixed))
+        # Costs have one parity (see CoverMIP), so a window improves by 2 or not at all; its
+        # relaxation rules that out for most windows in a tenth of the MIP's time.
+        model.set_integer(False)
+        _, relaxed = model.solve_relaxation(min(WINDOW_TIME_S, deadline - time.perf_counter()))
+        if relaxed > current.sum() - 2 + 1e-6:
+            return False
+        model.set_integer(True)
         model.warm_start(current)
         for _ in range(MAX_CUT_ROUNDS):
             limit = min(WINDOW_TIME_S, deadline - time.perf_counter())
