@@ -27,7 +27,7 @@ def solve_auto(problem: CoverageProblem, *, time_limit: float, rng: np.random.Ge
                **options: Any) -> SolverOutput:
     """Small grids go straight to ``"exact"``. Up to ``ONE_SEARCH_CELLS`` cells, one ``"lns"``
     search (with its linear relaxation bound) gets up to half the time; larger grids get
-    ``"lns"`` with restarts for all of it, which it leaves early when restarts stop paying. If a
+    ``"lns"`` with kicks for all of it, which it leaves early when kicks stop paying. If a
     gap and time are left and the grid has at most ``EXACT_AFTER_CELLS`` cells, ``"exact"``
     spends the rest warm-started from that walk and bound.
     """
@@ -37,7 +37,7 @@ def solve_auto(problem: CoverageProblem, *, time_limit: float, rng: np.random.Ge
     if problem.n_cells <= EXACT_FIRST_CELLS:
         return solve_exact(problem, time_limit=time_limit, rng=rng)
     if problem.n_cells <= ONE_SEARCH_CELLS:
-        near = solve_lns(problem, time_limit=LNS_SHARE * time_limit, rng=rng, restarts=0)
+        near = solve_lns(problem, time_limit=LNS_SHARE * time_limit, rng=rng, kicks=0)
     else:
         near = solve_lns(problem, time_limit=time_limit, rng=rng)
         if near.timed_out or problem.n_cells > EXACT_AFTER_CELLS:

@@ -12,7 +12,7 @@ the best walk with the MIP's dual bound.
 Above ``LNS_FIRST_CELLS`` cells HiGHS's own heuristics find poor walks (923 on the 32x32 benchmark
 grid in 60 s, whose optimum is 915), while its bound is usually tight once raised to the parity of
 every walk's cost (:func:`covplan.bounds.parity_ceil`). So, unless given a walk, the method first
-spends up to half its time in ``"lns"`` with restarts, which stops as soon as its walk meets the
+spends up to half its time in ``"lns"`` with kicks, which stops as soon as its walk meets the
 relaxation's bound (a proof), and warm-starts the MIP from the result.
 """
 
@@ -53,7 +53,7 @@ def solve_exact(problem: CoverageProblem, *, time_limit: float, rng: np.random.G
     history: list[tuple[float, int]] = []
     info: dict[str, Any] = {"rounds": 0}
     if initial_path is None and problem.n_cells > LNS_FIRST_CELLS:
-        near = solve_lns(problem, time_limit=LNS_SHARE * time_limit, rng=rng, restarts=None)
+        near = solve_lns(problem, time_limit=LNS_SHARE * time_limit, rng=rng, kicks=None)
         history, info["lns"] = near.history, near.info
         initial_path = graph.cells[np.asarray(near.path)]
         known_bound = max(int(known_bound), near.lower_bound)

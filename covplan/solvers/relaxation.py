@@ -23,7 +23,7 @@ from covplan.solvers.mip import CoverMIP, cut_need, small_sets
 
 class Relaxation:
     """The relaxation of ``problem`` with its cuts, kept so that it can be solved again, also
-    under other edge costs (the large-grid method's restarts start from such solutions)."""
+    under other edge costs (the large-grid method's kicks take parts of such solutions)."""
 
     def __init__(self, problem: CoverageProblem) -> None:
         graph = problem.graph

@@ -14,7 +14,7 @@ from covplan.generators import random_problem, room_problem
 from covplan.bounds import parity_ceil
 from covplan.solvers.auto import ONE_SEARCH_CELLS
 from covplan.solvers.exact import LNS_FIRST_CELLS
-from covplan.solvers.lns import RESTARTS_IN_VAIN, greedy_walk, rounded_relaxation
+from covplan.solvers.lns import KICKS_IN_VAIN, greedy_walk, rounded_relaxation, spliced
 from covplan.solvers.relaxation import relaxation
 from tests.covplan.conftest import problems
 
@@ -111,24 +111,41 @@ def test_lns_same_seed_same_walk() -> None:
     assert np.array_equal(a.path, b.path)
 
 
-def test_lns_restarts_keep_the_best_walk() -> None:
+def test_lns_kicks_keep_the_best_walk() -> None:
     problem = random_problem(20, 20, 0.15, seed=4)  # its first search ends above the bound
     result = covplan.solve(problem, method="lns", time_limit=20.0, seed=0)
     costs = [cost for _, cost in result.history]
     assert costs == sorted(set(costs), reverse=True)  # best-so-far: strictly falling
     assert costs[-1] == result.cost
     if result.cost > result.lower_bound:
-        assert result.info["restarts"] >= RESTARTS_IN_VAIN  # it stopped because they did not pay
+        assert result.info["kicks"] >= KICKS_IN_VAIN  # it stopped because they did not pay
     assert result.runtime_s < 20.0
-    single = covplan.solve(problem, method="lns", time_limit=20.0, seed=0, restarts=0)
-    assert single.info["restarts"] == 0 and single.cost >= result.cost
+    single = covplan.solve(problem, method="lns", time_limit=20.0, seed=0, kicks=0)
+    assert single.info["kicks"] == 0 and single.cost >= result.cost
+
+
+@settings(max_examples=15, deadline=None)
+@given(large_problems(), st.integers(0, 99))
+def test_spliced_walks_are_cover_walks(problem: covplan.CoverageProblem, seed: int) -> None:
+    graph, rng = problem.graph, np.random.default_rng(seed)
+    _, x_lp = relaxation(problem, time_limit=5.0)
+    assert x_lp is not None
+    walk = covplan.solve(problem, method="heuristic").path
+    x = covplan.multigraph.multiplicity(graph, graph.index[walk[:, 0], walk[:, 1]])
+    box = rng.random(graph.n) < rng.random()  # any cell mask, not only boxes
+    y = spliced(problem, x, x_lp + rng.normal(0, 0.3, len(x_lp)), box)
+    covplan.validate_path(problem, graph.cells[covplan.multigraph.euler_walk(
+        graph, y, problem.start_index)])
+    nowhere, everywhere = np.zeros(graph.n, dtype=bool), np.ones(graph.n, dtype=bool)
+    assert np.array_equal(spliced(problem, x, x_lp, nowhere), x)  # a walk is left as it is
+    assert np.array_equal(spliced(problem, y, x.astype(float), everywhere), x)
 
 
 def test_auto_proves_with_the_time_lns_leaves_on_a_large_grid() -> None:
     problem = random_problem(24, 24, 0.05, seed=2)  # 547 cells: LNS with restarts, then exact
     assert problem.n_cells > ONE_SEARCH_CELLS
     result = covplan.solve(problem, time_limit=20.0, seed=0)
-    assert result.optimal and result.info["lns"]["restarts"] >= 1 and "exact" in result.info
+    assert result.optimal and result.info["lns"]["kicks"] >= 1 and "exact" in result.info
 
 
 def test_auto_is_the_default_and_proves_small_optima() -> None:
@@ -139,7 +156,7 @@ def test_auto_is_the_default_and_proves_small_optima() -> None:
 @pytest.mark.parametrize(("kwargs", "message"), [
     ({"window": 1}, r"window must be an integer >= 2, got 1"),
     ({"radius": 3}, r"method 'lns' takes only the options 'window', 'max_window' and"),
-    ({"restarts": -1}, r"restarts must be an integer >= 0"),
+    ({"kicks": -1}, r"kicks must be an integer >= 0"),
 ])
 def test_lns_bad_options(kwargs: dict, message: str) -> None:
     with pytest.raises(covplan.CovplanError, match=message):
