@@ -10,10 +10,11 @@ doubled paths otherwise, is a feasible walk, so the method is anytime: on the ti
 the best walk with the MIP's dual bound.
 
 Above ``LNS_FIRST_CELLS`` cells HiGHS's own heuristics find poor walks (923 on the 32x32 benchmark
-grid in 60 s, whose optimum is 915), while its bound is usually tight once raised to the parity of
+grid in 60 s, whose optimum is 915), while its bound is often tight once raised to the parity of
 every walk's cost (:func:`covplan.bounds.parity_ceil`). So, unless given a walk, the method first
-spends up to half its time in ``"lns"`` with kicks, which stops as soon as its walk meets the
-relaxation's bound (a proof), and warm-starts the MIP from the result.
+spends up to half its time in ``"lns"``, which stops as soon as its walk meets the relaxation's
+bound (a proof), and warm-starts the MIP from the result: one search up to ``ONE_SEARCH_CELLS``
+cells, where the MIP closes the rest in seconds, and above that kicks until the bound is met.
 """
 
 from __future__ import annotations
@@ -32,7 +33,8 @@ from covplan.solvers.lns import solve_lns
 from covplan.solvers.mip import CoverMIP, component_sets, cut_need, small_sets
 from covplan.solvers.registry import SolverOutput, register
 
-LNS_FIRST_CELLS = 500
+LNS_FIRST_CELLS = 100  # up to this the MIP alone proves optima in milliseconds
+ONE_SEARCH_CELLS = 500
 LNS_SHARE = 0.5
 
 
@@ -53,7 +55,8 @@ def solve_exact(problem: CoverageProblem, *, time_limit: float, rng: np.random.G
     history: list[tuple[float, int]] = []
     info: dict[str, Any] = {"rounds": 0}
     if initial_path is None and problem.n_cells > LNS_FIRST_CELLS:
-        near = solve_lns(problem, time_limit=LNS_SHARE * time_limit, rng=rng, kicks=None)
+        kicks = 0 if problem.n_cells <= ONE_SEARCH_CELLS else None
+        near = solve_lns(problem, time_limit=LNS_SHARE * time_limit, rng=rng, kicks=kicks)
         history, info["lns"] = near.history, near.info
         initial_path = graph.cells[np.asarray(near.path)]
         known_bound = max(int(known_bound), near.lower_bound)

@@ -15,14 +15,13 @@ Works on the sparse grid graph only (memory linear in the cells), in three steps
    is kept only when it lowers the cost. Windows are drawn until no excess cell is left untried,
    then two cells wider, up to a largest size.
 3. *Kicks*: the local optimum depends on the start. While time is left, the edges inside a
-   random 16x16 box of the best walk are replaced by the rounding of the relaxation solved
-   under edge costs perturbed at random (by up to 10 %; that moves its optimal vertex), the
-   walk is repaired, and windows start again around the box; the result is kept when it is no
-   longer, until many kicks in a row find nothing shorter. This is a large neighbourhood
-   search with the relaxation as its "recreate" step. Measured on the 48x48 benchmark grid
-   (seeds 0-2, 10 s): 2023, 2023 and 2027, where restarting whole searches from perturbed
-   relaxations reached 2027 (2023 only after 59 s); on 32x32 it found the optimum 915 in 3-13 s
-   in each of 9 runs.
+   random box of the best walk (16x16 twice, then the whole grid) are replaced by the rounding
+   of the relaxation solved under edge costs perturbed at random (by up to 10 %; that moves its
+   optimal vertex), the walk is repaired, and windows start again around the box; the result
+   is kept when it is no longer, until many kicks in a row find nothing shorter: a large
+   neighbourhood search with the relaxation as its "recreate" step. Measured (10 s, seeds
+   0-5): 2025-2029 on the 48x48 benchmark grid (2023-2029 with boxes alone, 2027 from whole
+   restarts alone) and 1969-1971 on the 48x48 floor of rooms (1969-1977 with boxes alone).
 """
 
 from __future__ import annotations
@@ -48,8 +47,9 @@ MAX_WINDOW_CELLS = 10
 WINDOW_TIME_S = 0.05  # improving windows take less; the rest would only prove there is none
 MAX_CUT_ROUNDS = 6
 KICKS_IN_VAIN = 50
-KICK_BOX_CELLS = 16
-KICKS_PER_RELAXATION = 3
+# Each perturbed relaxation serves three kicks: two 16x16 boxes and the whole grid (a restart,
+# which the floors of rooms need: 1969-1971 there in 10 s, 1969-1977 with boxes alone).
+KICK_BOXES = (16, 16, None)
 COST_NOISE = 0.1  # kicks round the LP solved with each edge's cost drawn from [1, 1.1)
 
 
@@ -93,8 +93,8 @@ def solve_lns(problem: CoverageProblem, *, time_limit: float, rng: np.random.Gen
         if x_alt is None:
             timed_out = True
             break
-        for _ in range(KICKS_PER_RELAXATION):
-            box = _random_box(problem, rng)
+        for side in KICK_BOXES:
+            box = _random_box(problem, side, rng)
             search.reset(spliced(problem, best, x_alt, box))
             timed_out = search.descend(max_window, bound, deadline, rng, history, t0,
                                        int(best.sum()) + 1, _grown(problem, box, window // 2))
@@ -112,15 +112,16 @@ def solve_lns(problem: CoverageProblem, *, time_limit: float, rng: np.random.Gen
                               "kicks": done})
 
 
-def _random_box(problem: CoverageProblem, rng: np.random.Generator) -> NDArray[np.bool_]:
-    """A random square of ``KICK_BOX_CELLS`` cells a side (the whole grid if smaller), as a
-    mask of the graph's cells."""
+def _random_box(problem: CoverageProblem, side: int | None,
+                rng: np.random.Generator) -> NDArray[np.bool_]:
+    """A random square of ``side`` cells (the whole grid if None or larger), as a mask of the
+    graph's cells."""
     rows, cols = problem.grid.shape
-    r0 = int(rng.integers(max(1, rows - KICK_BOX_CELLS + 1)))
-    c0 = int(rng.integers(max(1, cols - KICK_BOX_CELLS + 1)))
-    graph = problem.graph
-    r, c = graph.cells[:, 0], graph.cells[:, 1]
-    return (r >= r0) & (r < r0 + KICK_BOX_CELLS) & (c >= c0) & (c < c0 + KICK_BOX_CELLS)
+    side = max(rows, cols) if side is None else side
+    r0 = int(rng.integers(max(1, rows - side + 1)))
+    c0 = int(rng.integers(max(1, cols - side + 1)))
+    r, c = problem.graph.cells[:, 0], problem.graph.cells[:, 1]
+    return (r >= r0) & (r < r0 + side) & (c >= c0) & (c < c0 + side)
 
 
 def _grown(problem: CoverageProblem, box: NDArray[np.bool_], margin: int) -> NDArray[np.bool_]:

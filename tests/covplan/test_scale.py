@@ -12,8 +12,8 @@ from hypothesis import strategies as st
 import covplan
 from covplan.generators import random_problem, room_problem
 from covplan.bounds import parity_ceil
-from covplan.solvers.auto import ONE_SEARCH_CELLS
-from covplan.solvers.exact import LNS_FIRST_CELLS
+from covplan.solvers.auto import EXACT_UP_TO_CELLS
+from covplan.solvers.exact import ONE_SEARCH_CELLS
 from covplan.solvers.lns import KICKS_IN_VAIN, greedy_walk, rounded_relaxation, spliced
 from covplan.solvers.relaxation import relaxation
 from tests.covplan.conftest import problems
@@ -74,13 +74,13 @@ def test_every_walk_cost_has_the_parity_that_raises_bounds(
         cost = covplan.solve(problem, method=method, seed=0).cost
         assert parity_ceil(graph, s, g, cost) == cost
         raised = parity_ceil(graph, s, g, cost + offset)
-        assert cost + offset <= raised < cost + offset + 2
+        assert cost + offset - 1e-6 <= raised < cost + offset + 2  # 1e-6: float tolerance
         assert (raised - cost) % 2 == 0  # so a bound below the cost never rises above it
 
 
 def test_exact_proves_a_large_optimum_with_lns_walks() -> None:
     problem = random_problem(26, 26, 0.15, seed=2)
-    assert problem.n_cells > LNS_FIRST_CELLS
+    assert problem.n_cells > ONE_SEARCH_CELLS
     result = covplan.solve(problem, method="exact", time_limit=30.0, seed=0)
     assert result.optimal and "lns" in result.info and result.info["rounds"] == 0
     assert result.cost == covplan.lower_bound(problem, lp=True)  # the proof is the LP's bound
@@ -141,11 +141,12 @@ def test_spliced_walks_are_cover_walks(problem: covplan.CoverageProblem, seed: i
     assert np.array_equal(spliced(problem, y, x.astype(float), everywhere), x)
 
 
-def test_auto_proves_with_the_time_lns_leaves_on_a_large_grid() -> None:
-    problem = random_problem(24, 24, 0.05, seed=2)  # 547 cells: LNS with restarts, then exact
-    assert problem.n_cells > ONE_SEARCH_CELLS
-    result = covplan.solve(problem, time_limit=20.0, seed=0)
-    assert result.optimal and result.info["lns"]["kicks"] >= 1 and "exact" in result.info
+def test_auto_proves_an_optimum_above_the_lp_bound_with_lns_then_the_mip() -> None:
+    problem = random_problem(24, 24, 0.05, seed=2)  # 547 cells: LNS with kicks, then the MIP
+    assert ONE_SEARCH_CELLS < problem.n_cells <= EXACT_UP_TO_CELLS
+    result = covplan.solve(problem, time_limit=10.0, seed=0)
+    assert result.optimal and result.info["lns"]["kicks"] >= 1 and result.info["rounds"] >= 1
+    assert result.cost > covplan.lower_bound(problem, lp=True)
 
 
 def test_auto_is_the_default_and_proves_small_optima() -> None:
