@@ -19,9 +19,10 @@ Works on the sparse grid graph only (memory linear in the cells), in three steps
    of the relaxation solved under edge costs perturbed at random (by up to 10 %; that moves its
    optimal vertex), the walk is repaired, and windows start again around the box; the result
    is kept when it is no longer, until many kicks in a row find nothing shorter: a large
-   neighbourhood search with the relaxation as its "recreate" step. Measured (10 s, seeds
-   0-5): 2025-2029 on the 48x48 benchmark grid (2023-2029 with boxes alone, 2027 from whole
-   restarts alone) and 1969-1971 on the 48x48 floor of rooms (1969-1977 with boxes alone).
+   neighbourhood search with the relaxation as its "recreate" step. Measured in 10 s over
+   seeds 0-5: 2025-2029 on the 48x48 benchmark grid (2023 in one benchmark run, LKH-3's cost;
+   whole restarts alone gave 2027) and 1969-1971 on the 48x48 floor of rooms (1969-1977 with
+   boxes alone).
 """
 
 from __future__ import annotations
