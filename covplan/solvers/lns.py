@@ -115,14 +115,13 @@ def solve_lns(problem: CoverageProblem, *, time_limit: float, rng: np.random.Gen
 
 def _random_box(problem: CoverageProblem, side: int | None,
                 rng: np.random.Generator) -> NDArray[np.bool_]:
-    """A random square of ``side`` cells (the whole grid if None or larger), as a mask of the
-    graph's cells."""
-    rows, cols = problem.grid.shape
-    side = max(rows, cols) if side is None else side
-    r0 = int(rng.integers(max(1, rows - side + 1)))
-    c0 = int(rng.integers(max(1, cols - side + 1)))
-    r, c = problem.graph.cells[:, 0], problem.graph.cells[:, 1]
-    return (r >= r0) & (r < r0 + side) & (c >= c0) & (c < c0 + side)
+    """A square of ``side`` cells around a random free cell (so never empty, even where whole
+    regions are blocked), clipped to the grid; all cells if ``side`` is None."""
+    cells = problem.graph.cells
+    if side is None:
+        return np.ones(len(cells), dtype=bool)
+    lo = cells[rng.integers(len(cells))] - side // 2
+    return ((cells >= lo) & (cells < lo + side)).all(axis=1)
 
 
 def _grown(problem: CoverageProblem, box: NDArray[np.bool_], margin: int) -> NDArray[np.bool_]:

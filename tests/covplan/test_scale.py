@@ -14,7 +14,8 @@ from covplan.generators import random_problem, room_problem
 from covplan.bounds import parity_ceil
 from covplan.solvers.auto import EXACT_UP_TO_CELLS
 from covplan.solvers.exact import ONE_SEARCH_CELLS
-from covplan.solvers.lns import KICKS_IN_VAIN, greedy_walk, rounded_relaxation, spliced
+from covplan.solvers.lns import (KICKS_IN_VAIN, _random_box, greedy_walk, rounded_relaxation,
+                                 spliced)
 from covplan.solvers.relaxation import relaxation
 from tests.covplan.conftest import problems
 
@@ -122,6 +123,26 @@ def test_lns_kicks_keep_the_best_walk() -> None:
     assert result.runtime_s < 20.0
     single = covplan.solve(problem, method="lns", time_limit=20.0, seed=0, kicks=0)
     assert single.info["kicks"] == 0 and single.cost >= result.cost
+
+
+@settings(max_examples=50, deadline=None)
+@given(large_problems(), st.one_of(st.none(), st.integers(1, 20)), st.integers(0, 99))
+def test_kick_boxes_are_never_empty(problem: covplan.CoverageProblem, side: int | None,
+                                    seed: int) -> None:
+    box = _random_box(problem, side, np.random.default_rng(seed))
+    rows = problem.graph.cells[box, 0]
+    assert box.any() and (side is None or rows.max() - rows.min() < side)
+
+
+def test_lns_kicks_on_a_grid_with_a_blocked_quadrant() -> None:
+    base = random_problem(40, 40, 0.15, seed=3)
+    free = base.grid.free.copy()
+    free[:22, 18:] = False  # an L-shaped room: boxes placed anywhere in the grid could be empty
+    problem = covplan.CoverageProblem(covplan.Grid(free), base.start, base.goal,
+                                      skip_unreachable=True)
+    result = covplan.solve(problem, method="lns", time_limit=3.0, seed=0, kicks=None)
+    covplan.validate_path(problem, result.path)
+    assert result.info["kicks"] >= 1
 
 
 @settings(max_examples=15, deadline=None)
