@@ -20,9 +20,8 @@ Works on the sparse grid graph only (memory linear in the cells), in three steps
    optimal vertex), the walk is repaired, and windows start again around the box; the result
    is kept when it is no longer, until many kicks in a row find nothing shorter: a large
    neighbourhood search with the relaxation as its "recreate" step. Measured in 10 s over
-   seeds 0-5: 2025-2029 on the 48x48 benchmark grid (2023 in one benchmark run, LKH-3's cost;
-   whole restarts alone gave 2027) and 1969-1971 on the 48x48 floor of rooms (1969-1977 with
-   boxes alone).
+   seeds 0-5: 2025-2027 on the 48x48 benchmark grid (whole restarts alone: 2027; LKH-3: 2023
+   in 86 s) and 1969-1971 on the 48x48 floor of rooms (1969-1977 with 16x16 boxes alone).
 """
 
 from __future__ import annotations
