@@ -10,12 +10,11 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import covplan
-from covplan.generators import random_problem, room_problem
 from covplan.bounds import parity_ceil
+from covplan.generators import random_problem, room_problem
 from covplan.solvers.auto import EXACT_UP_TO_CELLS
 from covplan.solvers.exact import ONE_SEARCH_CELLS
-from covplan.solvers.lns import (KICKS_IN_VAIN, _random_box, greedy_walk, rounded_relaxation,
-                                 spliced)
+from covplan.solvers.lns import KICKS_IN_VAIN, _random_box, greedy_walk, rounded_relaxation, spliced
 from covplan.solvers.relaxation import relaxation
 from tests.covplan.conftest import problems
 
