@@ -13,10 +13,10 @@ from covplan.solvers.exact import solve_exact
 from covplan.solvers.lns import solve_lns
 from covplan.solvers.registry import SolverOutput, register
 
-# After LNS, the MIP proved 5 of 6 random 26x26 grids (about 580 cells) whose optimum lies above
-# the LP bound; from LNS's 917 on the 32x32 grid (884 cells, optimum 915) it found nothing in 32 s,
-# and at 1936 cells one round of HiGHS's root cuts took 6.9 s on a 6 s limit. Above this size
-# LNS gets all the time.
+# With 30 s, the MIP finished the proof on 5 of 6 random 26x26 grids (about 580 cells) where LNS
+# alone had not met the LP bound in its 15 s; from LNS's 917 on the 32x32 grid (884 cells,
+# optimum 915) it found nothing in 32 s; at 1936 cells one round of HiGHS's root cuts took 6.9 s
+# on a 6 s limit. Above this size LNS gets all the time.
 EXACT_UP_TO_CELLS = 700
 
 
