@@ -136,11 +136,10 @@ class _WindowSearch:
     def __init__(self, problem: CoverageProblem, x: NDArray[np.int64], window: int) -> None:
         self.problem = problem
         self.graph = problem.graph
-        self.x = x
+        self.reset(x)
         self.first_window = self.window = window
         self.terminals = problem.terminals()
         self.forced = forced_visits(self.graph, problem.start_index, problem.goal_index)
-        self.degree = self.graph.incidence() @ x
         self.windows = 0
         self.improved = 0
 
