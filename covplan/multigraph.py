@@ -8,6 +8,8 @@ one. Exact and large-grid solvers search over edge multiplicities ``x`` (one int
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 from numba import njit
 from numpy.typing import NDArray
@@ -16,13 +18,30 @@ from covplan.graph import GridGraph
 
 
 def components(graph: GridGraph, x: NDArray[np.int64]) -> NDArray[np.int64]:
-    """Label of the connected component of each cell in the multigraph ``x``."""
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
+    """Label (0, 1, ... in order of the lowest cell) of the connected component of each cell in
+    the multigraph ``x``."""
+    return _label_kernel(graph.edges, np.asarray(x), graph.n)
 
-    used = graph.edges[x > 0]
-    adjacency = coo_matrix((np.ones(len(used)), (used[:, 0], used[:, 1])), shape=(graph.n,) * 2)
-    return connected_components(adjacency, directed=False)[1].astype(np.int64)
+
+@njit(cache=True)
+def _label_kernel(edges: NDArray[np.int64], x: NDArray[Any], n: int
+                  ) -> NDArray[np.int64]:  # pragma: no cover - compiled
+    parent = np.arange(n)
+    for k in range(edges.shape[0]):
+        if x[k] > 0:
+            a, b = _find(parent, edges[k, 0]), _find(parent, edges[k, 1])
+            if a != b:
+                parent[max(a, b)] = min(a, b)
+    label = np.empty(n, dtype=np.int64)
+    count = 0
+    for u in range(n):
+        root = _find(parent, u)
+        if root == u:
+            label[u] = count
+            count += 1
+        else:
+            label[u] = label[root]
+    return label
 
 
 def edge_ids(graph: GridGraph) -> dict[tuple[int, int], int]:

@@ -38,14 +38,13 @@ from covplan.errors import CovplanError
 from covplan.graph import GridGraph, push
 from covplan.multigraph import components, connect, euler_walk, multiplicity, patch
 from covplan.problem import CoverageProblem
-from covplan.solvers.mip import CoverMIP, component_sets, cut_need, small_sets
+from covplan.solvers.mip import SUPPORT_EPS, CoverMIP, component_sets, cut_need, small_sets
 from covplan.solvers.registry import SolverOutput, register
 from covplan.solvers.relaxation import Relaxation
 
 WINDOW_CELLS = 6
 MAX_WINDOW_CELLS = 10
 WINDOW_TIME_S = 0.05  # improving windows take less; the rest would only prove there is none
-MAX_CUT_ROUNDS = 6
 KICKS_IN_VAIN = 50
 # Each perturbed relaxation serves three kicks: two 16x16 boxes and the whole grid (a restart,
 # which the floors of rooms need: 1969-1971 there in 10 s, 1969-1977 with boxes alone).
@@ -140,6 +139,7 @@ class _WindowSearch:
         self.first_window = self.window = window
         self.terminals = problem.terminals()
         self.forced = forced_visits(self.graph, problem.start_index, problem.goal_index)
+        self.colour = self.graph.colour()
         self.windows = 0
         self.improved = 0
 
@@ -208,8 +208,11 @@ class _WindowSearch:
 
     def _improve(self, cells: NDArray[np.int64], deadline: float) -> bool:
         graph = self.graph
-        local_mask = np.zeros(graph.n, dtype=bool)
-        local_mask[cells] = True
+        # Every edge joins the two colours, so a walk 2 shorter visits each colour once less:
+        # only a window with excess cells of both colours can improve.
+        excess = (self.degree[cells] + self.terminals[cells]) // 2 > self.forced[cells]
+        if np.unique(self.colour[cells[excess]]).size < 2:
+            return False
         local, members = _subgraph(graph, cells)
         edge_ids = graph.edge_of[members[local.edges[:, 0]], _direction(local)]
         current = self.x[edge_ids]
@@ -217,37 +220,32 @@ class _WindowSearch:
         terminals = self.terminals[members]
         model = CoverMIP(local, (terminals - fixed) % 2,
                          np.maximum(0, 2 * self.forced[members] - terminals - fixed),
-                         presolve=False)
+                         integer=False, presolve=False)
         sets = small_sets(local)
         model.add_cuts(sets, cut_need(sets, terminals, fixed))
-        # Costs have one parity (see CoverMIP), so a window improves by 2 or not at all; its
-        # relaxation rules that out for most windows in a tenth of the MIP's time.
-        model.set_integer(False)
-        _, relaxed = model.solve_relaxation(min(WINDOW_TIME_S, deadline - time.perf_counter()))
-        if relaxed > current.sum() - 2 + 1e-6:
+        # Costs have one parity (see CoverMIP): a window improves by 2 or not at all.
+        new = model.dive(current.sum() - 2, min(deadline, time.perf_counter() + WINDOW_TIME_S),
+                         lambda values: self._separate(model, edge_ids, members, values))
+        if new is None:
             return False
-        model.set_integer(True)
-        model.warm_start(current)
-        for _ in range(MAX_CUT_ROUNDS):
-            limit = min(WINDOW_TIME_S, deadline - time.perf_counter())
-            if limit <= 0:
-                return False
-            new, _, _ = model.solve(limit)
-            if new is None or new.sum() >= current.sum():
-                return False
-            candidate = self.x.copy()
-            candidate[edge_ids] = new
-            label = components(graph, candidate)
-            if label.max() == 0:
-                self.x = candidate
-                self.degree[members] += local.incidence() @ (new - current)
-                return True
-            component_terminals = np.bincount(label, weights=self.terminals).astype(np.int64)
-            local_label = np.unique(label[members], return_inverse=True)[1]
-            sets = component_sets(local_label)
-            need = 2 - component_terminals[np.unique(label[members])] % 2
-            model.add_cuts(sets, need)
-        return False
+        self.x[edge_ids] = new
+        self.degree[members] += local.incidence() @ (new - current)
+        return True
+
+    def _separate(self, model: CoverMIP, edge_ids: NDArray[np.int64],
+                  members: NDArray[np.int64], values: NDArray[np.float64]) -> bool:
+        """Give ``model`` the cut of each component of the walk with the window's edges
+        ``values`` (their support); False when it is connected."""
+        support = self.x.copy()
+        support[edge_ids] = values > SUPPORT_EPS
+        label = components(self.graph, support)
+        if label.max() == 0:
+            return False
+        component_terminals = np.bincount(label, weights=self.terminals).astype(np.int64)
+        local_label = np.unique(label[members], return_inverse=True)[1]
+        need = 2 - component_terminals[np.unique(label[members])] % 2
+        model.add_cuts(component_sets(local_label), need)
+        return True
 
 
 def rounded_relaxation(problem: CoverageProblem, x_lp: NDArray[np.float64]) -> NDArray[np.int64]:

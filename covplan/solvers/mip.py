@@ -12,7 +12,7 @@ from __future__ import annotations
 import contextlib
 import os
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from typing import Any
 
 import numpy as np
@@ -62,8 +62,9 @@ class CoverMIP:
         if not presolve:
             h.setOptionValue("presolve", "off")
         z_low = np.maximum(0, (min_degree - parity + 1) // 2)
-        h.addVars(m + n, np.concatenate([np.zeros(m), z_low]).astype(float),
-                  np.concatenate([np.full(m, 2.0), z_low + 4.0]))
+        self.lower = np.concatenate([np.zeros(m), z_low]).astype(float)
+        self.upper = np.concatenate([np.full(m, 2.0), z_low + 4.0])
+        h.addVars(m + n, self.lower, self.upper)
         h.changeColsCost(m, np.arange(m, dtype=np.int32), np.ones(m))
         if integer:
             h.changeColsIntegrality(m + n, np.arange(m + n, dtype=np.int32),
@@ -129,6 +130,55 @@ class CoverMIP:
             return None, 0.0
         values = np.asarray(h.getSolution().col_value[: self.m])
         return values, float(h.getInfo().objective_function_value)
+
+    def dive(self, target: float, deadline: float,
+             separate: Callable[[NDArray[np.float64]], bool]) -> NDArray[np.int64] | None:
+        """Depth-first branch and bound on the relaxation (``integer=False``) for an integer
+        solution of cost at most ``target``: its multiplicities, or None when there is none or
+        time ran out. ``separate`` gets each node's solution and adds cuts (returning True;
+        the node is solved again) where its support is not connected.
+
+        On the large-grid windows (30-180 edges) this finds or rules out an improvement
+        several times faster than HiGHS's MIP search, whose set-up dominates there: a few
+        warm-started dual simplex solves of under a millisecond each instead of 5-20 ms.
+        """
+        import highspy
+
+        h = self.highs
+        count = self.m + self.graph.n
+        stack: list[list[tuple[int, float, float]]] = [[]]
+        touched = np.zeros(0, dtype=np.int64)
+        while stack:
+            changes = stack.pop()
+            low, high = self.lower.copy(), self.upper.copy()
+            for j, a, b in changes:
+                low[j], high[j] = a, b
+            # undo the bounds of the last node, set this node's
+            touched = np.union1d(touched, [j for j, _, _ in changes]).astype(np.int64)
+            h.changeColsBounds(len(touched), touched.astype(np.int32), low[touched],
+                               high[touched])
+            while True:
+                remaining = deadline - time.perf_counter()
+                if remaining <= 0:
+                    return None
+                _limit_time(h, remaining)
+                h.run()
+                if (h.getModelStatus() != highspy.HighsModelStatus.kOptimal
+                        or h.getInfo().objective_function_value > target + 1e-6):
+                    break
+                values = np.asarray(h.getSolution().col_value[:count])
+                if separate(values[: self.m]):
+                    continue
+                gap = np.abs(values - np.rint(values))
+                j = int(np.argmax(gap))
+                if gap[j] <= 1e-6:
+                    return np.rint(values[: self.m]).astype(np.int64)
+                v = values[j]  # branch, the nearer side first (popped first)
+                down = [*changes, (j, low[j], float(np.floor(v)))]
+                up = [*changes, (j, float(np.ceil(v)), high[j])]
+                stack.extend([up, down] if v - np.floor(v) < 0.5 else [down, up])
+                break
+        return None
 
     def solve(self, time_limit: float) -> tuple[NDArray[np.int64] | None, float, bool]:
         """Solve; return the multiplicities (None if none found), a proven lower bound on
