@@ -73,6 +73,11 @@ class GridGraph:
         cols = np.concatenate([np.arange(m), np.arange(m)])
         return csr_matrix((np.ones(2 * m), (rows, cols)), shape=(self.n, m))
 
+    def degree(self, x: NDArray[np.int64]) -> NDArray[np.int64]:
+        """Degree of each cell in the multigraph with multiplicity ``x`` per edge."""
+        return np.bincount(self.edges.ravel(), weights=np.repeat(x, 2),
+                           minlength=self.n).astype(np.int64)
+
     def colour(self) -> NDArray[np.int64]:
         """Chessboard colour (row + col) mod 2 of each cell."""
         return (self.cells.sum(axis=1) % 2).astype(np.int64)

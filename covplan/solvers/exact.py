@@ -30,7 +30,7 @@ from covplan.multigraph import components, connect, euler_walk, multiplicity, pa
 from covplan.problem import CoverageProblem, validate_path
 from covplan.solvers.heuristic import solve_heuristic
 from covplan.solvers.lns import solve_lns
-from covplan.solvers.mip import CoverMIP, component_sets, cut_need, small_sets
+from covplan.solvers.mip import CoverMIP, component_need, cut_need, small_sets
 from covplan.solvers.registry import SolverOutput, register
 
 LNS_FIRST_CELLS = 100  # up to this the MIP alone proves optima in milliseconds
@@ -100,5 +100,4 @@ def solve_exact(problem: CoverageProblem, *, time_limit: float, rng: np.random.G
             return result(True)
         if not finished:
             return result(False)
-        sets = component_sets(label)
-        model.add_cuts(sets, cut_need(sets, terminals))
+        model.add_component_cuts(label, component_need(label, terminals))

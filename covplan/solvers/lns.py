@@ -38,7 +38,7 @@ from covplan.errors import CovplanError
 from covplan.graph import GridGraph, push
 from covplan.multigraph import components, connect, euler_walk, multiplicity, patch
 from covplan.problem import CoverageProblem
-from covplan.solvers.mip import SUPPORT_EPS, CoverMIP, component_sets, cut_need, small_sets
+from covplan.solvers.mip import SUPPORT_EPS, CoverMIP, component_need, cut_need, small_sets
 from covplan.solvers.registry import SolverOutput, register
 from covplan.solvers.relaxation import Relaxation
 
@@ -146,7 +146,7 @@ class _WindowSearch:
     def reset(self, x: NDArray[np.int64]) -> None:
         """Search on from the walk ``x`` instead."""
         self.x = x
-        self.degree = self.graph.incidence() @ x
+        self.degree = self.graph.degree(x)
 
     def cost(self) -> int:
         return int(self.x.sum()) + 1
@@ -216,7 +216,7 @@ class _WindowSearch:
         local, members = _subgraph(graph, cells)
         edge_ids = graph.edge_of[members[local.edges[:, 0]], _direction(local)]
         current = self.x[edge_ids]
-        fixed = self.degree[members] - local.incidence() @ current
+        fixed = self.degree[members] - local.degree(current)
         terminals = self.terminals[members]
         model = CoverMIP(local, (terminals - fixed) % 2,
                          np.maximum(0, 2 * self.forced[members] - terminals - fixed),
@@ -229,7 +229,7 @@ class _WindowSearch:
         if new is None:
             return False
         self.x[edge_ids] = new
-        self.degree[members] += local.incidence() @ (new - current)
+        self.degree[members] += local.degree(new - current)
         return True
 
     def _separate(self, model: CoverMIP, edge_ids: NDArray[np.int64],
@@ -241,10 +241,7 @@ class _WindowSearch:
         label = components(self.graph, support)
         if label.max() == 0:
             return False
-        component_terminals = np.bincount(label, weights=self.terminals).astype(np.int64)
-        local_label = np.unique(label[members], return_inverse=True)[1]
-        need = 2 - component_terminals[np.unique(label[members])] % 2
-        model.add_cuts(component_sets(local_label), need)
+        model.add_component_cuts(label[members], component_need(label, self.terminals))
         return True
 
 
@@ -267,7 +264,7 @@ def spliced(problem: CoverageProblem, x: NDArray[np.int64], x_lp: NDArray[np.flo
 
 def _repaired(problem: CoverageProblem, x: NDArray[np.int64]) -> NDArray[np.int64]:
     graph = problem.graph
-    odd = ((graph.incidence() @ x).astype(np.int64) - problem.terminals()) % 2 == 1
+    odd = (graph.degree(x) - problem.terminals()) % 2 == 1
     _pair_odd_cells(graph.neighbor, graph.edge_of, x, odd)
     return connect(graph, patch(graph, x))
 

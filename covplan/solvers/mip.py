@@ -44,7 +44,6 @@ class CoverMIP:
                  min_degree: NDArray[np.int64], integer: bool = True,
                  presolve: bool = True) -> None:
         import highspy
-        from scipy.sparse import hstack, identity
 
         self.graph = graph
         self.parity = parity
@@ -70,24 +69,41 @@ class CoverMIP:
             h.changeColsIntegrality(m + n, np.arange(m + n, dtype=np.int32),
                                     np.ones(m + n, dtype=np.uint8))
         self.incidence = graph.incidence()
-        degree_rows = hstack([self.incidence, -2.0 * identity(n)])
-        self._add_rows(degree_rows, parity.astype(float), parity.astype(float))
+        cells = np.arange(n)
+        self._add_rows(np.concatenate([graph.edges.T.ravel(), cells]),
+                       np.concatenate([np.tile(np.arange(m), 2), m + cells]),
+                       np.concatenate([np.ones(2 * m), np.full(n, -2.0)]),
+                       parity.astype(float), parity.astype(float))
 
     def warm_start(self, x: NDArray[np.int64]) -> None:
         """Offer the multiplicities ``x`` (feasible for the model) as a starting incumbent."""
-        z = (self.incidence @ x - self.parity) // 2
+        z = (self.graph.degree(x) - self.parity) // 2
         values = np.concatenate([x, z]).astype(float)
         self.highs.setSolution(len(values), np.arange(len(values), dtype=np.int32), values)
 
     def add_cuts(self, membership: Any, need: NDArray[np.int64]) -> None:
         """Rows ``x(delta(S)) >= need_S`` for the sets S of ``membership`` (sets x cells)."""
-        membership = membership.tocsr()
-        cut = membership @ self.incidence
-        cut.data = (cut.data == 1).astype(float)  # 2 means the edge lies inside S
-        cut.eliminate_zeros()
-        keep = (np.diff(cut.indptr) > 0) & (need > 0)
-        if keep.any():
-            self._add_rows(cut[keep], need[keep].astype(float), np.full(int(keep.sum()), np.inf))
+        cut = (membership.tocsr() @ self.incidence).tocoo()
+        inside = cut.data == 2  # both ends in S
+        self._add_cut_rows(cut.row[~inside], cut.col[~inside], need)
+
+    def add_component_cuts(self, label: NDArray[np.int64], need: NDArray[np.int64]) -> None:
+        """Rows ``x(delta(C)) >= need_C`` for the components C of a partition of the cells,
+        given as a label per cell (the same cuts as :meth:`add_cuts`, without sparse algebra:
+        the large-grid windows add them at every node of their search)."""
+        u, v = self.graph.edges.T
+        crossing = np.flatnonzero(label[u] != label[v])
+        self._add_cut_rows(np.concatenate([label[u[crossing]], label[v[crossing]]]),
+                           np.tile(crossing, 2), need)
+
+    def _add_cut_rows(self, rows: NDArray[np.int64], cols: NDArray[np.int64],
+                      need: NDArray[np.int64]) -> None:
+        keep = need[rows] > 0
+        rows, cols = rows[keep], cols[keep]
+        used, rows = np.unique(rows, return_inverse=True)
+        if len(used):
+            self._add_rows(rows, cols, np.ones(len(rows)), need[used].astype(float),
+                           np.full(len(used), np.inf))
 
     def set_integer(self, integer: bool) -> None:
         """Switch between the integer program and its linear relaxation."""
@@ -112,8 +128,7 @@ class CoverMIP:
             label = components(self.graph, (x > SUPPORT_EPS).astype(np.int64))
             if label.max() == 0:
                 break
-            sets = component_sets(label)
-            self.add_cuts(sets, cut_need(sets, terminals))
+            self.add_component_cuts(label, component_need(label, terminals))
         self.set_integer(True)
         return bound, last
 
@@ -170,7 +185,11 @@ class CoverMIP:
                 if separate(values[: self.m]):
                     continue
                 gap = np.abs(values - np.rint(values))
-                j = int(np.argmax(gap))
+                # Branch on a cell's parity variable first: the edges then mostly fall into
+                # place (half the nodes of branching on the most fractional of all columns).
+                parity_gap = gap[self.m:]
+                j = (self.m + int(np.argmax(parity_gap)) if parity_gap.max() > 1e-6
+                     else int(np.argmax(gap)))
                 if gap[j] <= 1e-6:
                     return np.rint(values[: self.m]).astype(np.int64)
                 v = values[j]  # branch, the nearer side first (popped first)
@@ -202,12 +221,14 @@ class CoverMIP:
         values = np.asarray(h.getSolution().col_value[: self.m])
         return np.rint(values).astype(np.int64), dual, finished
 
-    def _add_rows(self, matrix: Any, lower: NDArray[np.float64],
+    def _add_rows(self, rows: NDArray[np.int64], cols: NDArray[np.int64],
+                  values: NDArray[np.float64], lower: NDArray[np.float64],
                   upper: NDArray[np.float64]) -> None:
-        matrix = matrix.tocsr()
-        self.highs.addRows(matrix.shape[0], lower, upper, matrix.nnz,
-                           matrix.indptr[:-1].astype(np.int32), matrix.indices.astype(np.int32),
-                           matrix.data.astype(float))
+        """Rows ``lower <= A x <= upper`` with A given by its entries (row, col, value)."""
+        order = np.argsort(rows, kind="stable")
+        starts = np.concatenate([[0], np.cumsum(np.bincount(rows, minlength=len(lower)))[:-1]])
+        self.highs.addRows(len(lower), lower, upper, len(order), starts.astype(np.int32),
+                           cols[order].astype(np.int32), values[order].astype(float))
 
 
 def small_sets(graph: GridGraph) -> Any:
@@ -220,12 +241,9 @@ def small_sets(graph: GridGraph) -> Any:
     return membership_matrix([graph.edges, blocks], graph.n)
 
 
-def component_sets(label: NDArray[np.int64]) -> Any:
-    """Membership matrix of the components given by a label per cell."""
-    from scipy.sparse import csr_matrix
-
-    return csr_matrix((np.ones(len(label)), (label, np.arange(len(label)))),
-                      shape=(int(label.max()) + 1, len(label)))
+def component_need(label: NDArray[np.int64], terminals: NDArray[np.int64]) -> NDArray[np.int64]:
+    """Right-hand sides ``2 - t_C mod 2`` of the cuts of the components given by ``label``."""
+    return 2 - np.bincount(label, weights=terminals).astype(np.int64) % 2
 
 
 def membership_matrix(groups: list[NDArray[np.int64]], n: int) -> Any:
