@@ -43,8 +43,12 @@ from covplan.solvers.registry import SolverOutput, register
 from covplan.solvers.relaxation import Relaxation
 
 WINDOW_CELLS = 6
-MAX_WINDOW_CELLS = 10
+MAX_WINDOW_CELLS = 8
 WINDOW_TIME_S = 0.05  # improving windows take less; the rest would only prove there is none
+# After the small windows, wide ones: improvements of 2 that no 10x10 window holds. Most such
+# windows are ruled out or improved in 0.01-0.1 s; improving ones took up to 0.5 s (48x48).
+WIDE_WINDOW_CELLS = 20
+WIDE_TIME_S = 0.2
 KICKS_IN_VAIN = 50
 # Each perturbed relaxation serves three kicks: two 16x16 boxes and the whole grid (a restart,
 # which the floors of rooms need: 1969-1971 there in 10 s, 1969-1977 with boxes alone).
@@ -55,21 +59,24 @@ COST_NOISE = 0.1  # kicks round the LP solved with each edge's cost drawn from [
 @register("lns")
 def solve_lns(problem: CoverageProblem, *, time_limit: float, rng: np.random.Generator,
               window: int = WINDOW_CELLS, max_window: int = MAX_WINDOW_CELLS,
-              kicks: int | None = KICKS_IN_VAIN, **options: Any) -> SolverOutput:
+              wide_window: int = WIDE_WINDOW_CELLS, kicks: int | None = KICKS_IN_VAIN,
+              **options: Any) -> SolverOutput:
     """Rounded relaxation, then windowed exact re-optimisation until no window improves; when
     no window of one size improves, windows two cells wider are tried. Then kicks (step 3 of
     the module's description) until the time is up, the walk meets the bound or kicks stop
     paying.
 
     Options: ``window`` (side of the first square window in cells, default 6), ``max_window``
-    (the widest, default 10) and ``kicks`` (how many kicks in a row may find nothing better
-    before the search stops, default 50; 0: no kick; None: kick until the time is up or the
-    walk meets the bound).
+    (the widest of the small ones, default 8), ``wide_window`` (the side of the wide windows
+    tried after them, default 20; 0: none) and ``kicks`` (how many kicks in a row may find
+    nothing better before the search stops, default 50; 0: no kick; None: kick until the time
+    is up or the walk meets the bound).
     """
     if options:
-        raise CovplanError(f"method 'lns' takes only the options 'window', 'max_window' and "
-                           f"'kicks', got {sorted(options)}")
+        raise CovplanError(f"method 'lns' takes only the options 'window', 'max_window', "
+                           f"'wide_window' and 'kicks', got {sorted(options)}")
     for name, value, least in (("window", window, 2), ("max_window", max_window, 2),
+                               ("wide_window", wide_window, 0),
                                ("kicks", 0 if kicks is None else kicks, 0)):
         if not isinstance(value, int) or value < least:
             raise CovplanError(f"{name} must be an integer >= {least}, got {value!r}")
@@ -83,8 +90,9 @@ def solve_lns(problem: CoverageProblem, *, time_limit: float, rng: np.random.Gen
     else:
         start = rounded_relaxation(problem, x_lp)
     history = [(time.perf_counter() - t0, int(start.sum()) + 1)]
-    search = _WindowSearch(problem, start, window)
-    timed_out = search.descend(max_window, bound, deadline, rng, history, t0, search.cost())
+    search = _WindowSearch(problem, start, [*range(window, max(window, max_window) + 1, 2)],
+                           wide_window)
+    timed_out = search.descend(bound, deadline, rng, history, t0, search.cost())
     best, done, in_vain = search.x, 0, 0
     while (x_lp is not None and not timed_out and search.cost() > bound
            and (kicks is None or in_vain < kicks)):
@@ -95,8 +103,8 @@ def solve_lns(problem: CoverageProblem, *, time_limit: float, rng: np.random.Gen
         for side in KICK_BOXES:
             box = _random_box(problem, side, rng)
             search.reset(spliced(problem, best, x_alt, box))
-            timed_out = search.descend(max_window, bound, deadline, rng, history, t0,
-                                       int(best.sum()) + 1, _grown(problem, box, window // 2))
+            timed_out = search.descend(bound, deadline, rng, history, t0, int(best.sum()) + 1,
+                                       _grown(problem, box, window // 2))
             done += 1
             in_vain = 0 if search.x.sum() < best.sum() else in_vain + 1
             if search.x.sum() <= best.sum():  # equal walks too: the search drifts on plateaus
@@ -132,11 +140,14 @@ def _grown(problem: CoverageProblem, box: NDArray[np.bool_], margin: int) -> NDA
 class _WindowSearch:
     """The multiplicities ``x`` of a connected walk and the bookkeeping to improve them."""
 
-    def __init__(self, problem: CoverageProblem, x: NDArray[np.int64], window: int) -> None:
+    def __init__(self, problem: CoverageProblem, x: NDArray[np.int64], sizes: list[int],
+                 wide: int = 0) -> None:
         self.problem = problem
         self.graph = problem.graph
         self.reset(x)
-        self.first_window = self.window = window
+        self.wide = wide if wide > sizes[-1] else 0
+        self.sizes = sizes + [self.wide] * bool(self.wide)
+        self.window = sizes[0]
         self.terminals = problem.terminals()
         self.forced = forced_visits(self.graph, problem.start_index, problem.goal_index)
         self.colour = self.graph.colour()
@@ -155,15 +166,14 @@ class _WindowSearch:
         visits = (self.degree + self.terminals) // 2
         return np.flatnonzero(visits > self.forced)
 
-    def descend(self, max_window: int, bound: int, deadline: float, rng: np.random.Generator,
+    def descend(self, bound: int, deadline: float, rng: np.random.Generator,
                 history: list[tuple[float, int]], t0: float, best_cost: int,
                 near: NDArray[np.bool_] | None = None) -> bool:
-        """Windows from ``WINDOW_CELLS`` (or the ``window`` option) up to ``max_window``, two
-        cells wider whenever one size no longer improves, until the cost meets ``bound``; True
-        when the deadline stopped it. ``history`` gets each cost below ``best_cost``. With
-        ``near``, windows start only around those cells, and spread from where they improve."""
-        first = self.first_window
-        for size in range(first, max(first, max_window) + 1, 2):
+        """Windows of each size in turn, the next whenever one no longer improves, until the
+        cost meets ``bound``; True when the deadline stopped it. ``history`` gets each cost
+        below ``best_cost``. With ``near``, windows start only around those cells, and spread
+        from where they improve."""
+        for size in self.sizes:
             self.window = size
             if self.run(deadline, rng, history, t0, best_cost, near):
                 return True
@@ -185,7 +195,7 @@ class _WindowSearch:
             if time.perf_counter() >= deadline:
                 return True
             centre = int(candidates[rng.integers(len(candidates))])
-            cells = self._box(centre)
+            cells = self._box(centre, self.window)
             self.windows += 1
             if self._improve(cells, deadline):
                 self.improved += 1
@@ -193,16 +203,18 @@ class _WindowSearch:
                 if self.cost() < best_cost:
                     best_cost = self.cost()
                     history.append((time.perf_counter() - t0, best_cost))
+            elif self.window == self.wide:  # it holds the centres around it: not tried again
+                tried[self._box(centre, self.window // 2)] = True
             else:
                 tried[centre] = True
 
-    def _box(self, centre: int) -> NDArray[np.int64]:
-        """Indices of the covered cells in the window centred on ``centre``."""
+    def _box(self, centre: int, side: int) -> NDArray[np.int64]:
+        """Indices of the covered cells in the square of ``side`` cells around ``centre``."""
         rows, cols = self.problem.grid.shape
         r, c = self.graph.cells[centre]
-        half = self.window // 2
+        half = side // 2
         r0, c0 = max(0, r - half), max(0, c - half)
-        r1, c1 = min(rows, r0 + self.window), min(cols, c0 + self.window)
+        r1, c1 = min(rows, r0 + side), min(cols, c0 + side)
         block = self.graph.index[r0:r1, c0:c1]
         return block[block >= 0]
 
@@ -224,7 +236,8 @@ class _WindowSearch:
         sets = small_sets(local)
         model.add_cuts(sets, cut_need(sets, terminals, fixed))
         # Costs have one parity (see CoverMIP): a window improves by 2 or not at all.
-        new = model.dive(current.sum() - 2, min(deadline, time.perf_counter() + WINDOW_TIME_S),
+        limit = WIDE_TIME_S if self.window == self.wide else WINDOW_TIME_S
+        new = model.dive(current.sum() - 2, min(deadline, time.perf_counter() + limit),
                          lambda values: self._separate(model, edge_ids, members, values))
         if new is None:
             return False

@@ -176,7 +176,8 @@ def test_auto_is_the_default_and_proves_small_optima() -> None:
 
 @pytest.mark.parametrize(("kwargs", "message"), [
     ({"window": 1}, r"window must be an integer >= 2, got 1"),
-    ({"radius": 3}, r"method 'lns' takes only the options 'window', 'max_window' and"),
+    ({"radius": 3}, r"method 'lns' takes only the options 'window', 'max_window', "
+     r"'wide_window' and"),
     ({"kicks": -1}, r"kicks must be an integer >= 0"),
 ])
 def test_lns_bad_options(kwargs: dict, message: str) -> None:
