@@ -26,7 +26,11 @@ Works on the sparse grid graph only (memory linear in the cells), in three steps
 
 from __future__ import annotations
 
+import os
+import threading
 import time
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -53,6 +57,7 @@ KICKS_IN_VAIN = 50
 # Each perturbed relaxation serves three kicks: two 16x16 boxes and the whole grid (a restart,
 # which the floors of rooms need: 1969-1971 there in 10 s, 1969-1977 with boxes alone).
 KICK_BOXES = (16, 16, None)
+WORKERS = 2
 COST_NOISE = 0.1  # kicks round the LP solved with each edge's cost drawn from [1, 1.1)
 
 
@@ -60,7 +65,7 @@ COST_NOISE = 0.1  # kicks round the LP solved with each edge's cost drawn from [
 def solve_lns(problem: CoverageProblem, *, time_limit: float, rng: np.random.Generator,
               window: int = WINDOW_CELLS, max_window: int = MAX_WINDOW_CELLS,
               wide_window: int = WIDE_WINDOW_CELLS, kicks: int | None = KICKS_IN_VAIN,
-              **options: Any) -> SolverOutput:
+              workers: int | None = None, **options: Any) -> SolverOutput:
     """Rounded relaxation, then windowed exact re-optimisation until no window improves; when
     no window of one size improves, windows two cells wider are tried. Then kicks (step 3 of
     the module's description) until the time is up, the walk meets the bound or kicks stop
@@ -68,30 +73,68 @@ def solve_lns(problem: CoverageProblem, *, time_limit: float, rng: np.random.Gen
 
     Options: ``window`` (side of the first square window in cells, default 6), ``max_window``
     (the widest of the small ones, default 8), ``wide_window`` (the side of the wide windows
-    tried after them, default 20; 0: none) and ``kicks`` (how many kicks in a row may find
+    tried after them, default 20; 0: none), ``kicks`` (how many kicks in a row may find
     nothing better before the search stops, default 50; 0: no kick; None: kick until the time
-    is up or the walk meets the bound).
+    is up or the walk meets the bound) and ``workers`` (independent searches in threads, each
+    with its own random stream, the best walk wins; default: 2 where the machine has two
+    cores or more, else 1; HiGHS releases the GIL while it solves).
     """
     if options:
         raise CovplanError(f"method 'lns' takes only the options 'window', 'max_window', "
-                           f"'wide_window' and 'kicks', got {sorted(options)}")
+                           f"'wide_window', 'kicks' and 'workers', got {sorted(options)}")
+    if workers is None:
+        workers = min(WORKERS, os.cpu_count() or 1)
     for name, value, least in (("window", window, 2), ("max_window", max_window, 2),
                                ("wide_window", wide_window, 0),
-                               ("kicks", 0 if kicks is None else kicks, 0)):
+                               ("kicks", 0 if kicks is None else kicks, 0),
+                               ("workers", workers, 1)):
         if not isinstance(value, int) or value < least:
             raise CovplanError(f"{name} must be an integer >= {least}, got {value!r}")
     t0 = time.perf_counter()
-    deadline = t0 + time_limit
+    sizes = [*range(window, max(window, max_window) + 1, 2)]
+    stop = threading.Event()
+
+    def search(stream: np.random.Generator) -> _Outcome:
+        return _search(problem, t0, t0 + time_limit, stream, sizes, wide_window, kicks, stop)
+
+    if workers == 1:
+        outcomes = [search(rng)]
+    else:
+        with ThreadPoolExecutor(max_workers=workers) as pool:
+            outcomes = list(pool.map(search, rng.spawn(workers)))
+    best = min(outcomes, key=lambda o: o.x.sum())
+    steps = sorted(step for o in outcomes for step in o.history)
+    history = [step for k, step in enumerate(steps)
+               if all(step[1] < earlier[1] for earlier in steps[:k])]
+    info = {key: sum(o.info[key] for o in outcomes) for key in best.info}
+    return SolverOutput(path=euler_walk(problem.graph, best.x, problem.start_index),
+                        lower_bound=best.bound, timed_out=best.timed_out, history=history,
+                        info={**info, "workers": workers})
+
+
+@dataclass
+class _Outcome:
+    x: NDArray[np.int64]
+    bound: int
+    timed_out: bool
+    history: list[tuple[float, int]]
+    info: dict[str, int]
+
+
+def _search(problem: CoverageProblem, t0: float, deadline: float, rng: np.random.Generator,
+            sizes: list[int], wide_window: int, kicks: int | None,
+            stop: threading.Event) -> _Outcome:
+    """One search (steps 1-3 of the module's description); it sets ``stop`` when its walk
+    meets the bound and ends when another search has."""
     graph, s = problem.graph, problem.start_index
     lp = Relaxation(problem)
-    bound, x_lp = lp.solve(t0 + 0.4 * time_limit)
+    bound, x_lp = lp.solve(t0 + 0.4 * (deadline - t0))
     if x_lp is None:
         start = multiplicity(graph, greedy_walk(graph.neighbor, s, problem.goal_index))
     else:
         start = rounded_relaxation(problem, x_lp)
     history = [(time.perf_counter() - t0, int(start.sum()) + 1)]
-    search = _WindowSearch(problem, start, [*range(window, max(window, max_window) + 1, 2)],
-                           wide_window)
+    search = _WindowSearch(problem, start, sizes, wide_window, stop)
     timed_out = search.descend(bound, deadline, rng, history, t0, search.cost())
     best, done, in_vain = search.x, 0, 0
     while (x_lp is not None and not timed_out and search.cost() > bound
@@ -104,7 +147,7 @@ def solve_lns(problem: CoverageProblem, *, time_limit: float, rng: np.random.Gen
             box = _random_box(problem, side, rng)
             search.reset(spliced(problem, best, x_alt, box))
             timed_out = search.descend(bound, deadline, rng, history, t0, int(best.sum()) + 1,
-                                       _grown(problem, box, window // 2))
+                                       _grown(problem, box, sizes[0] // 2))
             done += 1
             in_vain = 0 if search.x.sum() < best.sum() else in_vain + 1
             if search.x.sum() <= best.sum():  # equal walks too: the search drifts on plateaus
@@ -113,10 +156,10 @@ def solve_lns(problem: CoverageProblem, *, time_limit: float, rng: np.random.Gen
                 search.reset(best)
             if timed_out or search.cost() == bound:
                 break
-    path = euler_walk(graph, best, s)
-    return SolverOutput(path=path, lower_bound=bound, timed_out=timed_out, history=history,
-                        info={"windows": search.windows, "improved": search.improved,
-                              "kicks": done})
+    if int(best.sum()) + 1 == bound:
+        stop.set()
+    return _Outcome(best, bound, timed_out and not stop.is_set(), history,
+                    {"windows": search.windows, "improved": search.improved, "kicks": done})
 
 
 def _random_box(problem: CoverageProblem, side: int | None,
@@ -141,8 +184,9 @@ class _WindowSearch:
     """The multiplicities ``x`` of a connected walk and the bookkeeping to improve them."""
 
     def __init__(self, problem: CoverageProblem, x: NDArray[np.int64], sizes: list[int],
-                 wide: int = 0) -> None:
+                 wide: int = 0, stop: threading.Event | None = None) -> None:
         self.problem = problem
+        self.stop = stop or threading.Event()
         self.graph = problem.graph
         self.reset(x)
         self.wide = wide if wide > sizes[-1] else 0
@@ -192,7 +236,7 @@ class _WindowSearch:
             candidates = candidates[~tried[candidates]]
             if len(candidates) == 0:
                 return False
-            if time.perf_counter() >= deadline:
+            if time.perf_counter() >= deadline or self.stop.is_set():
                 return True
             centre = int(candidates[rng.integers(len(candidates))])
             cells = self._box(centre, self.window)

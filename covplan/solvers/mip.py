@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import threading
 import time
 from collections.abc import Callable, Iterator
 from typing import Any
@@ -276,18 +277,22 @@ def _limit_time(highs: Any, seconds: float) -> None:
     highs.setOptionValue("time_limit", highs.getRunTime() + max(seconds, 1e-3))
 
 
+_STDOUT = threading.Lock()  # two threads swapping descriptor 1 would leave it on /dev/null
+
+
 @contextlib.contextmanager
 def _quiet_stdout() -> Iterator[None]:
     """Silence writes to file descriptor 1 (C code that bypasses sys.stdout)."""
-    try:
-        fd = os.dup(1)
-    except OSError:  # no stdout to silence
-        yield
-        return
-    try:
-        with open(os.devnull, "w") as null:
-            os.dup2(null.fileno(), 1)
+    with _STDOUT:
+        try:
+            fd = os.dup(1)
+        except OSError:  # no stdout to silence
             yield
-    finally:
-        os.dup2(fd, 1)
-        os.close(fd)
+            return
+        try:
+            with open(os.devnull, "w") as null:
+                os.dup2(null.fileno(), 1)
+                yield
+        finally:
+            os.dup2(fd, 1)
+            os.close(fd)
