@@ -58,6 +58,7 @@ KICKS_IN_VAIN = 50
 # which the floors of rooms need: 1969-1971 there in 10 s, 1969-1977 with boxes alone).
 KICK_BOXES = (16, 16, None)
 WORKERS = 2
+PARALLEL_CELLS = 1000  # below: one search, so that a seed gives one walk (they end in seconds)
 COST_NOISE = 0.1  # kicks round the LP solved with each edge's cost drawn from [1, 1.1)
 
 
@@ -76,14 +77,16 @@ def solve_lns(problem: CoverageProblem, *, time_limit: float, rng: np.random.Gen
     tried after them, default 20; 0: none), ``kicks`` (how many kicks in a row may find
     nothing better before the search stops, default 50; 0: no kick; None: kick until the time
     is up or the walk meets the bound) and ``workers`` (independent searches in threads, each
-    with its own random stream, the best walk wins; default: 2 where the machine has two
-    cores or more, else 1; HiGHS releases the GIL while it solves).
+    with its own random stream, the best walk wins; HiGHS releases the GIL while it solves.
+    Default: 2 from ``PARALLEL_CELLS`` cells on where the machine has two cores or more, else
+    1. The first search to meet the bound stops the others, so with several workers the
+    same seed may give another walk of the same cost).
     """
     if options:
         raise CovplanError(f"method 'lns' takes only the options 'window', 'max_window', "
                            f"'wide_window', 'kicks' and 'workers', got {sorted(options)}")
     if workers is None:
-        workers = min(WORKERS, os.cpu_count() or 1)
+        workers = min(WORKERS, os.cpu_count() or 1) if problem.graph.n >= PARALLEL_CELLS else 1
     for name, value, least in (("window", window, 2), ("max_window", max_window, 2),
                                ("wide_window", wide_window, 0),
                                ("kicks", 0 if kicks is None else kicks, 0),
@@ -103,9 +106,10 @@ def solve_lns(problem: CoverageProblem, *, time_limit: float, rng: np.random.Gen
         with ThreadPoolExecutor(max_workers=workers) as pool:
             outcomes = list(pool.map(search, rng.spawn(workers)))
     best = min(outcomes, key=lambda o: o.x.sum())
-    steps = sorted(step for o in outcomes for step in o.history)
-    history = [step for k, step in enumerate(steps)
-               if all(step[1] < earlier[1] for earlier in steps[:k])]
+    history: list[tuple[float, int]] = []
+    for step in sorted(step for o in outcomes for step in o.history):
+        if not history or step[1] < history[-1][1]:
+            history.append(step)
     info = {key: sum(o.info[key] for o in outcomes) for key in best.info}
     return SolverOutput(path=euler_walk(problem.graph, best.x, problem.start_index),
                         lower_bound=best.bound, timed_out=best.timed_out, history=history,

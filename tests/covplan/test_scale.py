@@ -14,7 +14,14 @@ from covplan.bounds import parity_ceil
 from covplan.generators import random_problem, room_problem
 from covplan.solvers.auto import EXACT_UP_TO_CELLS
 from covplan.solvers.exact import ONE_SEARCH_CELLS
-from covplan.solvers.lns import KICKS_IN_VAIN, _random_box, greedy_walk, rounded_relaxation, spliced
+from covplan.solvers.lns import (
+    KICKS_IN_VAIN,
+    _random_box,
+    greedy_walk,
+    rounded_relaxation,
+    solve_lns,
+    spliced,
+)
 from covplan.solvers.relaxation import relaxation
 from tests.covplan.conftest import problems
 
@@ -124,6 +131,16 @@ def test_lns_kicks_keep_the_best_walk() -> None:
     assert single.info["kicks"] == 0 and single.cost >= result.cost
 
 
+def test_lns_workers_return_the_best_of_their_searches() -> None:
+    problem = random_problem(16, 16, 0.15, seed=4)
+    both = solve_lns(problem, time_limit=30.0, rng=np.random.default_rng(5), workers=2)
+    alone = [solve_lns(problem, time_limit=30.0, rng=stream, workers=1)
+             for stream in np.random.default_rng(5).spawn(2)]
+    assert both.info["workers"] == 2 and not both.timed_out
+    assert len(both.path) == min(len(a.path) for a in alone)  # each search is deterministic
+    assert both.info["windows"] <= sum(a.info["windows"] for a in alone)
+
+
 @settings(max_examples=50, deadline=None)
 @given(large_problems(), st.one_of(st.none(), st.integers(1, 20)), st.integers(0, 99))
 def test_kick_boxes_are_never_empty(problem: covplan.CoverageProblem, side: int | None,
@@ -177,7 +194,8 @@ def test_auto_is_the_default_and_proves_small_optima() -> None:
 @pytest.mark.parametrize(("kwargs", "message"), [
     ({"window": 1}, r"window must be an integer >= 2, got 1"),
     ({"radius": 3}, r"method 'lns' takes only the options 'window', 'max_window', "
-     r"'wide_window' and"),
+     r"'wide_window', 'kicks' and 'workers'"),
+    ({"workers": 0}, r"workers must be an integer >= 1, got 0"),
     ({"kicks": -1}, r"kicks must be an integer >= 0"),
 ])
 def test_lns_bad_options(kwargs: dict, message: str) -> None:
