@@ -9,8 +9,9 @@ wall time and peak memory.
 
 Every (case, method) runs in a fresh ``spawn`` process that imports the libraries, warms the
 method up on a tiny grid (numba kernels compiled or loaded), then times the real runs: a median of
-up to ``REPEATS`` runs on grids below 100x100 (only one when the first run is longer than
-``REPEAT_MAX_S``), one run at 100x100 and 200x200. The process's peak RSS
+up to ``REPEATS`` runs on grids below 100x100 (``GOAL_REPEATS`` for the 48x48 3 s goal; only one
+when the first run is longer than ``REPEAT_MAX_S``), run k with seed k, one run at 100x100 and
+200x200; the run with the median cost is reported. The process's peak RSS
 (``VmHWM``; ``ru_maxrss`` would include the parent's, see :func:`_rss_mib`) is read
 after the timed runs; an extra untimed run under :mod:`tracemalloc` then
 gives the peak Python allocation (skipped when the timed run took longer than ``TRACE_MAX_S``, to
@@ -37,6 +38,7 @@ from benchmarks.common import table
 from covplan.generators import random_problem, room_problem
 
 REPEATS = 3
+GOAL_REPEATS = 5  # the 48x48 3 s goal: a search that ends at a time limit varies run to run
 REPEAT_MAX_S = 6.0  # a run this long (usually at its time limit) is not repeated
 TRACE_MAX_S = 15.0  # longer runs get no tracemalloc re-run, except at TRACE_ALWAYS_CELLS
 TRACE_ALWAYS_CELLS = 20000
@@ -167,8 +169,11 @@ def _tasks(case: Case, problem: covplan.CoverageProblem,
     tasks = [{**base, "label": m, "method": m, "time_limit": limit} for m in ("auto", "lns")]
     if case.size == 48 and case.kind == "random" and not settings["quick"]:
         goal_limit = settings["goal_auto_time_limit_s"]
-        tasks.append({**base, "label": f"auto@{goal_limit:g}s", "method": "auto",
-                      "time_limit": goal_limit})
+        goal = {**base, "repeats": GOAL_REPEATS, "time_limit": goal_limit}
+        tasks.append({**goal, "label": f"auto@{goal_limit:g}s", "method": "auto"})
+        # the same search in one thread (auto's lns runs two on this 2-core machine)
+        tasks.append({**goal, "label": f"lns@{goal_limit:g}s 1 thread", "method": "lns",
+                      "options": {"workers": 1}})
     if case.size <= EXACT_MAX_SIZE and case.size in settings["exact_time_limit_s"]:
         tasks.append({**base, "label": "exact", "method": "exact",
                       "time_limit": settings["exact_time_limit_s"][case.size]})
@@ -202,21 +207,24 @@ def _worker(task: dict[str, Any]) -> dict[str, Any]:
     problem = Case(**task["case"]).problem()
     _call(task, random_problem(TINY, TINY, 0.15, seed=0), warm_up=True)
     rss_warm = _rss_mib()
-    times, result = [], None
-    for _ in range(task["repeats"]):
+    times, results = [], []
+    for seed in range(task["repeats"]):
         t0 = time.perf_counter()
-        result = _call(task, problem)
+        results.append(_call(task, problem, seed=seed))
         times.append(time.perf_counter() - t0)
         if times[0] > REPEAT_MAX_S:
             break
     rss_peak = _rss_mib()
-    if result is None:
+    if not results:
         raise ValueError(f"task {task['label']!r} asks for no repeats")
+    costs = [r.cost for r in results]
+    result = results[int(np.argsort(costs, kind="stable")[(len(costs) - 1) // 2])]  # median
     out: dict[str, Any] = {
         "label": task["label"], "method": task.get("method") or task["peer"],
         "peer": "peer" in task, "options": task.get("options", {}),
         "time_limit_s": task["time_limit"], "runs": len(times),
         "time_s": {"median": statistics.median(times), "min": min(times), "max": max(times)},
+        "costs": costs,
         "rss_after_warmup_mib": rss_warm, "rss_peak_mib": rss_peak,
         "rss_growth_mib": rss_peak - rss_warm, "py_peak_mib": None, "matrix_s": None,
         "result": result.to_dict(),
@@ -236,8 +244,8 @@ def _worker(task: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
-def _call(task: dict[str, Any], problem: covplan.CoverageProblem,
-          warm_up: bool = False) -> covplan.CoverageResult:
+def _call(task: dict[str, Any], problem: covplan.CoverageProblem, warm_up: bool = False,
+          seed: int = 0) -> covplan.CoverageResult:
     if "peer" in task:
         from covplan.peers import solve_peer
 
@@ -246,7 +254,8 @@ def _call(task: dict[str, Any], problem: covplan.CoverageProblem,
             options["time_limit"] = 0.1
         return solve_peer(problem, task["peer"], **options)
     limit = 0.5 if warm_up else task["time_limit"]
-    return covplan.solve(problem, task["method"], time_limit=limit, seed=0)
+    return covplan.solve(problem, task["method"], time_limit=limit, seed=seed,
+                         **task.get("options", {}))
 
 
 def _rss_mib() -> float:
@@ -269,7 +278,9 @@ def _method_rows(entry: dict[str, Any]) -> list[list[Any]]:
         r, t = m["result"], m["time_s"]
         spread = (f"{t['median']:.3g}" if m["runs"] == 1
                   else f"{t['median']:.3g} ({t['min']:.3g}-{t['max']:.3g})")
-        rows.append([entry["case"]["name"], m["label"], m["time_limit_s"], r["cost"],
+        costs = m.get("costs", [r["cost"]])
+        cost = r["cost"] if len(costs) == 1 else f"{r['cost']} ({min(costs)}-{max(costs)})"
+        rows.append([entry["case"]["name"], m["label"], m["time_limit_s"], cost,
                      r["lower_bound"], f"{r['gap']:.2%}", "yes" if r["optimal"] else "no", spread,
                      m["runs"], m["matrix_s"],
                      round(m["rss_peak_mib"], 1), round(m["rss_growth_mib"], 1),
@@ -280,8 +291,13 @@ def _method_rows(entry: dict[str, Any]) -> list[list[Any]]:
 def _notes(settings: dict[str, Any], baseline: float) -> str:
     return (
         "Times are wall-clock seconds on this 2-core machine, shared with other developers (so "
-        f"noisy): median (min-max) of up to {settings['repeats']} runs below 100x100 (a run over "
-        f"{REPEAT_MAX_S:g} s is not repeated), one run at 100x100 and above; 'runs' says how many. "
+        f"noisy): median (min-max) of up to {settings['repeats']} runs below 100x100 "
+        f"({GOAL_REPEATS} for the 48x48 3 s goal; a run over {REPEAT_MAX_S:g} s is not repeated), "
+        "one run at 100x100 and above; 'runs' says how many, run k with seed k. 'cost' is the "
+        "median run's (min-max over the runs); that run's bound, gap and walk are reported, and "
+        "the goals judge it. From 1000 cells lns (and auto, which uses it there) runs two search "
+        "threads, one per core of this machine; LKH-3 and OR-Tools run one; the 'lns@3s 1 "
+        "thread' row is the same search alone. "
         "Each (case, method) ran in a fresh process after a warm-up on a 6x6 grid. 'bound' is the "
         "method's proven lower bound (LNS and auto include the LP bound they computed within "
         "their limit), gap = cost/bound - 1. LKH-3 (elkai) ran with runs="

@@ -38,6 +38,8 @@ def test_report_holds_every_method_with_valid_walks(quick_report: tuple[dict, st
         result = m["result"]
         covplan.validate_path(problem, np.asarray(result["path"]))
         assert result["cost"] == len(result["path"]) >= result["lower_bound"]
+        assert len(m["costs"]) == m["runs"] and result["cost"] == sorted(m["costs"])[
+            (m["runs"] - 1) // 2]  # the median run is the one reported
         assert result["lower_bound"] >= entry["comb_bound"]
         assert m["time_s"]["min"] <= m["time_s"]["median"] <= m["time_s"]["max"]
         assert m["rss_peak_mib"] >= m["rss_after_warmup_mib"] > 0
