@@ -171,7 +171,7 @@ def _tasks(case: Case, problem: covplan.CoverageProblem,
         goal_limit = settings["goal_auto_time_limit_s"]
         goal = {**base, "repeats": GOAL_REPEATS, "time_limit": goal_limit}
         tasks.append({**goal, "label": f"auto@{goal_limit:g}s", "method": "auto"})
-        # the same search in one thread (auto's lns runs two on this 2-core machine)
+        # the same search in one thread (auto's lns searches wide windows in two threads here)
         tasks.append({**goal, "label": f"lns@{goal_limit:g}s 1 thread", "method": "lns",
                       "options": {"workers": 1}})
     if case.size <= EXACT_MAX_SIZE and case.size in settings["exact_time_limit_s"]:
@@ -295,9 +295,9 @@ def _notes(settings: dict[str, Any], baseline: float) -> str:
         f"({GOAL_REPEATS} for the 48x48 3 s goal; a run over {REPEAT_MAX_S:g} s is not repeated), "
         "one run at 100x100 and above; 'runs' says how many, run k with seed k. 'cost' is the "
         "median run's (min-max over the runs); that run's bound, gap and walk are reported, and "
-        "the goals judge it. From 1000 cells lns (and auto, which uses it there) runs two search "
-        "threads, one per core of this machine; LKH-3 and OR-Tools run one; the 'lns@3s 1 "
-        "thread' row is the same search alone. "
+        "the goals judge it. From 1000 cells lns (and auto, which uses it there) searches its wide "
+        "windows in two threads, one per core of this machine; LKH-3 and OR-Tools run one "
+        "thread; the 'lns@3s 1 thread' row is the same search in one. "
         "Each (case, method) ran in a fresh process after a warm-up on a 6x6 grid. 'bound' is the "
         "method's proven lower bound (LNS and auto include the LP bound they computed within "
         "their limit), gap = cost/bound - 1. LKH-3 (elkai) ran with runs="

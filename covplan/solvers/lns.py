@@ -9,27 +9,32 @@ Works on the sparse grid graph only (memory linear in the cells), in three steps
    breadth-first shortest path to the nearest unvisited cell, and at the end to the goal.
 2. *Large neighbourhood search*: the walk becomes edge multiplicities (see
    :mod:`covplan.multigraph`). Around a cell visited more often than it must be (its forced
-   visits, :func:`covplan.bounds.forced_visits`), a window of cells is re-optimised exactly with
-   :class:`covplan.solvers.mip.CoverMIP` while every edge outside stays fixed: degrees keep their
-   parity, and connectivity cuts are added until the whole multigraph is connected again. A window
-   is kept only when it lowers the cost. Windows are drawn until no excess cell is left untried,
-   then two cells wider, up to a largest size.
+   visits, :func:`covplan.bounds.forced_visits`), a window of cells is re-optimised exactly
+   while every edge outside stays fixed: degrees keep their parity, and connectivity cuts are
+   added until the whole multigraph is connected again. A shorter walk visits each chessboard
+   colour once less, so only windows with excess cells of both colours are tried; each is
+   searched by :meth:`covplan.solvers.mip.CoverMIP.dive`, a depth-first branch and bound on the
+   relaxation, for a walk 2 shorter (every walk's cost has one parity). Windows are drawn until
+   no excess cell is left untried, then two cells wider up to 8x8, then 20x20 ones: on the
+   48x48 benchmark grid those find improvements that no 10x10 window holds (2025 to 2023).
 3. *Kicks*: the local optimum depends on the start. While time is left, the edges inside a
    random box of the best walk (16x16 twice, then the whole grid) are replaced by the rounding
    of the relaxation solved under edge costs perturbed at random (by up to 10 %; that moves its
    optimal vertex), the walk is repaired, and windows start again around the box; the result
    is kept when it is no longer, until many kicks in a row find nothing shorter: a large
-   neighbourhood search with the relaxation as its "recreate" step. Measured in 10 s over
-   seeds 0-5: 2025-2027 on the 48x48 benchmark grid (whole restarts alone: 2027; LKH-3: 2023
-   in 86 s) and 1969-1971 on the 48x48 floor of rooms (1969-1977 with 16x16 boxes alone).
+   neighbourhood search with the relaxation as its "recreate" step.
+
+From ``PARALLEL_CELLS`` cells on, wide windows are searched two at a time in threads (HiGHS
+releases the GIL), on windows that neither overlap nor touch. On the 48x48 benchmark grid in
+3 s (seeds 100-119) that reached LKH-3's 2023 in 11 of 20 runs (mean 2024.5), two independent
+searches in threads in 7 (mean 2025.0).
 """
 
 from __future__ import annotations
 
 import os
-import threading
 import time
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor, wait
 from dataclasses import dataclass
 from typing import Any
 
@@ -58,7 +63,8 @@ KICKS_IN_VAIN = 50
 # which the floors of rooms need: 1969-1971 there in 10 s, 1969-1977 with boxes alone).
 KICK_BOXES = (16, 16, None)
 WORKERS = 2
-PARALLEL_CELLS = 1000  # below: one search, so that a seed gives one walk (they end in seconds)
+BUSY_TRIES = 20  # random centres tried for a window clear of those being searched
+PARALLEL_CELLS = 1000  # below: one thread, so that a seed gives one walk (they end in seconds)
 COST_NOISE = 0.1  # kicks round the LP solved with each edge's cost drawn from [1, 1.1)
 
 
@@ -76,11 +82,10 @@ def solve_lns(problem: CoverageProblem, *, time_limit: float, rng: np.random.Gen
     (the widest of the small ones, default 8), ``wide_window`` (the side of the wide windows
     tried after them, default 20; 0: none), ``kicks`` (how many kicks in a row may find
     nothing better before the search stops, default 50; 0: no kick; None: kick until the time
-    is up or the walk meets the bound) and ``workers`` (independent searches in threads, each
-    with its own random stream, the best walk wins; HiGHS releases the GIL while it solves.
-    Default: 2 from ``PARALLEL_CELLS`` cells on where the machine has two cores or more, else
-    1. The first search to meet the bound stops the others, so with several workers the
-    same seed may give another walk of the same cost).
+    is up or the walk meets the bound) and ``workers`` (threads that search wide windows side
+    by side, default 2 from ``PARALLEL_CELLS`` cells on where the machine has two cores or
+    more, else 1; with more than one, which window finishes first can change the walk that
+    a seed gives).
     """
     if options:
         raise CovplanError(f"method 'lns' takes only the options 'window', 'max_window', "
@@ -93,52 +98,29 @@ def solve_lns(problem: CoverageProblem, *, time_limit: float, rng: np.random.Gen
                                ("workers", workers, 1)):
         if not isinstance(value, int) or value < least:
             raise CovplanError(f"{name} must be an integer >= {least}, got {value!r}")
-    t0 = time.perf_counter()
     sizes = [*range(window, max(window, max_window) + 1, 2)]
-    stop = threading.Event()
-
-    def search(stream: np.random.Generator) -> _Outcome:
-        return _search(problem, t0, t0 + time_limit, stream, sizes, wide_window, kicks, stop)
-
     if workers == 1:
-        outcomes = [search(rng)]
-    else:
-        with ThreadPoolExecutor(max_workers=workers) as pool:
-            outcomes = list(pool.map(search, rng.spawn(workers)))
-    best = min(outcomes, key=lambda o: o.x.sum())
-    history: list[tuple[float, int]] = []
-    for step in sorted(step for o in outcomes for step in o.history):
-        if not history or step[1] < history[-1][1]:
-            history.append(step)
-    info = {key: sum(o.info[key] for o in outcomes) for key in best.info}
-    return SolverOutput(path=euler_walk(problem.graph, best.x, problem.start_index),
-                        lower_bound=best.bound, timed_out=best.timed_out, history=history,
-                        info={**info, "workers": workers})
+        return _search(problem, time_limit, rng, sizes, wide_window, kicks, None)
+    with ThreadPoolExecutor(max_workers=workers) as pool:
+        return _search(problem, time_limit, rng, sizes, wide_window, kicks, (pool, workers))
 
 
-@dataclass
-class _Outcome:
-    x: NDArray[np.int64]
-    bound: int
-    timed_out: bool
-    history: list[tuple[float, int]]
-    info: dict[str, int]
-
-
-def _search(problem: CoverageProblem, t0: float, deadline: float, rng: np.random.Generator,
+def _search(problem: CoverageProblem, time_limit: float, rng: np.random.Generator,
             sizes: list[int], wide_window: int, kicks: int | None,
-            stop: threading.Event) -> _Outcome:
-    """One search (steps 1-3 of the module's description); it sets ``stop`` when its walk
-    meets the bound and ends when another search has."""
+            pool: tuple[ThreadPoolExecutor, int] | None) -> SolverOutput:
+    """Steps 1-3 of the module's description; ``pool``: threads for wide windows, and how
+    many."""
+    t0 = time.perf_counter()
+    deadline = t0 + time_limit
     graph, s = problem.graph, problem.start_index
     lp = Relaxation(problem)
-    bound, x_lp = lp.solve(t0 + 0.4 * (deadline - t0))
+    bound, x_lp = lp.solve(t0 + 0.4 * time_limit)
     if x_lp is None:
         start = multiplicity(graph, greedy_walk(graph.neighbor, s, problem.goal_index))
     else:
         start = rounded_relaxation(problem, x_lp)
     history = [(time.perf_counter() - t0, int(start.sum()) + 1)]
-    search = _WindowSearch(problem, start, sizes, wide_window, stop)
+    search = _WindowSearch(problem, start, sizes, wide_window, pool)
     timed_out = search.descend(bound, deadline, rng, history, t0, search.cost())
     best, done, in_vain = search.x, 0, 0
     while (x_lp is not None and not timed_out and search.cost() > bound
@@ -160,10 +142,10 @@ def _search(problem: CoverageProblem, t0: float, deadline: float, rng: np.random
                 search.reset(best)
             if timed_out or search.cost() == bound:
                 break
-    if int(best.sum()) + 1 == bound:
-        stop.set()
-    return _Outcome(best, bound, timed_out and not stop.is_set(), history,
-                    {"windows": search.windows, "improved": search.improved, "kicks": done})
+    return SolverOutput(path=euler_walk(graph, best, s), lower_bound=bound, timed_out=timed_out,
+                        history=history,
+                        info={"windows": search.windows, "improved": search.improved,
+                              "kicks": done, "workers": 1 if pool is None else pool[1]})
 
 
 def _random_box(problem: CoverageProblem, side: int | None,
@@ -188,9 +170,9 @@ class _WindowSearch:
     """The multiplicities ``x`` of a connected walk and the bookkeeping to improve them."""
 
     def __init__(self, problem: CoverageProblem, x: NDArray[np.int64], sizes: list[int],
-                 wide: int = 0, stop: threading.Event | None = None) -> None:
+                 wide: int = 0, pool: tuple[ThreadPoolExecutor, int] | None = None) -> None:
         self.problem = problem
-        self.stop = stop or threading.Event()
+        self.pool = pool
         self.graph = problem.graph
         self.reset(x)
         self.wide = wide if wide > sizes[-1] else 0
@@ -233,28 +215,71 @@ class _WindowSearch:
     def run(self, deadline: float, rng: np.random.Generator,
             history: list[tuple[float, int]], t0: float, best_cost: int,
             near: NDArray[np.bool_] | None = None) -> bool:
-        """Improve until no untried excess cell is left; True when the deadline stopped it."""
+        """Improve until no untried excess cell is left; True when the deadline stopped it.
+
+        Wide windows are searched one per thread of ``pool`` (HiGHS releases the GIL),
+        on windows that neither overlap nor touch, so that each keeps its outside edges; a
+        result is taken only if the walk it joins is still connected."""
         tried = np.zeros(self.graph.n, dtype=bool) if near is None else ~near
+        slots = self.pool[1] if self.window == self.wide and self.pool else 1
+        flying: list[tuple[Any, int, _Window]] = []
+        busy = np.zeros(self.graph.n, dtype=bool)
+        stopped = False
         while True:
-            candidates = self.excess_cells()
-            candidates = candidates[~tried[candidates]]
-            if len(candidates) == 0:
-                return False
-            if time.perf_counter() >= deadline or self.stop.is_set():
-                return True
-            centre = int(candidates[rng.integers(len(candidates))])
-            cells = self._box(centre, self.window)
-            self.windows += 1
-            if self._improve(cells, deadline):
+            stopped = stopped or time.perf_counter() >= deadline
+            while not stopped and len(flying) < slots:
+                centre = self._free_centre(tried, busy, rng)
+                if centre < 0:
+                    break
+                self.windows += 1
+                window = self._prepare(self._box(centre, self.window))
+                if window is None:
+                    self._tried(tried, centre)
+                    continue
+                end = min(deadline, time.perf_counter() + (
+                    WIDE_TIME_S if self.window == self.wide else WINDOW_TIME_S))
+                if slots == 1:
+                    flying.append((_Done(window.dive(end)), centre, window))
+                else:
+                    flying.append((self.pool[0].submit(window.dive, end), centre, window))
+                    busy[window.near] = True
+            if not flying:
+                return stopped
+            done = next((f for f in flying if f[0].done()), None)
+            if done is None:
+                wait([f[0] for f in flying], return_when=FIRST_COMPLETED)
+                continue
+            flying.remove(done)
+            future, centre, window = done
+            busy[window.near] = False
+            if self._apply(window, future.result()):
                 self.improved += 1
-                tried[cells] = False
+                tried[window.members] = False
                 if self.cost() < best_cost:
                     best_cost = self.cost()
                     history.append((time.perf_counter() - t0, best_cost))
-            elif self.window == self.wide:  # it holds the centres around it: not tried again
-                tried[self._box(centre, self.window // 2)] = True
             else:
-                tried[centre] = True
+                self._tried(tried, centre)
+
+    def _free_centre(self, tried: NDArray[np.bool_], busy: NDArray[np.bool_],
+                     rng: np.random.Generator) -> int:
+        """A random untried excess cell whose window keeps clear of ``busy`` cells, or -1."""
+        candidates = self.excess_cells()
+        candidates = candidates[~tried[candidates] & ~busy[candidates]]
+        if len(candidates) == 0:
+            return -1
+        if not busy.any():
+            return int(candidates[rng.integers(len(candidates))])
+        for centre in rng.permutation(candidates)[:BUSY_TRIES]:
+            if not busy[self._box(int(centre), self.window)].any():
+                return int(centre)
+        return -1
+
+    def _tried(self, tried: NDArray[np.bool_], centre: int) -> None:
+        if self.window == self.wide:  # it holds the centres around it: not tried again
+            tried[self._box(centre, self.window // 2)] = True
+        else:
+            tried[centre] = True
 
     def _box(self, centre: int, side: int) -> NDArray[np.int64]:
         """Indices of the covered cells in the square of ``side`` cells around ``centre``."""
@@ -266,13 +291,14 @@ class _WindowSearch:
         block = self.graph.index[r0:r1, c0:c1]
         return block[block >= 0]
 
-    def _improve(self, cells: NDArray[np.int64], deadline: float) -> bool:
+    def _prepare(self, cells: NDArray[np.int64]) -> _Window | None:
+        """The window of ``cells`` with its model, or None when it cannot improve: a walk 2
+        shorter visits each colour once less (every edge joins the two), so it needs excess
+        cells of both colours."""
         graph = self.graph
-        # Every edge joins the two colours, so a walk 2 shorter visits each colour once less:
-        # only a window with excess cells of both colours can improve.
         excess = (self.degree[cells] + self.terminals[cells]) // 2 > self.forced[cells]
         if np.unique(self.colour[cells[excess]]).size < 2:
-            return False
+            return None
         local, members = _subgraph(graph, cells)
         edge_ids = graph.edge_of[members[local.edges[:, 0]], _direction(local)]
         current = self.x[edge_ids]
@@ -283,27 +309,64 @@ class _WindowSearch:
                          integer=False, presolve=False)
         sets = small_sets(local)
         model.add_cuts(sets, cut_need(sets, terminals, fixed))
-        # Costs have one parity (see CoverMIP): a window improves by 2 or not at all.
-        limit = WIDE_TIME_S if self.window == self.wide else WINDOW_TIME_S
-        new = model.dive(current.sum() - 2, min(deadline, time.perf_counter() + limit),
-                         lambda values: self._separate(model, edge_ids, members, values))
+        near = np.zeros(graph.n, dtype=bool)
+        near[members] = True
+        near[graph.neighbor[members][graph.neighbor[members] >= 0]] = True
+        return _Window(self, model, members, edge_ids, current, self.x.copy(), near)
+
+    def _apply(self, window: _Window, new: NDArray[np.int64] | None) -> bool:
+        """Put the window's new edges into the walk if it stays connected."""
         if new is None:
             return False
-        self.x[edge_ids] = new
-        self.degree[members] += local.degree(new - current)
+        candidate = self.x.copy()
+        candidate[window.edge_ids] = new
+        if components(self.graph, candidate).max() > 0:  # a window searched beside it joined
+            return False
+        self.x = candidate
+        self.degree[window.members] += window.model.graph.degree(new - window.current)
         return True
 
-    def _separate(self, model: CoverMIP, edge_ids: NDArray[np.int64],
-                  members: NDArray[np.int64], values: NDArray[np.float64]) -> bool:
-        """Give ``model`` the cut of each component of the walk with the window's edges
+
+@dataclass
+class _Window:
+    """One window's model and what it was built from (``base``: the walk at the time)."""
+
+    search: _WindowSearch
+    model: CoverMIP
+    members: NDArray[np.int64]
+    edge_ids: NDArray[np.int64]
+    current: NDArray[np.int64]
+    base: NDArray[np.int64]
+    near: NDArray[np.bool_]  # its cells and their neighbours
+
+    def dive(self, deadline: float) -> NDArray[np.int64] | None:
+        """A walk 2 shorter (costs have one parity, see CoverMIP), or None."""
+        return self.model.dive(self.current.sum() - 2, deadline, self._separate)
+
+    def _separate(self, values: NDArray[np.float64]) -> bool:
+        """Give the model the cut of each component of the walk with the window's edges
         ``values`` (their support); False when it is connected."""
-        support = self.x.copy()
-        support[edge_ids] = values > SUPPORT_EPS
-        label = components(self.graph, support)
+        support = self.base.copy()
+        support[self.edge_ids] = values > SUPPORT_EPS
+        label = components(self.search.graph, support)
         if label.max() == 0:
             return False
-        model.add_component_cuts(label[members], component_need(label, self.terminals))
+        self.model.add_component_cuts(label[self.members],
+                                      component_need(label, self.search.terminals))
         return True
+
+
+class _Done:
+    """A finished result where a future is expected (the dives run without a thread)."""
+
+    def __init__(self, value: Any) -> None:
+        self.value = value
+
+    def done(self) -> bool:
+        return True
+
+    def result(self) -> Any:
+        return self.value
 
 
 def rounded_relaxation(problem: CoverageProblem, x_lp: NDArray[np.float64]) -> NDArray[np.int64]:

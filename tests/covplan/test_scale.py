@@ -14,14 +14,7 @@ from covplan.bounds import parity_ceil
 from covplan.generators import random_problem, room_problem
 from covplan.solvers.auto import EXACT_UP_TO_CELLS
 from covplan.solvers.exact import ONE_SEARCH_CELLS
-from covplan.solvers.lns import (
-    KICKS_IN_VAIN,
-    _random_box,
-    greedy_walk,
-    rounded_relaxation,
-    solve_lns,
-    spliced,
-)
+from covplan.solvers.lns import KICKS_IN_VAIN, _random_box, greedy_walk, rounded_relaxation, spliced
 from covplan.solvers.relaxation import relaxation
 from tests.covplan.conftest import problems
 
@@ -131,14 +124,17 @@ def test_lns_kicks_keep_the_best_walk() -> None:
     assert single.info["kicks"] == 0 and single.cost >= result.cost
 
 
-def test_lns_workers_return_the_best_of_their_searches() -> None:
-    problem = random_problem(16, 16, 0.15, seed=4)
-    both = solve_lns(problem, time_limit=30.0, rng=np.random.default_rng(5), workers=2)
-    alone = [solve_lns(problem, time_limit=30.0, rng=stream, workers=1)
-             for stream in np.random.default_rng(5).spawn(2)]
-    assert both.info["workers"] == 2 and not both.timed_out
-    assert len(both.path) == min(len(a.path) for a in alone)  # each search is deterministic
-    assert both.info["windows"] <= sum(a.info["windows"] for a in alone)
+@settings(max_examples=15, deadline=None)
+@given(large_problems(), st.integers(0, 99))
+def test_wide_windows_searched_side_by_side_give_valid_walks(
+        problem: covplan.CoverageProblem, seed: int) -> None:
+    # small windows make grids of a few hundred cells hold several wide ones at a time
+    result = covplan.solve(problem, method="lns", time_limit=2.0, seed=seed, window=2,
+                           max_window=2, wide_window=6, workers=2)
+    covplan.validate_path(problem, result.path)
+    assert result.info["workers"] == 2
+    assert covplan.lower_bound(problem) <= result.lower_bound <= result.cost
+    assert [c for _, c in result.history] == sorted({c for _, c in result.history}, reverse=True)
 
 
 @settings(max_examples=50, deadline=None)
@@ -196,6 +192,7 @@ def test_auto_is_the_default_and_proves_small_optima() -> None:
     ({"radius": 3}, r"method 'lns' takes only the options 'window', 'max_window', "
      r"'wide_window', 'kicks' and 'workers'"),
     ({"workers": 0}, r"workers must be an integer >= 1, got 0"),
+    ({"wide_window": -1}, r"wide_window must be an integer >= 0, got -1"),
     ({"kicks": -1}, r"kicks must be an integer >= 0"),
 ])
 def test_lns_bad_options(kwargs: dict, message: str) -> None:
