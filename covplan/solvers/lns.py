@@ -25,7 +25,7 @@ Works on the sparse grid graph only (memory linear in the cells), in three steps
    neighbourhood search with the relaxation as its "recreate" step.
 
 From ``PARALLEL_CELLS`` cells on, wide windows are searched two at a time in threads (HiGHS
-releases the GIL), on windows that neither overlap nor touch. On the 48x48 benchmark grid in
+releases the GIL), on windows that share no cell. On the 48x48 benchmark grid in
 3 s (seeds 100-119) that reached LKH-3's 2023 in 11 of 20 runs (mean 2024.5), two independent
 searches in threads in 7 (mean 2025.0).
 """
@@ -217,9 +217,10 @@ class _WindowSearch:
             near: NDArray[np.bool_] | None = None) -> bool:
         """Improve until no untried excess cell is left; True when the deadline stopped it.
 
-        Wide windows are searched one per thread of ``pool`` (HiGHS releases the GIL),
-        on windows that neither overlap nor touch, so that each keeps its outside edges; a
-        result is taken only if the walk it joins is still connected."""
+        Wide windows are searched one per thread of ``pool`` (HiGHS releases the GIL), on
+        windows that share no cell: a window changes only edges between its own cells, so the
+        others keep the degrees they were built with; a result is taken only if the walk it
+        joins is still connected."""
         tried = np.zeros(self.graph.n, dtype=bool) if near is None else ~near
         slots = self.pool[1] if self.window == self.wide and self.pool else 1
         flying: list[tuple[Any, int, _Window]] = []
@@ -242,7 +243,7 @@ class _WindowSearch:
                     flying.append((_Done(window.dive(end)), centre, window))
                 else:
                     flying.append((self.pool[0].submit(window.dive, end), centre, window))
-                    busy[window.near] = True
+                    busy[window.members] = True
             if not flying:
                 return stopped
             done = next((f for f in flying if f[0].done()), None)
@@ -251,7 +252,7 @@ class _WindowSearch:
                 continue
             flying.remove(done)
             future, centre, window = done
-            busy[window.near] = False
+            busy[window.members] = False
             if self._apply(window, future.result()):
                 self.improved += 1
                 tried[window.members] = False
@@ -263,7 +264,7 @@ class _WindowSearch:
 
     def _free_centre(self, tried: NDArray[np.bool_], busy: NDArray[np.bool_],
                      rng: np.random.Generator) -> int:
-        """A random untried excess cell whose window keeps clear of ``busy`` cells, or -1."""
+        """A random untried excess cell whose window holds no ``busy`` cell, or -1."""
         candidates = self.excess_cells()
         candidates = candidates[~tried[candidates] & ~busy[candidates]]
         if len(candidates) == 0:
@@ -309,10 +310,7 @@ class _WindowSearch:
                          integer=False, presolve=False)
         sets = small_sets(local)
         model.add_cuts(sets, cut_need(sets, terminals, fixed))
-        near = np.zeros(graph.n, dtype=bool)
-        near[members] = True
-        near[graph.neighbor[members][graph.neighbor[members] >= 0]] = True
-        return _Window(self, model, members, edge_ids, current, self.x.copy(), near)
+        return _Window(self, model, members, edge_ids, current, self.x.copy())
 
     def _apply(self, window: _Window, new: NDArray[np.int64] | None) -> bool:
         """Put the window's new edges into the walk if it stays connected."""
@@ -337,7 +335,6 @@ class _Window:
     edge_ids: NDArray[np.int64]
     current: NDArray[np.int64]
     base: NDArray[np.int64]
-    near: NDArray[np.bool_]  # its cells and their neighbours
 
     def dive(self, deadline: float) -> NDArray[np.int64] | None:
         """A walk 2 shorter (costs have one parity, see CoverMIP), or None."""

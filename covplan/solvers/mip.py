@@ -154,9 +154,10 @@ class CoverMIP:
         time ran out. ``separate`` gets each node's solution and adds cuts (returning True;
         the node is solved again) where its support is not connected.
 
-        On the large-grid windows (30-180 edges) this finds or rules out an improvement
+        On the large-grid windows (30-700 edges) this finds or rules out an improvement
         several times faster than HiGHS's MIP search, whose set-up dominates there: a few
-        warm-started dual simplex solves of under a millisecond each instead of 5-20 ms.
+        warm-started dual simplex solves (0.4 ms each over a 3 s run at 48x48, 1.5 ms on the
+        20x20 windows) instead of 5-20 ms per MIP call on the small windows.
         """
         import highspy
 
