@@ -34,7 +34,7 @@ from __future__ import annotations
 
 import os
 import time
-from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor, wait
+from concurrent.futures import FIRST_COMPLETED, Future, ThreadPoolExecutor, wait
 from dataclasses import dataclass
 from typing import Any
 
@@ -223,7 +223,7 @@ class _WindowSearch:
         joins is still connected."""
         tried = np.zeros(self.graph.n, dtype=bool) if near is None else ~near
         slots = self.pool[1] if self.window == self.wide and self.pool else 1
-        flying: list[tuple[Any, int, _Window]] = []
+        flying: list[tuple[Future[NDArray[np.int64] | None], int, _Window]] = []
         busy = np.zeros(self.graph.n, dtype=bool)
         stopped = False
         while True:
@@ -240,10 +240,12 @@ class _WindowSearch:
                 end = min(deadline, time.perf_counter() + (
                     WIDE_TIME_S if self.window == self.wide else WINDOW_TIME_S))
                 if slots == 1:
-                    flying.append((_Done(window.dive(end)), centre, window))
+                    future: Future[NDArray[np.int64] | None] = Future()
+                    future.set_result(window.dive(end))
                 else:
-                    flying.append((self.pool[0].submit(window.dive, end), centre, window))
-                    busy[window.members] = True
+                    future = self.pool[0].submit(window.dive, end)
+                flying.append((future, centre, window))
+                busy[window.members] = True
             if not flying:
                 return stopped
             done = next((f for f in flying if f[0].done()), None)
@@ -351,19 +353,6 @@ class _Window:
         self.model.add_component_cuts(label[self.members],
                                       component_need(label, self.search.terminals))
         return True
-
-
-class _Done:
-    """A finished result where a future is expected (the dives run without a thread)."""
-
-    def __init__(self, value: Any) -> None:
-        self.value = value
-
-    def done(self) -> bool:
-        return True
-
-    def result(self) -> Any:
-        return self.value
 
 
 def rounded_relaxation(problem: CoverageProblem, x_lp: NDArray[np.float64]) -> NDArray[np.int64]:
