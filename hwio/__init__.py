@@ -9,7 +9,8 @@ Drivers take a pyserial URL or an already-open port:
 
 Fake devices speaking the same protocols over a pty or ``socket://`` live in :mod:`hwio.fakes`.
 :class:`Robot` is the one interface of the whole robot: :class:`HardwareRobot` (motor board and
-Pozyx) and the simulated :class:`SimRobot` implement it.
+Pozyx) and the simulated :class:`SimRobot` implement it; :meth:`Robot.read_geiger` gives the GM
+counter's cumulative counts where there is one.
 """
 
 from hwio.errors import (
@@ -23,7 +24,7 @@ from hwio.framing import FrameDecoder, crc16_ccitt_false, decode_frame, encode_f
 from hwio.hardware import HardwareRobot
 from hwio.motorboard import MotorBoard
 from hwio.pozyx import THESIS_ANCHORS, Anchor, Pozyx, PozyxError
-from hwio.robot import AnchorRange, OdometryReading, Robot, UwbFix
+from hwio.robot import AnchorRange, GeigerReading, OdometryReading, Robot, UwbFix
 from hwio.sim import SimRobot  # noqa: E402,F401 - the simulated robot, beside the drivers
 from hwio.udp import AppLink, RobotLink, RobotState, WheelCommand
 from hwio.urg import URG, Scan, ScanStream, SensorParameters
@@ -37,6 +38,7 @@ __all__ = [
     "DeviceStatusError",
     "DeviceTimeoutError",
     "FrameDecoder",
+    "GeigerReading",
     "HardwareRobot",
     "HwioError",
     "MotorBoard",

@@ -10,7 +10,7 @@ import time
 from hwio.errors import DeviceTimeoutError, HwioError
 from hwio.motorboard import MAX_STEPS_PER_S, MotorBoard
 from hwio.pozyx import Pozyx
-from hwio.robot import AnchorRange, OdometryReading, Robot, UwbFix
+from hwio.robot import AnchorRange, GeigerReading, OdometryReading, Robot, UwbFix
 
 log = logging.getLogger(__name__)
 
@@ -85,6 +85,18 @@ class HardwareRobot(Robot):
         self.board.poll()
         odo = self.board.odometry or self.board.wait_odometry()
         return OdometryReading(self._host_time(odo.t_ms), odo.left_steps, odo.right_steps)
+
+    def read_geiger(self) -> GeigerReading | None:
+        """The board's newest GEIGER report on :meth:`time`'s clock, or None before the first."""
+        self.board.poll()
+        geiger = self.board.geiger
+        if geiger is None:
+            return None
+        # the offset comes from the odometry stream; a GEIGER report may be up to its period old,
+        # which must not look like a board restart
+        board_s = geiger.t_ms / 1000.0
+        t = board_s + self._offset if self._offset is not None else self._host_time(geiger.t_ms)
+        return GeigerReading(t, geiger.counts)
 
     def read_uwb(self) -> UwbFix | None:
         if self.tag is None:

@@ -39,6 +39,18 @@ class AnchorRange:
     range_m: float
 
 
+@dataclass(frozen=True)
+class GeigerReading:
+    """Cumulative Geiger-Muller counts since the robot started, at time ``t_s`` (seconds).
+
+    Like the motor board's GEIGER message: the counts of an interval are the difference of two
+    readings.
+    """
+
+    t_s: float
+    counts: int
+
+
 class Robot(abc.ABC):
     """A differential-drive robot: wheel speeds in, odometry and UWB out.
 
@@ -79,6 +91,10 @@ class Robot(abc.ABC):
     @abc.abstractmethod
     def sleep(self, seconds: float) -> None:
         """Let ``seconds`` pass: wall-clock on hardware, simulated time in a simulator."""
+
+    def read_geiger(self) -> GeigerReading | None:
+        """The newest cumulative Geiger-Muller reading, or None when the robot has no counter."""
+        return None
 
     def stop(self) -> None:
         """Stop both wheels."""

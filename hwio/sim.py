@@ -15,7 +15,13 @@ Model, integrated with a fixed step ``dt_s`` (finer than any control period):
 * the pose moves along the exact arc of the two wheel displacements (eq. 3.4-3.6);
 * a UWB fix every ``1 / uwb_rate_hz`` seconds: the true position plus the mean error of eq. 3.8-3.9
   plus Gaussian noise of covariance R (eq. 3.10), and with probability ``uwb_outlier_prob`` a
-  non-line-of-sight spike; anchor ranges (Table 5.11 anchors) come at the same instants.
+  non-line-of-sight spike; anchor ranges (Table 5.11 anchors) come at the same instants;
+* an optional Geiger-Muller counter: an injected ``count_rate(x, y)`` gives the true count rate
+  (counts/s) at the robot's position; each step adds ``m(n) dt`` to the expected recorded counts,
+  with the dead-time loss ``m = n / (1 + n tau)`` (non-paralysable) or ``m = n exp(-n tau)``
+  (paralysable), and :meth:`SimRobot.read_geiger` draws the counts accumulated since the previous
+  reading from a Poisson law (sums of independent Poisson counts are Poisson, so drawing at the
+  readings rather than at each step gives the same law and costs one draw per reading).
 
 Track width: Table 3.1 gives the body width 0.28 m and the wheel thickness 0.025 m but not b. With
 the wheels flush with the body sides the contact points are one wheel thickness closer than the
@@ -25,13 +31,14 @@ body edges, so b = 0.28 - 0.025 = 0.255 m is assumed.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from hwio.errors import HwioError
-from hwio.robot import AnchorRange, OdometryReading, Robot, UwbFix
+from hwio.robot import AnchorRange, GeigerReading, OdometryReading, Robot, UwbFix
 
 #: Assumed track width b (see the module docstring), metres.
 THESIS_TRACK_WIDTH_M = 0.255
@@ -189,7 +196,14 @@ class SimRobot(Robot):
     obstacles : sequence of (xmin, ymin, xmax, ymax)
         Unknown box obstacles: they stop the robot and are seen by :meth:`forward_range`.
     seed : int, numpy.random.Generator or None
-        Seed of the UWB noise and the slip.
+        Seed of the UWB noise, the slip and the Geiger counts.
+    count_rate : callable (x, y) -> float, optional
+        True count rate in counts/s of a Geiger-Muller counter at the robot's position (for example
+        from a radiation model); None means the robot has no counter.
+    dead_time_s : float
+        The counter's dead time, seconds.
+    paralysable : bool
+        Paralysable dead time instead of the non-paralysable default.
 
     Examples
     --------
@@ -198,6 +212,10 @@ class SimRobot(Robot):
     >>> robot.sleep(1.0)
     >>> round(float(robot.true_pose[0]), 1)
     0.1
+    >>> counter = SimRobot(count_rate=lambda x, y: 50.0, seed=1)
+    >>> counter.sleep(2.0)
+    >>> 60 < counter.read_geiger().counts < 140
+    True
     """
 
     def __init__(
@@ -206,7 +224,11 @@ class SimRobot(Robot):
         start: ArrayLike = (0.67, 0.67, math.pi / 2),
         obstacles: list[Box] | tuple[Box, ...] = (),
         seed: int | np.random.Generator | None = None,
+        count_rate: Callable[[float, float], float] | None = None,
+        dead_time_s: float = 0.0,
+        paralysable: bool = False,
     ) -> None:
+        _non_negative("dead_time_s", dead_time_s)
         self.params = params if params is not None else SimParams()
         p = self.params
         pose = np.asarray(start, dtype=float)
@@ -229,6 +251,11 @@ class SimRobot(Robot):
         self._chol = np.linalg.cholesky(np.asarray(p.uwb_cov_m2) + 1e-15 * np.eye(2))
         self._uwb: UwbFix | None = None
         self._ranges: list[AnchorRange] = []
+        self._count_rate = count_rate
+        self._dead_time_s = float(dead_time_s)
+        self._paralysable = paralysable
+        self._expected_counts = 0.0
+        self._counts = 0
 
     # --- Robot interface -------------------------------------------------------------------
     def set_wheel_speeds(self, left_mps: float, right_mps: float) -> None:
@@ -253,6 +280,14 @@ class SimRobot(Robot):
         """Anchor ranges measured since the last call."""
         ranges, self._ranges = self._ranges, []
         return ranges
+
+    def read_geiger(self) -> GeigerReading | None:
+        """Cumulative counts since the start, or None without a ``count_rate``."""
+        if self._count_rate is None:
+            return None
+        self._counts += int(self._rng.poisson(self._expected_counts))
+        self._expected_counts = 0.0
+        return GeigerReading(self.time(), self._counts)
 
     def time(self) -> float:
         """Simulated time, seconds."""
@@ -298,9 +333,20 @@ class SimRobot(Robot):
             dl *= 1.0 + slip[0]
             dr *= 1.0 + slip[1]
         self._move(dl, dr)
+        if self._count_rate is not None:
+            rate = self._recorded_rate(self._count_rate(self._x, self._y))
+            self._expected_counts += rate * p.dt_s
         self._ticks += 1
         if self._ticks % self._uwb_period_ticks == 0:
             self._measure()
+
+    def _recorded_rate(self, true_rate: float) -> float:
+        """Mean recorded count rate: the true rate less the dead-time losses."""
+        n = float(true_rate)
+        if not (math.isfinite(n) and n >= 0):
+            raise SimConfigError(f"count_rate must return a non-negative finite rate, got {n!r}")
+        tau = self._dead_time_s
+        return n * math.exp(-n * tau) if self._paralysable else n / (1.0 + n * tau)
 
     def _move(self, dl: float, dr: float) -> None:
         if dl == 0.0 and dr == 0.0:
