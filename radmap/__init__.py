@@ -1,0 +1,52 @@
+"""Radiation mapping for radscan: from Geiger-Muller counts to sources, a dose map and a verdict.
+
+- :class:`Detector`: the counter (sensitivity, dead time, background, height), tube presets,
+  calibration, and :class:`Decay` of the nuclear-medicine isotopes;
+- :class:`Measurements`: counts per counting interval along the path;
+- :func:`simulate`, :func:`expected_counts`, :func:`count_rate_function`: the forward model;
+- :func:`locate_sources`: Poisson maximum likelihood with a calibrated model-order test;
+- :func:`fit_lattice`: distributed contamination as non-negative intensities on a lattice;
+- :func:`dose_map`: the dose rate over the room with its uncertainty;
+- :func:`clearance`: "clean" / "contaminated" / "undetermined" with stated error rates;
+- :func:`plan_survey`: timing along a route so that a trigger-level source is detected.
+"""
+
+import logging
+
+from radmap.clearance import Verdict, clearance
+from radmap.detector import HALF_LIFE_S, PRESETS, Decay, Detector
+from radmap.dose import DoseMap, dose_map, plot_dose_map
+from radmap.errors import InputError, RadmapError
+from radmap.locate import SourceFit, locate_sources
+from radmap.measurements import Measurements
+from radmap.model import Source, count_rate_function, expected_counts, simulate, track_intervals
+from radmap.spill import LatticeFit, fit_lattice
+from radmap.survey import Survey, plan_survey
+
+logging.getLogger(__name__).addHandler(logging.NullHandler())
+
+__all__ = [
+    "HALF_LIFE_S",
+    "PRESETS",
+    "Decay",
+    "Detector",
+    "DoseMap",
+    "InputError",
+    "LatticeFit",
+    "Measurements",
+    "RadmapError",
+    "Source",
+    "SourceFit",
+    "Survey",
+    "Verdict",
+    "clearance",
+    "count_rate_function",
+    "dose_map",
+    "expected_counts",
+    "fit_lattice",
+    "locate_sources",
+    "plan_survey",
+    "plot_dose_map",
+    "simulate",
+    "track_intervals",
+]

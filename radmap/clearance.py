@@ -1,0 +1,283 @@
+"""The clearance verdict and the Currie limits per place.
+
+"clean" must be wrong at most 5 % of the time for a room holding a trigger-level source anywhere
+inside the bounds. The construction: after the point fit (:func:`radmap.locate_sources`), at every
+place ``p`` of a fine lattice the hypothesis "one more source of strength ``trigger`` at ``p``" is
+tested against "a weaker one" by the one-sided profile likelihood ratio (background profiled, the
+found sources held at their fit), and each found source's own strength by its one-sided upper
+limit. The room is clean only when every place and every found source rejects at 5 %. For a room
+whose one trigger-level source sits at ``p*`` the verdict is "clean" only if the test at ``p*``
+rejected, which happens with probability at most 5 %: requiring all places to reject can only lower
+that, so the look-elsewhere effect costs power on clean rooms, not the guarantee. The lattice is
+finer than the detector height (the width of the sharpest response); a source strong enough for a
+lattice offset to matter is found by the fit and judged at its fitted position.
+
+Currie (Anal. Chem. 40 (1968) 586) per place, for the place's efficient (matched-filter) strength
+estimate with standard deviation ``sigma_0`` under the fitted model: the decision threshold is
+``S_C = z sigma_0`` and the detection limit ``S_D`` solves ``S_D = S_C + z sigma(S_D)``, where
+``sigma(S)`` is the estimate's standard deviation with a source ``S`` present (z = 1.645: 5 %
+false positives and 5 % false negatives).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+import numpy as np
+
+from radmap.detector import Decay, Detector
+from radmap.errors import InputError
+from radmap.likelihood import Likelihood, place_lattice
+from radmap.locate import SourceFit, _check_common, _refine, _result, _starts, fit_order
+from radmap.measurements import Bounds, Measurements
+from radmap.model import FloatArray
+
+Z95 = 1.6448536269514722
+#: chi-square(1) quantile for a one-sided 95 % test: z^2.
+Q95 = Z95 * Z95
+
+Status = Literal["clean", "contaminated", "undetermined"]
+
+
+@dataclass(frozen=True)
+class Verdict:
+    """Result of :func:`clearance`.
+
+    Attributes
+    ----------
+    status : {"clean", "contaminated", "undetermined"}
+    trigger : float
+        The trigger strength, uSv/h at 1 m.
+    fit : SourceFit
+        The point fit the verdict rests on.
+    x, y : ndarray
+        The lattice of places tested.
+    cleared : ndarray of bool
+        Places where a trigger-level source is excluded at 95 %.
+    decision_threshold, detection_limit : ndarray
+        Currie's S_C and S_D per place, uSv/h at 1 m.
+    undetermined_x, undetermined_y : ndarray
+        Places that need another measurement (empty unless undetermined).
+    """
+
+    status: Status
+    trigger: float
+    fit: SourceFit
+    x: FloatArray
+    y: FloatArray
+    cleared: NDArrayBool = field(repr=False)
+    decision_threshold: FloatArray = field(repr=False)
+    detection_limit: FloatArray = field(repr=False)
+
+    @property
+    def undetermined_x(self) -> FloatArray:
+        """x of the places still open (none when the room is clean or contaminated)."""
+        return self.x[~self.cleared] if self.status == "undetermined" else self.x[:0]
+
+    @property
+    def undetermined_y(self) -> FloatArray:
+        """y of the places still open."""
+        return self.y[~self.cleared] if self.status == "undetermined" else self.y[:0]
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready summary (places as lists)."""
+        return {
+            "status": self.status,
+            "trigger": self.trigger,
+            "fit": self.fit.to_dict(),
+            "places_cleared": int(self.cleared.sum()),
+            "places": int(self.cleared.size),
+            "undetermined": np.column_stack([self.undetermined_x, self.undetermined_y]).tolist(),
+            "max_detection_limit": float(np.max(self.detection_limit)),
+        }
+
+
+NDArrayBool = np.ndarray
+
+
+def _profile_background(base: FloatArray, e: FloatArray, counts: FloatArray, beta0: FloatArray,
+                        s: FloatArray, a: FloatArray, iters: int = 8) -> tuple[FloatArray,
+                                                                                FloatArray]:
+    """Maximise the log-likelihood over the background shift ``beta`` with the strengths ``s``
+    (one per place, columns) fixed; ``mu = base + beta e + s a``. Returns (beta, loglik)."""
+    beta = beta0.copy()
+    lo = -np.min(base / e) * 0.999  # keeps the background non-negative
+    for _ in range(iters):
+        mu = np.maximum(base[:, None] + beta[None, :] * e[:, None] + s[None, :] * a, 1e-300)
+        grad = e @ (counts[:, None] / mu - 1.0)
+        hess = -(e * e) @ (counts[:, None] / mu**2)
+        beta = np.maximum(beta - grad / np.minimum(hess, -1e-300), lo)
+    mu = np.maximum(base[:, None] + beta[None, :] * e[:, None] + s[None, :] * a, 1e-300)
+    return beta, counts @ np.log(mu) - mu.sum(axis=0)
+
+
+def _place_tests(lik: Likelihood, theta: FloatArray, px: FloatArray, py: FloatArray,
+                 trigger: float) -> tuple[NDArrayBool, FloatArray, FloatArray]:
+    """Per place: whether a trigger-level extra source is rejected, and Currie's S_C and S_D."""
+    scan = lik.scan(theta, px, py)
+    base, e, a, c = scan.mu, scan.jac[:, 0], scan.a, lik.counts
+    zeros = np.zeros(px.size)
+    # the free maximum: the score's one-step estimate, then Newton steps on s >= 0 with the
+    # background re-profiled after each
+    s = np.maximum(scan.score(c) / scan.info, 0.0)
+    beta = zeros
+    for _ in range(6):
+        beta, _ = _profile_background(base, e, c, beta, s, a, iters=3)
+        mu = np.maximum(base[:, None] + beta[None, :] * e[:, None] + s[None, :] * a, 1e-300)
+        grad = np.einsum("ip,ip->p", a, c[:, None] / mu - 1.0)
+        hess = np.einsum("ip,ip->p", a * a, c[:, None] / mu**2)
+        s = np.maximum(s + grad / np.maximum(hess, 1e-300), 0.0)
+    beta, ll_free = _profile_background(base, e, c, beta, s, a)
+    _, ll_trigger = _profile_background(base, e, c, beta, np.full(px.size, trigger), a)
+    cleared = (s < trigger) & (2.0 * (ll_free - ll_trigger) > Q95)
+    # Currie: sigma(S) from the information with a source S present, reduced by the same factor
+    # as the null information by the fitted parameters' projection
+    raw0 = np.einsum("ip,ip->p", a, a / base[:, None])
+    efficiency = scan.info / np.maximum(raw0, 1e-300)
+    s_c = Z95 / np.sqrt(scan.info)
+    s_d = 2.0 * s_c
+    for _ in range(30):
+        info_s = efficiency * np.einsum("ip,ip->p", a, a / (base[:, None] + s_d[None, :] * a))
+        s_d = s_c + Z95 / np.sqrt(np.maximum(info_s, 1e-300))
+    return cleared, s_c, s_d
+
+
+def _constrained(lik: Likelihood, theta: FloatArray, s_idx: int, trigger: float,
+                 bounds: Bounds, starts: list[FloatArray]) -> FloatArray:
+    """Best fit with parameter ``s_idx`` (a strength) held at ``trigger``, from several starts."""
+    fits = []
+    for start in starts:
+        start = start.copy()
+        start[s_idx] = trigger
+        fits.append(_refine(lik, start, bounds, fixed=s_idx)[0])
+    return min(fits, key=lik.nll)
+
+
+def _signed_lr(lik: Likelihood, free: FloatArray, fixed: FloatArray, s_idx: int,
+               trigger: float) -> float:
+    """One-sided likelihood ratio against "strength >= trigger": positive when below."""
+    q = 2.0 * (lik.nll(fixed) - lik.nll(free))
+    return q if free[s_idx] < trigger else -abs(q)
+
+
+def _source_below(lik: Likelihood, theta: FloatArray, j: int, trigger: float, bounds: Bounds,
+                  grid_m: float, n_boot: int, rng: np.random.Generator) -> bool:
+    """Whether found source ``j`` (of ``theta``) is below ``trigger`` at 95 %.
+
+    The statistic is the one-sided profile likelihood ratio with the strength fixed at the trigger
+    and every other parameter, the source's own position included, refitted (from five starts:
+    the position and strength of a source off the track trade against each other). Its null law
+    is not Wilks's chi-square at survey count levels (on the thesis survey the asymptotic test
+    passed 11 % of trigger-level sources instead of 5 %), so it is drawn by a parametric bootstrap
+    at the constrained fit: ``n_boot`` simulated surveys, each refitted both ways, and the Monte
+    Carlo p-value ``(1 + #{T_b >= T}) / (n_boot + 1)`` must be at most 0.05 (Besag & Clifford,
+    Biometrika 78 (1991) 301: valid for any number of replicates).
+    """
+    s_idx = 3 + 3 * j
+    starts = []
+    for dx, dy in ((0, 0), (0.15, 0), (-0.15, 0), (0, 0.15), (0, -0.15)):
+        start = theta.copy()
+        start[s_idx - 2] = np.clip(start[s_idx - 2] + dx, bounds[0], bounds[1])
+        start[s_idx - 1] = np.clip(start[s_idx - 1] + dy, bounds[2], bounds[3])
+        starts.append(start)
+    # the constrained optimum can lie across a track line from the free one (a source on either
+    # side of a line gives that line the same counts): also start from the best places of a
+    # lattice, each with the source moved there at the trigger and the background profiled
+    others = np.delete(theta, [s_idx - 2, s_idx - 1, s_idx])
+    px, py = place_lattice(bounds, grid_m)
+    scan = lik.scan(others, px, py)
+    _, ll = _profile_background(scan.mu, scan.jac[:, 0], lik.counts, np.zeros(px.size),
+                                np.full(px.size, trigger), scan.a)
+    for c in _starts(px, py, ll - ll.min(), k=3):
+        start = theta.copy()
+        start[s_idx - 2 : s_idx] = px[c], py[c]
+        starts.append(start)
+    null = _constrained(lik, theta, s_idx, trigger, bounds, starts)
+    observed = _signed_lr(lik, theta, null, s_idx, trigger)
+    if observed <= Q95:  # not even the asymptotic test rejects
+        return False
+    mu = lik.mu(null)
+    exceed = 0
+    for _ in range(n_boot):
+        sim = lik.with_counts(rng.poisson(mu))
+        free = min((_refine(sim, s0, bounds)[0] for s0 in (null, theta)), key=sim.nll)
+        fixed = _constrained(sim, free, s_idx, trigger, bounds, [null, free])
+        exceed += _signed_lr(sim, free, fixed, s_idx, trigger) >= observed
+        if (1 + exceed) / (n_boot + 1) > 0.05:
+            return False
+    return True
+
+
+def clearance(
+    meas: Measurements,
+    det: Detector,
+    bounds: Bounds,
+    trigger: float,
+    *,
+    max_sources: int = 3,
+    alpha: float = 0.05,
+    lattice_m: float = 0.05,
+    grid_m: float = 0.1,
+    n_sim: int = 500,
+    n_boot: int = 39,
+    decay: Decay | None = None,
+    seed: int | np.random.Generator | None = 0,
+) -> Verdict:
+    """Is the room clean at ``trigger``?
+
+    Parameters
+    ----------
+    meas, det, bounds
+        As for :func:`radmap.locate_sources`.
+    trigger : float
+        Source strength (uSv/h at 1 m) that makes a room contaminated (> 0).
+    max_sources, alpha, grid_m, n_sim, decay, seed
+        Passed to the point fit.
+    n_boot : int
+        Bootstrap surveys of the test that a found source is below the trigger (>= 19).
+    lattice_m : float
+        Spacing of the places where a trigger-level source is tested, metres (at most the detector
+        height is sensible).
+
+    Returns
+    -------
+    Verdict
+        "contaminated" when the fit found a source (at its calibrated significance) whose
+        strength is at least ``trigger``; else "clean" when every place and every found source
+        excludes a trigger-level source at 95 % (see the module docstring); else "undetermined".
+
+    Examples
+    --------
+    >>> from radmap import Detector, simulate
+    >>> det = Detector()
+    >>> t = np.linspace(0, 320, 17)
+    >>> x = np.where(np.arange(17) % 2 == 0, 0.5, 3.5)
+    >>> y = np.repeat(np.linspace(0.5, 3.5, 9), 2)[:17]
+    >>> meas = simulate([(2.0, 1.5, 0.5)], det, t, x, y, seed=1)
+    >>> clearance(meas, det, bounds=(0.3, 3.7, 0.3, 3.7), trigger=0.15, lattice_m=0.1).status
+    'contaminated'
+    """
+    b = _check_common(meas, det, bounds)
+    if not (isinstance(trigger, int | float) and math.isfinite(trigger) and trigger > 0):
+        raise InputError(f"trigger must be a positive finite number, got {trigger!r}")
+    if not (math.isfinite(lattice_m) and lattice_m > 0):
+        raise InputError(f"lattice_m must be a positive finite number, got {lattice_m!r}")
+    if not (isinstance(n_boot, int) and n_boot >= 19):
+        raise InputError(f"n_boot must be an int >= 19, got {n_boot!r}")
+    rng = np.random.default_rng(seed)
+    lik = Likelihood(meas, det, decay)
+    start = time.perf_counter()
+    theta, stats, thresholds, ok = fit_order(lik, b, max_sources, alpha, grid_m, n_sim, rng)
+    fit = _result(lik, theta, stats, thresholds, alpha, ok, time.perf_counter() - start)
+    px, py = place_lattice(b, lattice_m)
+    cleared, s_c, s_d = _place_tests(lik, theta, px, py, trigger)
+    if any(s.strength >= trigger for s in fit.sources):
+        status: Status = "contaminated"
+    else:
+        below = all(_source_below(lik, theta, j, trigger, b, grid_m, n_boot, rng)
+                    for j in range(len(fit.sources)))
+        status = "clean" if below and bool(cleared.all()) else "undetermined"
+    return Verdict(status, float(trigger), fit, px, py, cleared, s_c, s_d)

@@ -1,0 +1,172 @@
+"""The Poisson likelihood of the counts and the score scan for one more source.
+
+Parameters are ``theta = [b, x1, y1, S1, x2, y2, S2, ...]``: the background dose rate (uSv/h) and,
+per source, its position (m) and strength (uSv/h at 1 m). The negative log-likelihood is
+``sum(mu - c log mu)`` (constant terms dropped), ``mu`` the expected recorded counts of
+:mod:`radmap.model`; its gradient and the Jacobian of ``mu`` are analytic.
+
+The scan for one more source: at each candidate place ``p`` the score for a new strength ``s_p``
+at 0, made efficient by projecting out every parameter already fitted (Rao's score test with
+nuisance parameters; Cox & Hinkley, *Theoretical Statistics*, 9.3), gives
+``T_p = max(U_p, 0)^2 / I_p``. Its maximum over the places is the statistic for "one more source",
+and its null distribution is drawn by simulating Poisson counts from the fitted model: the
+look-elsewhere effect (the maximum of many correlated one-sided chi-square variables) is then in
+the threshold by construction. The score needs no fit per place, so a simulation costs two matrix
+products.
+"""
+
+from __future__ import annotations
+
+import copy
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from radmap.detector import Decay, Detector
+from radmap.measurements import Bounds, Measurements
+from radmap.model import FloatArray, Nodes, decay_factor, kernel, quadrature_nodes
+
+
+def place_lattice(bounds: Bounds, spacing_m: float) -> tuple[FloatArray, FloatArray]:
+    """Places on a lattice covering ``bounds`` (edges included), spacing at most ``spacing_m``."""
+    xmin, xmax, ymin, ymax = bounds
+    nx = max(2, int(np.ceil((xmax - xmin) / spacing_m)) + 1)
+    ny = max(2, int(np.ceil((ymax - ymin) / spacing_m)) + 1)
+    gx, gy = np.meshgrid(np.linspace(xmin, xmax, nx), np.linspace(ymin, ymax, ny))
+    return gx.ravel(), gy.ravel()
+
+
+@dataclass
+class Scan:
+    """Efficient scores of a new source at each place, at the current fit.
+
+    ``a`` is d mu / d s_p (intervals x places), ``info`` the efficient Fisher information of s_p,
+    ``proj`` the projection that removes the fitted parameters' scores.
+    """
+
+    a: FloatArray
+    info: FloatArray
+    proj: FloatArray
+    jac: FloatArray
+    mu: FloatArray
+
+    def statistic(self, counts: FloatArray) -> FloatArray:
+        """``T`` per place for count vectors ``counts`` (rows: replicas, columns: intervals)."""
+        r = counts / self.mu - 1.0
+        u = r @ self.a - (r @ self.jac) @ self.proj.T
+        return np.maximum(u, 0.0) ** 2 / self.info
+
+    def score(self, counts: FloatArray) -> FloatArray:
+        """Efficient score ``U`` per place for one count vector."""
+        r = counts / self.mu - 1.0
+        return r @ self.a - (r @ self.jac) @ self.proj.T
+
+    def threshold(self, alpha: float, n_sim: int, rng: np.random.Generator) -> float:
+        """The (1 - alpha) quantile of ``max_p T_p`` under the fitted model, by simulation."""
+        return float(np.quantile(self._null_maxima(n_sim, rng, np.inf, alpha), 1.0 - alpha))
+
+    def test(self, observed: float, alpha: float, n_sim: int, rng: np.random.Generator
+             ) -> tuple[bool, float]:
+        """Monte Carlo test of ``max_p T_p = observed``: (significant at alpha, the simulated
+        (1 - alpha) quantile). Significant when ``(1 + #{max T >= observed}) / (n_sim + 1)`` is at
+        most alpha; simulation stops as soon as enough replicates exceed the observed value to
+        settle the answer (Besag & Clifford, Biometrika 78 (1991) 301), so a clear "no" is cheap.
+        """
+        maxima = self._null_maxima(n_sim, rng, observed, alpha)
+        exceed = int(np.sum(maxima >= observed))
+        significant = maxima.size == n_sim and (1 + exceed) / (n_sim + 1) <= alpha
+        return significant, float(np.quantile(maxima, 1.0 - alpha))
+
+    def _null_maxima(self, n_sim: int, rng: np.random.Generator, observed: float,
+                     alpha: float) -> FloatArray:
+        # single precision halves the cost of the products; the statistic needs no more
+        a, jac = self.a.astype(np.float32), self.jac.astype(np.float32)
+        proj, info = self.proj.astype(np.float32), self.info.astype(np.float32)
+        limit = alpha * (n_sim + 1) - 1  # more exceedances than this settle "not significant"
+        maxima: list[FloatArray] = []
+        done = 0
+        while done < n_sim:
+            size = min(100, n_sim - done)
+            sims = rng.poisson(self.mu, size=(size, self.mu.size)).astype(np.float32)
+            r = sims / self.mu.astype(np.float32) - 1.0
+            u = r @ a - (r @ jac) @ proj.T
+            maxima.append((np.maximum(u, 0.0) ** 2 / info).max(axis=1).astype(float))
+            done += size
+            if np.sum(np.concatenate(maxima) >= observed) > limit:
+                break
+        return np.concatenate(maxima)
+
+
+class Likelihood:
+    """The Poisson likelihood of ``meas`` under the point-source model of ``det``."""
+
+    def __init__(self, meas: Measurements, det: Detector, decay: Decay | None = None) -> None:
+        self.meas, self.det = meas, det
+        self.nodes: Nodes = quadrature_nodes(meas, det.height_m)
+        self.decay = decay_factor(self.nodes, decay)
+        self.counts = meas.counts.astype(float)
+        self._place_kernel: tuple[bytes, FloatArray] | None = None
+
+    def with_counts(self, counts: NDArray[np.int64]) -> Likelihood:
+        """The same survey with other counts (shares the nodes and cached kernels)."""
+        other = copy.copy(self)
+        other.counts = np.asarray(counts, dtype=float)
+        return other
+
+    def place_kernel(self, px: FloatArray, py: FloatArray) -> FloatArray:
+        """``1 / r^2`` from the places to the nodes, kept for the next scan of the same places."""
+        key = np.concatenate([px, py]).tobytes()
+        if self._place_kernel is None or self._place_kernel[0] != key:
+            self._place_kernel = (key, kernel(self.nodes, px, py, self.det.height_m))
+        return self._place_kernel[1]
+
+    def _node_rates(self, theta: FloatArray) -> tuple[FloatArray, FloatArray]:
+        src = theta[1:].reshape(-1, 3)
+        k = kernel(self.nodes, src[:, 0], src[:, 1], self.det.height_m)
+        dose = theta[0] + self.decay * (k @ src[:, 2])
+        return k, self.det.cps_per_usv_h * dose
+
+    def mu(self, theta: FloatArray) -> FloatArray:
+        """Expected recorded counts per interval."""
+        _, n = self._node_rates(theta)
+        return self.nodes.per_interval(self.nodes.w * self.det.recorded_rate(n))
+
+    def jacobian(self, theta: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """``mu`` and ``d mu / d theta`` (intervals x parameters)."""
+        nodes = self.nodes
+        k, n = self._node_rates(theta)
+        mu = nodes.per_interval(nodes.w * self.det.recorded_rate(n))
+        # d mu / d dose at each node
+        g = nodes.w * self.det.recorded_slope(n) * self.det.cps_per_usv_h
+        src = theta[1:].reshape(-1, 3)
+        cols = [g]
+        for j in range(src.shape[0]):
+            kj = k[:, j]
+            common = g * self.decay * src[j, 2] * 2.0 * kj * kj
+            cols += [common * (nodes.x - src[j, 0]), common * (nodes.y - src[j, 1]),
+                     g * self.decay * kj]
+        return mu, nodes.per_interval(np.stack(cols, axis=1))
+
+    def nll(self, theta: FloatArray) -> float:
+        """Negative log-likelihood (constants dropped)."""
+        mu = self.mu(theta)
+        return float(np.sum(mu - self.counts * np.log(mu)))
+
+    def nll_grad(self, theta: FloatArray) -> tuple[float, FloatArray]:
+        """Negative log-likelihood and its gradient."""
+        mu, jac = self.jacobian(theta)
+        return float(np.sum(mu - self.counts * np.log(mu))), (1.0 - self.counts / mu) @ jac
+
+    def scan(self, theta: FloatArray, px: FloatArray, py: FloatArray) -> Scan:
+        """The efficient score scan of a new source at the places ``(px, py)``."""
+        mu, jac = self.jacobian(theta)
+        _, n = self._node_rates(theta)
+        g = self.nodes.w * self.det.recorded_slope(n) * self.det.cps_per_usv_h * self.decay
+        a = self.nodes.per_interval(g[:, None] * self.place_kernel(px, py))
+        wj = jac / mu[:, None]
+        i_nn = jac.T @ wj
+        i_pn = a.T @ wj
+        proj = i_pn @ np.linalg.pinv(i_nn, hermitian=True)  # a source at 0 has no position info
+        info = np.einsum("ip,ip->p", a, a / mu[:, None]) - np.einsum("pj,pj->p", proj, i_pn)
+        return Scan(a=a, info=np.maximum(info, 1e-300), proj=proj, jac=jac, mu=mu)

@@ -1,0 +1,279 @@
+"""The forward model: point sources on the floor, the path integral of the count rate, simulation.
+
+A source of strength ``S`` (uSv/h at 1 m) at ``(xs, ys)`` gives ``S / (dx^2 + dy^2 + h^2)`` uSv/h at
+the tube, ``h`` its height (inverse square law, no attenuation, a point tube). The counter's true
+rate is the sensitivity times the dose rate (sources plus background) and its recorded rate
+:meth:`Detector.recorded_rate` of it. The expected counts of an interval are the time integral of
+the recorded rate along the straight segment, computed by Gauss-Legendre quadrature with the dead
+time applied at each node (the loss is nonlinear, so it must act on the instantaneous rate, not on
+the interval mean). The node count of each interval grows with the distance travelled relative to
+the tube height, the width of the sharpest peak a floor source can give.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from radmap.detector import Decay, Detector
+from radmap.errors import InputError
+from radmap.measurements import Measurements
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class Source:
+    """A point source on the floor.
+
+    Attributes
+    ----------
+    x, y : float
+        Position, metres.
+    strength : float
+        Dose rate it gives at 1 m, uSv/h (at the decay reference time, if any).
+    cov : ndarray, shape (3, 3)
+        Covariance of (x, y, strength) when fitted; zeros for a given source.
+
+    Examples
+    --------
+    >>> Source(1.0, 2.0, 0.3).strength
+    0.3
+    """
+
+    x: float
+    y: float
+    strength: float
+    cov: FloatArray = field(default_factory=lambda: np.zeros((3, 3)), compare=False, repr=False)
+
+    def __post_init__(self) -> None:
+        for name in ("x", "y", "strength"):
+            if not math.isfinite(getattr(self, name)):
+                raise InputError(f"source {name} must be finite, got {getattr(self, name)!r}")
+        if self.strength < 0:
+            raise InputError(f"source strength must be >= 0, got {self.strength!r}")
+
+
+def as_sources(sources: Sequence[Source] | Sequence[Sequence[float]]) -> list[Source]:
+    """Sources given as :class:`Source` objects or ``(x, y, strength)`` triples."""
+    out = []
+    for s in sources:
+        if isinstance(s, Source):
+            out.append(s)
+        else:
+            x, y, strength = (float(v) for v in s)
+            out.append(Source(x, y, strength))
+    return out
+
+
+def source_array(sources: Sequence[Source]) -> FloatArray:
+    """The sources as a (k, 3) array of x, y, strength."""
+    return np.array([[s.x, s.y, s.strength] for s in sources], dtype=float).reshape(-1, 3)
+
+
+@dataclass(frozen=True)
+class Nodes:
+    """Quadrature nodes of the intervals: positions, times, weights (seconds) and their interval."""
+
+    x: FloatArray
+    y: FloatArray
+    t: FloatArray
+    w: FloatArray
+    interval: NDArray[np.intp]
+    starts: NDArray[np.intp]
+
+    def per_interval(self, values: FloatArray) -> FloatArray:
+        """Sum node values (along the first axis) into their intervals."""
+        return np.add.reduceat(values, self.starts, axis=0)
+
+
+_GL_CACHE: dict[int, tuple[FloatArray, FloatArray]] = {}
+
+
+def _gauss_legendre(n: int) -> tuple[FloatArray, FloatArray]:
+    if n not in _GL_CACHE:
+        u, w = np.polynomial.legendre.leggauss(n)
+        _GL_CACHE[n] = ((u + 1.0) / 2.0, w / 2.0)
+    return _GL_CACHE[n]
+
+
+def quadrature_nodes(meas: Measurements, height_m: float) -> Nodes:
+    """Gauss-Legendre nodes of every interval: ``2 + 2.5 length / height`` of them (2 to 64).
+
+    Over a source right under the track the rule's relative error is below 4e-4 for intervals up
+    to 2.5 m (checked against the closed-form arctangent integral); the test suite checks it
+    against an independent adaptive integration.
+    """
+    length = np.hypot(meas.x1 - meas.x0, meas.y1 - meas.y0)
+    counts = np.clip(np.ceil(2 + 2.5 * length / height_m), 2, 64).astype(np.intp)
+    u_all, w_all = [], []
+    for n in counts:
+        u, w = _gauss_legendre(int(n))
+        u_all.append(u)
+        w_all.append(w)
+    u = np.concatenate(u_all) if u_all else np.zeros(0)
+    wq = np.concatenate(w_all) if w_all else np.zeros(0)
+    interval = np.repeat(np.arange(len(meas)), counts)
+    starts = np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.intp)
+    dt = (meas.t1 - meas.t0)[interval]
+    return Nodes(
+        x=meas.x0[interval] + u * (meas.x1 - meas.x0)[interval],
+        y=meas.y0[interval] + u * (meas.y1 - meas.y0)[interval],
+        t=meas.t0[interval] + u * dt,
+        w=wq * dt,
+        interval=interval,
+        starts=starts,
+    )
+
+
+def kernel(nodes: Nodes, xs: ArrayLike, ys: ArrayLike, height_m: float) -> FloatArray:
+    """``1 / r^2`` (1/m^2) from each place (columns) to each node (rows)."""
+    dx = nodes.x[:, None] - np.asarray(xs, dtype=float).reshape(1, -1)
+    dy = nodes.y[:, None] - np.asarray(ys, dtype=float).reshape(1, -1)
+    return 1.0 / (dx * dx + dy * dy + height_m * height_m)
+
+
+def decay_factor(nodes: Nodes, decay: Decay | None) -> FloatArray:
+    """Source strength at each node's time over its reference strength."""
+    return np.ones_like(nodes.t) if decay is None else decay.factor(nodes.t)
+
+
+def dose_at_nodes(
+    nodes: Nodes, det: Detector, src: FloatArray, background_usv_h: float, decay: Decay | None
+) -> FloatArray:
+    """Dose rate (uSv/h) at each node from the sources (k, 3) plus the background."""
+    dose = np.full(nodes.x.size, float(background_usv_h))
+    if len(src):
+        k = kernel(nodes, src[:, 0], src[:, 1], det.height_m)
+        dose += decay_factor(nodes, decay) * (k @ src[:, 2])
+    return dose
+
+
+def expected_counts(
+    meas: Measurements,
+    det: Detector,
+    sources: Sequence[Source] | Sequence[Sequence[float]] = (),
+    background_usv_h: float | None = None,
+    decay: Decay | None = None,
+    dead_time: bool = True,
+) -> FloatArray:
+    """Mean recorded counts of every interval.
+
+    Parameters
+    ----------
+    meas : Measurements
+        The intervals (their counts are not used).
+    det : Detector
+        The counter.
+    sources : sequence of Source or (x, y, strength)
+        The point sources.
+    background_usv_h : float, optional
+        Background dose rate; the detector's by default.
+    decay : Decay, optional
+        Decay of the sources' strengths from their reference time.
+    dead_time : bool
+        Apply the dead-time loss (False gives the true counts).
+
+    Examples
+    --------
+    >>> m = Measurements([0], [10], [0], [0], [0], [0], [0])
+    >>> det = Detector(dead_time_s=0.0, background_usv_h=0.1, height_m=1.0)
+    >>> round(float(expected_counts(m, det, [(0.0, 0.0, 1.0)])[0]), 6)
+    31.9
+    """
+    bg = det.background_usv_h if background_usv_h is None else float(background_usv_h)
+    nodes = quadrature_nodes(meas, det.height_m)
+    n = det.cps_per_usv_h * dose_at_nodes(nodes, det, source_array(as_sources(sources)), bg, decay)
+    rate = det.recorded_rate(n) if dead_time else n
+    return nodes.per_interval(nodes.w * rate)
+
+
+def track_intervals(t: ArrayLike, x: ArrayLike, y: ArrayLike, interval_s: float = 1.0
+                    ) -> Measurements:
+    """Counting intervals (with zero counts) along a piecewise-linear track.
+
+    The track is given by its knots ``(t, x, y)`` (times increasing), between which the detector
+    moves in a straight line at constant speed; the intervals are ``interval_s`` long from
+    ``t[0]`` and are also cut at the knots, so each row is one straight segment.
+    """
+    if not (math.isfinite(interval_s) and interval_s > 0):
+        raise InputError(f"interval_s must be a positive finite number, got {interval_s!r}")
+    tt, xx, yy = (np.asarray(v, dtype=float).reshape(-1) for v in (t, x, y))
+    if not tt.size == xx.size == yy.size or tt.size < 2:
+        raise InputError(
+            f"t, x, y must have equal lengths of at least 2, got {tt.size}, {xx.size}, {yy.size}"
+        )
+    for name, arr in (("t", tt), ("x", xx), ("y", yy)):
+        if not np.all(np.isfinite(arr)):
+            raise InputError(f"{name} must be finite, got {arr[~np.isfinite(arr)][0]!r}")
+    if np.any(np.diff(tt) <= 0):
+        raise InputError("t must be strictly increasing")
+    ticks = np.arange(tt[0], tt[-1], interval_s)
+    cuts = np.union1d(np.append(ticks, tt[-1]), tt)
+    # a sliver shorter than a microsecond from a knot next to a tick adds nothing but rows
+    cuts = cuts[np.concatenate([[True], np.diff(cuts) > 1e-6])]
+    cuts[-1] = tt[-1]
+    px, py = np.interp(cuts, tt, xx), np.interp(cuts, tt, yy)
+    return Measurements(cuts[:-1], cuts[1:], px[:-1], py[:-1], px[1:], py[1:],
+                        np.zeros(cuts.size - 1, dtype=np.int64))
+
+
+def simulate(
+    sources: Sequence[Source] | Sequence[Sequence[float]],
+    det: Detector,
+    t: ArrayLike,
+    x: ArrayLike,
+    y: ArrayLike,
+    interval_s: float = 1.0,
+    seed: int | np.random.Generator | None = None,
+    decay: Decay | None = None,
+) -> Measurements:
+    """Poisson counts per counting interval along a piecewise-linear track.
+
+    The intervals are those of :func:`track_intervals`: ``interval_s`` long from ``t[0]`` (the
+    last may be shorter) and cut at the knots ``(t, x, y)``, between which the detector moves in a
+    straight line at constant speed.
+
+    Examples
+    --------
+    >>> det = Detector()
+    >>> m = simulate([(1.0, 1.0, 0.3)], det, t=[0, 20], x=[0, 1], y=[1, 1], seed=0)
+    >>> len(m), int(m.counts.sum()) > 0
+    (20, True)
+    """
+    rows = track_intervals(t, x, y, interval_s)
+    rng = np.random.default_rng(seed)
+    return rows.with_counts(rng.poisson(expected_counts(rows, det, sources, decay=decay)))
+
+
+def count_rate_function(
+    sources: Sequence[Source] | Sequence[Sequence[float]],
+    det: Detector,
+    background_usv_h: float | None = None,
+) -> Callable[[float, float], float]:
+    """The true count rate (counts/s) at a detector position, for ``hwio.SimRobot(count_rate=)``.
+
+    Dead time is not applied: the simulated robot applies it with its own ``dead_time_s``.
+
+    Examples
+    --------
+    >>> rate = count_rate_function([(0.0, 0.0, 1.0)], Detector(height_m=1.0, background_usv_h=0))
+    >>> round(rate(0.0, 0.0), 3)
+    2.9
+    """
+    src = source_array(as_sources(sources))
+    bg = det.background_usv_h if background_usv_h is None else float(background_usv_h)
+    h2, eps = det.height_m**2, det.cps_per_usv_h
+    xs, ys, ss = (src[:, i].tolist() for i in range(3))
+
+    def rate(x: float, y: float) -> float:
+        dose = bg
+        for sx, sy, s in zip(xs, ys, ss, strict=True):
+            dose += s / ((x - sx) ** 2 + (y - sy) ** 2 + h2)
+        return eps * dose
+
+    return rate

@@ -1,0 +1,105 @@
+"""Dose map, lattice (spill) fit, survey planning, doctests."""
+
+from __future__ import annotations
+
+import doctest
+import importlib
+
+import numpy as np
+import pytest
+
+import radmap
+from radmap import Detector, InputError
+from trajopt import Limits
+
+BOUNDS = (0.0, 2.0, 0.0, 1.2)
+
+
+def test_dose_map_matches_the_model_and_its_uncertainty(small_track, det) -> None:
+    meas = radmap.simulate([(1.0, 0.6, 0.5)], det, *small_track, seed=2)
+    fit = radmap.locate_sources(meas, det, BOUNDS, n_sim=50)
+    m = radmap.dose_map(fit, det, BOUNDS, spacing_m=0.1)
+    s = fit.sources[0]
+    i, j = 3, 7
+    expect = fit.background_usv_h + s.strength / (
+        (m.x[j] - s.x) ** 2 + (m.y[i] - s.y) ** 2 + det.height_m**2)
+    assert m.dose[i, j] == pytest.approx(expect)
+    # the map's spread is what refitting noisy copies gives (delta method, loose check)
+    far = (m.y[:, None] - s.y) ** 2 + (m.x[None, :] - s.x) ** 2 > 0.25
+    assert np.all(m.std[far] < m.dose[far])
+    assert m.to_dict()["dose"][i][j] == pytest.approx(expect)
+
+
+def test_plot_draws_route_and_sources(small_track, det) -> None:
+    pytest.importorskip("matplotlib")
+    import matplotlib
+
+    matplotlib.use("Agg")
+    meas = radmap.simulate([(1.0, 0.6, 0.5)], det, *small_track, seed=2)
+    fit = radmap.locate_sources(meas, det, BOUNDS, n_sim=50)
+    ax = radmap.plot_dose_map(radmap.dose_map(fit, det, BOUNDS, 0.1), meas, fit)
+    labels = [line.get_label() for line in ax.get_lines()]
+    assert labels == ["route", "fitted sources"]
+
+
+def test_lattice_fit_of_a_spill_and_of_a_point(small_track, det) -> None:
+    spill = [(0.8 + 0.1 * k, 0.6, 0.2) for k in range(4)]
+    meas = radmap.simulate(spill, det, *small_track, seed=5)
+    fit = radmap.fit_lattice(meas, det, BOUNDS, spacing_m=0.2)
+    assert fit.status == "optimal"
+    assert fit.total_strength == pytest.approx(0.8, rel=0.25)
+    weight = fit.strength / fit.strength.sum()
+    cx, cy = float(weight @ fit.x), float(weight @ fit.y)
+    assert abs(cx - 0.95) < 0.15 and abs(cy - 0.6) < 0.15
+    # the point source is the sparse case: with the L1 penalty most cells are empty
+    point = radmap.simulate([(1.2, 0.6, 0.5)], det, *small_track, seed=6)
+    sparse = radmap.fit_lattice(point, det, BOUNDS, spacing_m=0.2, sparsity=5.0)
+    assert np.sum(sparse.strength > 0.02) <= 4
+    big = int(np.argmax(sparse.strength))
+    assert abs(sparse.x[big] - 1.2) < 0.15 and abs(sparse.y[big] - 0.6) < 0.15
+
+
+def test_plan_survey_meets_its_bound_faster_than_constant_speed(det) -> None:
+    route = [(0.4, 0.4), (1.6, 0.4), (1.6, 0.8), (0.4, 0.8)]
+    bounds = (0.2, 1.8, 0.2, 1.0)
+    limits = Limits(wheel_speed=0.2, wheel_accel=0.5)
+    s = radmap.plan_survey(route, det, bounds, trigger=0.1, limits=limits, n_sim=60, rounds=2)
+    assert s.status == "optimal"
+    assert s.duration_s <= s.baseline_duration_s
+    assert np.all(np.diff(s.t) > 0) and s.t[0] == 0.0 and s.duration_s == s.t[-1]
+    assert np.all(s.piece_speed_mps <= 0.2 + 1e-12)
+    # it drives the whole route: starts and ends at the route's ends, passes every corner
+    for x, y in route:
+        assert np.min(np.hypot(s.x - x, s.y - y)) < 1e-9
+    assert s.intervals().duration_s == pytest.approx(s.duration_s)
+    # detection check by simulation: trigger-level sources in the corners of the bounds
+    rng = np.random.default_rng(0)
+    caught = 0
+    for k, (x, y) in enumerate([(0.2, 0.2), (1.8, 1.0), (0.2, 1.0), (1.8, 0.2)] * 5):
+        meas = radmap.simulate([(x, y, 0.1)], det, s.t, s.x, s.y, seed=rng)
+        fit = radmap.locate_sources(meas, det, bounds, max_sources=1, n_sim=60, seed=k)
+        caught += len(fit.sources) == 1
+    assert caught >= 16  # 95 % detection: 16 of 20 or more with probability > 0.99
+
+
+def test_plan_survey_bad_input(det) -> None:
+    with pytest.raises(InputError, match="bounds must contain the route"):
+        radmap.plan_survey([(0, 0), (3, 0)], det, (0, 2, 0, 1), trigger=0.1)
+    with pytest.raises(InputError, match="waypoints_xy"):
+        radmap.plan_survey([(0, 0)], det, (0, 2, 0, 1), trigger=0.1)
+    with pytest.raises(InputError, match="trigger"):
+        radmap.plan_survey([(0, 0), (1, 0)], det, (0, 2, 0, 1), trigger=-1.0)
+
+
+@pytest.mark.parametrize(
+    "name",
+    ["radmap.detector", "radmap.measurements", "radmap.model", "radmap.locate", "radmap.dose",
+     "radmap.spill", "radmap.clearance", "radmap.survey"],
+)
+def test_docstring_examples(name: str) -> None:
+    result = doctest.testmod(importlib.import_module(name))
+    assert result.attempted > 0 and result.failed == 0
+
+
+def test_detector_is_used_as_given() -> None:
+    assert Detector().height_m == 0.10
