@@ -132,8 +132,9 @@ def _link_rows(args: argparse.Namespace, report: dict[str, Any]) -> list[list[An
     def frames() -> int:
         return len([parse_message(f) for f in FrameDecoder().feed(stream)])
 
-    cmd = encode_packet(1, 0.5, WheelCommand(0.05, 0.05))
-    state = encode_packet(2, 0.5, RobotState(1.0, 2.0, 0.5, 0.05, 0.0, (0.5, np.nan)))
+    key = bytes(32)  # the keyed link: the HMAC-SHA256 tag is checked on every decode
+    cmd = encode_packet(1, 0.5, WheelCommand(0.05, 0.05), key=key)
+    state = encode_packet(2, 0.5, RobotState(1.0, 2.0, 0.5, 0.05, 0.0, (0.5, np.nan)), key=key)
     cases = [
         (
             "encode SET_SPEED frame",
@@ -141,8 +142,8 @@ def _link_rows(args: argparse.Namespace, report: dict[str, Any]) -> list[list[An
             1,
         ),
         ("decode 100 odometry frames", frames, 100),
-        ("decode UDP wheel command", lambda: decode_packet(cmd), 1),
-        ("decode UDP robot state", lambda: decode_packet(state), 1),
+        ("decode UDP wheel command", lambda: decode_packet(cmd, key), 1),
+        ("decode UDP robot state", lambda: decode_packet(state, key), 1),
     ]
     rows = []
     for name, fn, items in cases:
