@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable
+from pathlib import Path
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -113,6 +114,73 @@ class Grid:
                 f"(dx={dx}, dy={dy}) to hold a waypoint"
             )
         return cls(np.ones((rows, cols), dtype=bool), dx=dx, dy=dy, origin=(dx, dy))
+
+    @classmethod
+    def from_ros_map(cls, yaml_path: str | Path, cell_m: float, robot_radius_m: float) -> Grid:
+        """The waypoint grid of a ROS ``map_server`` map (YAML beside a PGM or PNG image).
+
+        Reads ``image``, ``resolution``, ``origin``, ``negate``, ``occupied_thresh``,
+        ``free_thresh`` and ``mode`` (trinary, scale, raw). Waypoints lie every ``cell_m`` metres
+        at the centres of squares laid from the map's origin, so :meth:`to_world` gives the map's
+        metres; a waypoint is free only where a robot of radius ``robot_radius_m`` can stand
+        clear of occupied and unknown space and drive half-way to each free neighbour. The rules
+        are spelled out in :mod:`covplan.maps`.
+
+        Examples
+        --------
+        >>> from importlib import resources
+        >>> ward = resources.files("covplan") / "data/maps/ward.yaml"
+        >>> grid = Grid.from_ros_map(ward, cell_m=0.5, robot_radius_m=0.2)
+        >>> grid.shape, grid.origin
+        ((18, 22), (-0.25, -0.25))
+        """
+        from covplan.maps import grid_from_ros_map
+
+        return grid_from_ros_map(yaml_path, cell_m, robot_radius_m)
+
+    @classmethod
+    def from_image(cls, path: str | Path, resolution: float, cell_m: float,
+                   robot_radius_m: float, origin: tuple[float, float] = (0.0, 0.0),
+                   negate: bool = False, occupied_thresh: float = 0.65,
+                   free_thresh: float = 0.196) -> Grid:
+        """The waypoint grid of a floor-plan image at ``resolution`` metres per pixel.
+
+        Dark is occupied and light free (``negate`` swaps them), with the thresholds of
+        :meth:`from_ros_map`; ``origin`` is the world position of the image's lower-left corner.
+
+        Examples
+        --------
+        >>> from importlib import resources
+        >>> plan = resources.files("covplan") / "data/maps/ward.pgm"
+        >>> Grid.from_image(plan, resolution=0.05, cell_m=1.0, robot_radius_m=0.2).shape
+        (9, 11)
+        """
+        from covplan.maps import grid_from_image
+
+        return grid_from_image(path, resolution, cell_m, robot_radius_m, origin=origin,
+                               negate=negate, occupied_thresh=occupied_thresh,
+                               free_thresh=free_thresh)
+
+    def to_ros_map(self, yaml_path: str | Path, path: ArrayLike | None = None,
+                   resolution: float | None = None) -> Path:
+        """Write the grid as a ``map_server`` map (YAML + PGM beside it), a walk drawn over it.
+
+        Free cells are white, blocked ones black and the walk ``path`` (cells, as in
+        ``CoverageResult.path``) a grey line, in the frame of :meth:`to_world`, so the map lies
+        over the one it came from in RViz or Foxglove. ``resolution`` defaults to a tenth of the
+        spacing. Returns the YAML path.
+
+        Examples
+        --------
+        >>> import tempfile, pathlib
+        >>> grid = Grid.from_ascii("..#\\n...", dx=0.5, dy=0.5)
+        >>> out = grid.to_ros_map(pathlib.Path(tempfile.mkdtemp()) / "plan.yaml")
+        >>> Grid.from_ros_map(out, cell_m=0.5, robot_radius_m=0.0) == grid
+        True
+        """
+        from covplan.maps import write_ros_map
+
+        return write_ros_map(self, yaml_path, path=path, resolution=resolution)
 
     @property
     def shape(self) -> tuple[int, int]:

@@ -66,3 +66,10 @@ def test_replan_suite(tmp_path: Path) -> None:
                 drive = run["strategies"][strategy]
                 assert drive["driven"] >= run["hindsight_bound"]
                 assert all(c >= b for c, b in zip(drive["costs"], drive["bounds"], strict=True))
+
+
+def test_maps_suite(tmp_path: Path) -> None:
+    report, printed = run_suite(tmp_path, "maps", "--repeats", "1", "--cells", "0.5")
+    (entry,) = report["imports"]
+    assert "ward 220x180 px" in printed and entry["shape"] == [18, 22]
+    assert sum(map(sum, entry["free_mask"])) == entry["free"]
