@@ -14,10 +14,15 @@ counter's cumulative counts where there is one.
 """
 
 from hwio.errors import (
+    AuthenticationError,
     ChecksumError,
+    ConfigError,
+    ConfigTypeError,
     DeviceStatusError,
     DeviceTimeoutError,
     HwioError,
+    LinkError,
+    MissingDependencyError,
     ProtocolError,
 )
 from hwio.framing import FrameDecoder, crc16_ccitt_false, decode_frame, encode_frame
@@ -30,6 +35,11 @@ from hwio.udp import AppLink, RobotLink, RobotState, WheelCommand
 from hwio.urg import URG, Scan, ScanStream, SensorParameters
 
 __all__ = [
+    "AuthenticationError",
+    "ConfigError",
+    "ConfigTypeError",
+    "LinkError",
+    "MissingDependencyError",
     "THESIS_ANCHORS",
     "Anchor",
     "AppLink",

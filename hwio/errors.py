@@ -23,6 +23,10 @@ class LinkError(HwioError, OSError):
     """A port or socket could not be opened (missing device, address in use, no permission)."""
 
 
+class MissingDependencyError(HwioError, ImportError):
+    """An optional package a driver needs is not installed (the message says how to install it)."""
+
+
 class ProtocolError(HwioError, ValueError):
     """Bytes on a link broke the protocol: bad length, bad layout, bad field."""
 

@@ -7,7 +7,7 @@ import logging
 import math
 import time
 
-from hwio.errors import DeviceTimeoutError, HwioError
+from hwio.errors import ConfigError, DeviceTimeoutError, HwioError
 from hwio.motorboard import MAX_STEPS_PER_S, MotorBoard
 from hwio.pozyx import Pozyx
 from hwio.robot import AnchorRange, GeigerReading, OdometryReading, Robot, UwbFix
@@ -19,6 +19,10 @@ THESIS_TRACK_WIDTH_M = 0.255
 KEEPALIVE_S = 0.2
 """How often :meth:`HardwareRobot.sleep` repeats the last command, well inside the board's 0.5 s
 watchdog, so a controller that sleeps between commands does not stop the wheels."""
+TAG_SILENT_LIMIT = 20
+"""Consecutive reads the Pozyx tag may time out or stay silent before :class:`HardwareRobot`
+raises: 2 s at the thesis's 10 Hz. A tag that answers "no fix" (occlusion, too few anchors) is an
+outage the EKF coasts through, however long; a tag that does not answer at all is a fault."""
 
 
 class HardwareRobot(Robot):
@@ -32,6 +36,13 @@ class HardwareRobot(Robot):
         The UWB tag; without one, :meth:`read_uwb` and :meth:`read_ranges` report nothing.
     track_width_m, wheel_diameter_m, steps_per_rev
         Geometry (thesis Table 3.1 by default).
+    tag_silent_limit : int
+        Consecutive tag timeouts (see :data:`TAG_SILENT_LIMIT`) before :meth:`read_uwb` and
+        :meth:`read_ranges` raise :class:`~hwio.errors.DeviceTimeoutError`.
+
+    A "no fix" from the tag is logged at INFO and reported as None; a timeout is logged at WARNING
+    and counted in :attr:`tag_timeouts`; a non-finite or out-of-range wheel speed stops the wheels
+    and raises :class:`~hwio.errors.ConfigError`.
 
     Examples
     --------
@@ -50,14 +61,19 @@ class HardwareRobot(Robot):
         track_width_m: float = THESIS_TRACK_WIDTH_M,
         wheel_diameter_m: float = 0.10,
         steps_per_rev: int = 200,
+        tag_silent_limit: int = TAG_SILENT_LIMIT,
     ) -> None:
         for name, value in (
             ("track_width_m", track_width_m),
             ("wheel_diameter_m", wheel_diameter_m),
             ("steps_per_rev", steps_per_rev),
+            ("tag_silent_limit", tag_silent_limit),
         ):
-            if not value > 0:
-                raise ValueError(f"{name} must be > 0, got {value}")
+            if not (math.isfinite(value) and value > 0):
+                raise ConfigError(f"{name} must be a finite number > 0, got {value!r}")
+        self.tag_silent_limit = tag_silent_limit
+        self.tag_timeouts = 0
+        """Consecutive tag reads that timed out (0 after any answer)."""
         self.board = board
         self.tag = tag
         self.track_width_m = track_width_m
@@ -68,16 +84,32 @@ class HardwareRobot(Robot):
         self._offset: float | None = None
 
     def steps_per_s(self, speed_mps: float) -> int:
-        """Wheel surface speed in m/s as the nearest stepper rate in steps/s."""
+        """Wheel surface speed in m/s as the nearest stepper rate in steps/s.
+
+        Raises
+        ------
+        ConfigError
+            When the speed is not finite or needs more than the board's limit.
+        """
+        if not math.isfinite(speed_mps):
+            raise ConfigError(f"wheel speed must be finite, got {speed_mps!r}")
         sps = round(speed_mps * self.steps_per_rev / (math.pi * self.wheel_diameter_m))
         if abs(sps) > MAX_STEPS_PER_S:
-            raise ValueError(
+            raise ConfigError(
                 f"wheel speed {speed_mps} m/s needs {sps} steps/s, over {MAX_STEPS_PER_S}"
             )
         return sps
 
     def set_wheel_speeds(self, left_mps: float, right_mps: float) -> None:
-        self._command = (self.steps_per_s(left_mps), self.steps_per_s(right_mps))
+        """Command the wheel speeds; a speed that is not finite or beyond the board's limit stops
+        the wheels and raises :class:`~hwio.errors.ConfigError` (the caller lost control)."""
+        try:
+            command = (self.steps_per_s(left_mps), self.steps_per_s(right_mps))
+        except ConfigError:
+            self._command = (0, 0)
+            self._send()
+            raise
+        self._command = command
         self._send()
 
     def read_odometry(self) -> OdometryReading:
@@ -102,10 +134,12 @@ class HardwareRobot(Robot):
         if self.tag is None:
             return None
         try:
-            return self.tag.position()
-        except HwioError as err:  # a missed fix is normal under UWB occlusion; the EKF coasts
-            log.info("no UWB fix: %s", err)
+            fix = self.tag.position()
+        except HwioError as err:
+            self._tag_failed(err, "no UWB fix")
             return None
+        self.tag_timeouts = 0
+        return fix
 
     def read_ranges(self) -> list[AnchorRange]:
         if self.tag is None:
@@ -115,8 +149,9 @@ class HardwareRobot(Robot):
             try:
                 reading = self.tag.range_to(anchor.anchor_id)
             except HwioError as err:
-                log.info("no range to %#06x: %s", anchor.anchor_id, err)
+                self._tag_failed(err, f"no range to {anchor.anchor_id:#06x}")
                 continue
+            self.tag_timeouts = 0
             out.append(AnchorRange(self.time(), anchor.anchor_id, reading.range_m))
         return out
 
@@ -136,6 +171,21 @@ class HardwareRobot(Robot):
         except DeviceTimeoutError as err:
             log.warning("could not stop the wheels: %s", err)
         self.board.close()
+
+    def _tag_failed(self, err: HwioError, what: str) -> None:
+        """A missed fix or range under UWB occlusion is normal (the EKF coasts, logged at INFO);
+        a silent tag is not: WARNING, and an error after ``tag_silent_limit`` in a row."""
+        if not isinstance(err, DeviceTimeoutError):
+            self.tag_timeouts = 0
+            log.info("%s: %s", what, err)
+            return
+        self.tag_timeouts += 1
+        log.warning("%s: %s (%d in a row)", what, err, self.tag_timeouts)
+        if self.tag_timeouts >= self.tag_silent_limit:
+            raise DeviceTimeoutError(
+                f"Pozyx tag timed out {self.tag_timeouts} times in a row "
+                f"(tag_silent_limit {self.tag_silent_limit}): {err}"
+            ) from err
 
     def _host_time(self, board_ms: int) -> float:
         # offset = host time - board time, kept at its smallest (the least delayed report); a jump

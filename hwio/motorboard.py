@@ -25,12 +25,20 @@ from __future__ import annotations
 
 import enum
 import logging
+import numbers
 import struct
 import time
 from dataclasses import dataclass
 from typing import Any
 
-from hwio.errors import DeviceStatusError, DeviceTimeoutError, ProtocolError
+from hwio.errors import (
+    ConfigError,
+    ConfigTypeError,
+    DeviceStatusError,
+    DeviceTimeoutError,
+    HwioError,
+    ProtocolError,
+)
 from hwio.framing import Frame, FrameDecoder, encode_frame
 from hwio.serialport import SerialLike, open_port
 
@@ -156,18 +164,41 @@ def parse_message(frame: Frame) -> Message:
         raise ProtocolError(f"{MsgType(frame.msg_type).name} payload invalid: {err}") from None
 
 
+def check_steps(left_sps: int, right_sps: int) -> None:
+    """Raise unless both wheel rates are whole steps/s within +-:data:`MAX_STEPS_PER_S`.
+
+    Raises
+    ------
+    ConfigTypeError
+        When a rate is not an integer (``10.7``, NaN, a string).
+    ConfigError
+        When a rate is beyond the limit.
+
+    Examples
+    --------
+    >>> check_steps(16, -16)
+    >>> check_steps(10.7, 0)
+    Traceback (most recent call last):
+    ...
+    hwio.errors.ConfigTypeError: left_sps must be an integer number of steps/s, got 10.7
+    """
+    for name, value in (("left_sps", left_sps), ("right_sps", right_sps)):
+        if not isinstance(value, numbers.Integral) or isinstance(value, bool):
+            raise ConfigTypeError(f"{name} must be an integer number of steps/s, got {value!r}")
+        if not -MAX_STEPS_PER_S <= value <= MAX_STEPS_PER_S:
+            raise ConfigError(f"{name} must be within +-{MAX_STEPS_PER_S} steps/s, got {value}")
+
+
 def speed_payload(left_sps: int, right_sps: int) -> bytes:
-    """Payload of SET_SPEED; raises :class:`ProtocolError` outside +-:data:`MAX_STEPS_PER_S`.
+    """Payload of SET_SPEED, after :func:`check_steps`.
 
     Examples
     --------
     >>> speed_payload(16, -16).hex()
     '1000f0ff'
     """
-    for name, value in (("left_sps", left_sps), ("right_sps", right_sps)):
-        if not -MAX_STEPS_PER_S <= value <= MAX_STEPS_PER_S:
-            raise ProtocolError(f"{name} must be within +-{MAX_STEPS_PER_S} steps/s, got {value}")
-    return _SPEED.pack(left_sps, right_sps)
+    check_steps(left_sps, right_sps)
+    return _SPEED.pack(int(left_sps), int(right_sps))
 
 
 class MotorBoard:
@@ -201,9 +232,9 @@ class MotorBoard:
         retries: int = 3,
     ) -> None:
         if ack_timeout_s <= 0:
-            raise ValueError(f"ack_timeout_s must be > 0, got {ack_timeout_s}")
+            raise ConfigError(f"ack_timeout_s must be > 0, got {ack_timeout_s}")
         if retries < 1:
-            raise ValueError(f"retries must be >= 1, got {retries}")
+            raise ConfigError(f"retries must be >= 1, got {retries}")
         self._port = open_port(port, baudrate=baudrate, timeout=0.01)
         self._decoder = FrameDecoder()
         self._ack_timeout_s = ack_timeout_s
@@ -224,14 +255,31 @@ class MotorBoard:
     def set_speeds(self, left_sps: int, right_sps: int) -> Ack:
         """Command the wheel speeds in steps/s and wait for the board's ACK.
 
+        A rate that is not a whole number within +-:data:`MAX_STEPS_PER_S` is refused: the board
+        is told to stop (best effort; the caller has lost control of its speeds) and the error is
+        raised.
+
         Raises
         ------
+        ConfigError
+            When a rate breaks :func:`check_steps` (:class:`ConfigTypeError` for a non-integer).
         DeviceStatusError
             When the board refuses the command.
         DeviceTimeoutError
             When no ACK arrives after ``retries`` sends.
         """
-        return self._command(MsgType.SET_SPEED, speed_payload(left_sps, right_sps))
+        try:
+            payload = speed_payload(left_sps, right_sps)
+        except ConfigError:
+            self._stop_after_refusal()
+            raise
+        return self._command(MsgType.SET_SPEED, payload)
+
+    def _stop_after_refusal(self) -> None:
+        try:
+            self._command(MsgType.SET_SPEED, speed_payload(0, 0))
+        except (HwioError, OSError) as err:
+            log.warning("could not stop the wheels after refusing a speed: %s", err)
 
     def heartbeat(self) -> Ack:
         """Check the link: send a HEARTBEAT and wait for its ACK (the wheels keep their speed)."""

@@ -17,12 +17,19 @@ Example
 
 from __future__ import annotations
 
+import os
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from hwio.errors import DeviceTimeoutError, HwioError
+from hwio.errors import (
+    ConfigError,
+    DeviceTimeoutError,
+    HwioError,
+    LinkError,
+    MissingDependencyError,
+)
 from hwio.robot import AnchorRange, UwbFix
 
 POZYX_SUCCESS, POZYX_TIMEOUT = 1, 8
@@ -46,7 +53,7 @@ class Anchor:
 
     def __post_init__(self) -> None:
         if not 0 <= self.anchor_id <= 0xFFFF:
-            raise ValueError(f"anchor_id must be in 0..0xFFFF, got {self.anchor_id:#x}")
+            raise ConfigError(f"anchor_id must be in 0..0xFFFF, got {self.anchor_id:#x}")
 
 
 THESIS_ANCHORS = (
@@ -91,11 +98,18 @@ class Pozyx:
         suppress_warnings: bool = False,
         timeout_s: float = 0.1,
     ) -> None:
-        import pypozyx
-        from pypozyx.core import PozyxException
+        try:
+            import pypozyx
+            from pypozyx.core import PozyxException
+        except ImportError as err:
+            raise MissingDependencyError(
+                f"Pozyx needs the optional package pypozyx: pip install radscan[pozyx] ({err})"
+            ) from err
 
         self._px = pypozyx
         if isinstance(port, str):
+            if not os.path.exists(port):  # else pypozyx fails with an AttributeError inside
+                raise LinkError(f"cannot open Pozyx tag on {port!r}: no such serial port")
             try:
                 port = pypozyx.PozyxSerial(
                     port, timeout=timeout_s, suppress_warnings=suppress_warnings
@@ -110,12 +124,12 @@ class Pozyx:
     def configure_anchors(self, anchors: Sequence[Anchor]) -> None:
         """Replace the tag's anchor list; more than 4 anchors switch on automatic selection."""
         if len(anchors) < 3:
-            raise ValueError(
+            raise ConfigError(
                 f"anchors must hold at least 3 anchors for positioning, got {len(anchors)}"
             )
         ids = [a.anchor_id for a in anchors]
         if len(set(ids)) != len(ids):
-            raise ValueError(f"anchors must have distinct ids, got {[hex(i) for i in ids]}")
+            raise ConfigError(f"anchors must have distinct ids, got {[hex(i) for i in ids]}")
         px = self._px
         self._check(self._tag.clearDevices(), "clearDevices")
         for a in anchors:
@@ -138,10 +152,10 @@ class Pozyx:
         PozyxError
             When the tag reports a failure (message from its error register).
         DeviceTimeoutError
-            When positioning timed out.
+            When positioning timed out or the tag did not answer.
         """
         if dimension not in DIMENSIONS:
-            raise ValueError(f"dimension must be one of {sorted(DIMENSIONS)}, got {dimension!r}")
+            raise ConfigError(f"dimension must be one of {sorted(DIMENSIONS)}, got {dimension!r}")
         pos = self._px.Coordinates()
         status = self._tag.doPositioning(
             pos, DIMENSIONS[dimension], round(height_m * 1000), UWB_ONLY
@@ -169,8 +183,10 @@ class Pozyx:
         if status == POZYX_TIMEOUT:
             raise DeviceTimeoutError(f"Pozyx {what} timed out")
         code = self._px.SingleRegister()
-        if self._tag.getErrorCode(code) == POZYX_SUCCESS:
-            message = self._tag.getErrorMessage(code[0])
-        else:
-            message = "error code unreadable"
-        raise PozyxError(f"Pozyx {what} failed: {message}")
+        if self._tag.getErrorCode(code) != POZYX_SUCCESS:
+            # pypozyx turns a serial read that got no reply into a failure status: a dead tag
+            raise DeviceTimeoutError(
+                f"Pozyx {what} failed and the tag did not answer its error register "
+                "(silent or disconnected)"
+            )
+        raise PozyxError(f"Pozyx {what} failed: {self._tag.getErrorMessage(code[0])}")

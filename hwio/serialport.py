@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from typing import Protocol, runtime_checkable
 
+from hwio.errors import ConfigTypeError, LinkError
+
 
 @runtime_checkable
 class SerialLike(Protocol):
@@ -22,6 +24,14 @@ class SerialLike(Protocol):
 def open_port(port: str | SerialLike, *, baudrate: int, timeout: float) -> SerialLike:
     """Open ``port`` when it is a pyserial URL or device path; pass an open port through.
 
+    Raises
+    ------
+    LinkError
+        When the port cannot be opened (missing device, no permission, bad URL), with pyserial's
+        reason.
+    ConfigTypeError
+        When ``port`` is neither a string nor serial-like.
+
     Examples
     --------
     >>> p = open_port("loop://", baudrate=115200, timeout=0.01)
@@ -32,7 +42,12 @@ def open_port(port: str | SerialLike, *, baudrate: int, timeout: float) -> Seria
     if isinstance(port, str):
         import serial  # pyserial; imported here so importing hwio stays light
 
-        return serial.serial_for_url(port, baudrate=baudrate, timeout=timeout)
+        try:
+            return serial.serial_for_url(port, baudrate=baudrate, timeout=timeout)
+        except (serial.SerialException, OSError, ValueError) as err:
+            raise LinkError(f"cannot open serial port {port!r}: {err}") from err
     if not isinstance(port, SerialLike):
-        raise TypeError(f"port must be a pyserial URL or a serial-like object, got {type(port)!r}")
+        raise ConfigTypeError(
+            f"port must be a pyserial URL or a serial-like object, got {type(port)!r}"
+        )
     return port

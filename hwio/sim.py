@@ -37,7 +37,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from hwio.errors import HwioError
+from hwio.errors import ConfigError
 from hwio.robot import AnchorRange, GeigerReading, OdometryReading, Robot, UwbFix
 
 #: Assumed track width b (see the module docstring), metres.
@@ -57,7 +57,7 @@ THESIS_UWB_COV_M2 = ((0.0015, 0.0002), (0.0002, 0.0005))
 Box = tuple[float, float, float, float]
 
 
-class SimConfigError(HwioError, ValueError):
+class SimConfigError(ConfigError):
     """A simulator parameter or argument is out of its valid range."""
 
 
@@ -259,9 +259,12 @@ class SimRobot(Robot):
 
     # --- Robot interface -------------------------------------------------------------------
     def set_wheel_speeds(self, left_mps: float, right_mps: float) -> None:
-        """Command the wheel speeds; values beyond ``max_wheel_speed_mps`` are clipped."""
+        """Command the wheel speeds; values beyond ``max_wheel_speed_mps`` are clipped, a value
+        that is not finite stops the wheels and raises :class:`SimConfigError` (as the motor board
+        and :class:`~hwio.hardware.HardwareRobot` do)."""
         for name, value in (("left_mps", left_mps), ("right_mps", right_mps)):
             if not math.isfinite(value):
+                self._left.command = self._right.command = 0.0
                 raise SimConfigError(f"{name} must be finite, got {value!r}")
         vmax = self.params.max_wheel_speed_mps
         self._left.command = max(-vmax, min(vmax, float(left_mps)))

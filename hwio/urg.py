@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from hwio.errors import DeviceTimeoutError, HwioError, ProtocolError
+from hwio.errors import ConfigError, DeviceTimeoutError, HwioError, ProtocolError
 from hwio.scip import (
     decode_block,
     decode_value,
@@ -232,7 +232,7 @@ class URG:
         self, port: str | SerialLike, *, baudrate: int = 19200, timeout_s: float = 1.0
     ) -> None:
         if timeout_s <= 0:
-            raise ValueError(f"timeout_s must be > 0, got {timeout_s}")
+            raise ConfigError(f"timeout_s must be > 0, got {timeout_s}")
         self._port = open_port(port, baudrate=baudrate, timeout=0.01)
         self._timeout_s = timeout_s
         self._buf = bytearray()
@@ -290,7 +290,7 @@ class URG:
         """SS: change the serial bit rate (RS-232 models; USB ignores it). Reopen the port at the
         new rate afterwards."""
         if bps not in BIT_RATES:
-            raise ValueError(f"bps must be one of {BIT_RATES}, got {bps}")
+            raise ConfigError(f"bps must be one of {BIT_RATES}, got {bps}")
         self._simple(f"SS{bps:06d}", ok=("00", "03"))  # 03: already at that rate
 
     # --- scans -----------------------------------------------------------------------------------
@@ -340,9 +340,9 @@ class URG:
         """
         start, end, chars = self._check_range(start, end, cluster, encoding)
         if not 0 <= interval <= 9:
-            raise ValueError(f"interval must be in 0..9, got {interval}")
+            raise ConfigError(f"interval must be in 0..9, got {interval}")
         if not 0 <= count <= 99:
-            raise ValueError(f"count must be in 0..99 (0 = until stopped), got {count}")
+            raise ConfigError(f"count must be in 0..99 (0 = until stopped), got {count}")
         command = f"M{encoding}{start:04d}{end:04d}{cluster:02d}{interval}{count:02d}"
         status, _ = split_reply(self._ask(command), command)
         raise_for_status(command, status)
@@ -375,13 +375,13 @@ class URG:
         start = p.amin if start is None else start
         end = p.amax if end is None else end
         if encoding not in ENCODINGS:
-            raise ValueError(f"encoding must be one of {sorted(ENCODINGS)}, got {encoding!r}")
+            raise ConfigError(f"encoding must be one of {sorted(ENCODINGS)}, got {encoding!r}")
         if not p.amin <= start <= end <= p.amax:
-            raise ValueError(
+            raise ConfigError(
                 f"steps must satisfy {p.amin} <= start <= end <= {p.amax}, got {start}..{end}"
             )
         if not 1 <= cluster <= 99:
-            raise ValueError(f"cluster must be in 1..99, got {cluster}")
+            raise ConfigError(f"cluster must be in 1..99, got {cluster}")
         return start, end, ENCODINGS[encoding]
 
     def _info(self, command: str) -> dict[str, str]:

@@ -14,6 +14,8 @@ import threading
 import time
 import tty
 
+from hwio.errors import ConfigError
+
 TRANSPORTS = ("pty", "socket")
 
 
@@ -31,7 +33,7 @@ class FakeDevice:
 
     def __init__(self, transport: str = "pty", period_s: float = 0.005) -> None:
         if transport not in TRANSPORTS:
-            raise ValueError(f"transport must be one of {TRANSPORTS}, got {transport!r}")
+            raise ConfigError(f"transport must be one of {TRANSPORTS}, got {transport!r}")
         self.transport = transport
         self.period_s = period_s
         self.url = ""

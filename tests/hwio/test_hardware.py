@@ -2,8 +2,14 @@
 
 from __future__ import annotations
 
-import pytest
+import logging
+import math
 
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from hwio.errors import ConfigError, DeviceTimeoutError
 from hwio.fakes import FakeMotorBoard, FakePozyx
 from hwio.hardware import HardwareRobot
 from hwio.motorboard import MotorBoard
@@ -42,8 +48,63 @@ def test_speed_conversion_and_validation() -> None:
         robot = HardwareRobot(MotorBoard(fake.url))
         assert robot.steps_per_s(0.1) == 64 and robot.steps_per_s(-0.1) == -64
         assert robot.read_uwb() is None and robot.read_ranges() == []
-        with pytest.raises(ValueError, match="needs 25465 steps/s, over 4000"):
+        robot.set_wheel_speeds(0.1, 0.1)
+        with pytest.raises(ConfigError, match="needs 25465 steps/s, over 4000"):
             robot.set_wheel_speeds(40.0, 0.0)
-        with pytest.raises(ValueError, match="wheel_diameter_m must be > 0, got 0"):
+        assert (fake.left_sps, fake.right_sps) == (0, 0)  # refused: the wheels stopped
+        robot.set_wheel_speeds(0.1, 0.1)
+        with pytest.raises(ConfigError, match="wheel speed must be finite, got nan"):
+            robot.set_wheel_speeds(0.1, math.nan)
+        assert (fake.left_sps, fake.right_sps) == (0, 0)
+        with pytest.raises(ConfigError, match="wheel_diameter_m must be a finite number > 0"):
             HardwareRobot(robot.board, wheel_diameter_m=0)
+        robot.close()
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.floats(allow_nan=True, allow_infinity=True), st.floats(-8.0, 8.0))
+def test_fuzz_wheel_speeds_reach_the_board_only_when_valid(left: float, right: float) -> None:
+    with FakeMotorBoard() as fake:
+        robot = HardwareRobot(MotorBoard(fake.url))
+        robot.set_wheel_speeds(0.05, 0.05)
+        try:
+            robot.set_wheel_speeds(left, right)
+        except ConfigError:
+            assert (fake.left_sps, fake.right_sps) == (0, 0)
+        else:
+            assert (fake.left_sps, fake.right_sps) == (
+                robot.steps_per_s(left),
+                robot.steps_per_s(right),
+            )
+            assert max(abs(fake.left_sps), abs(fake.right_sps)) <= 4000
+        robot.close()
+
+
+def test_no_fix_is_info_but_a_silent_tag_warns_and_then_raises(
+    caplog: pytest.LogCaptureFixture,
+) -> None:
+    pytest.importorskip("pypozyx")
+    from hwio.pozyx import Pozyx
+
+    with FakeMotorBoard() as board_fake, FakePozyx(position_m=(1.0, 1.0, 0.0)) as tag_fake:
+        tag = Pozyx(tag_fake.url, suppress_warnings=True, timeout_s=0.05)
+        robot = HardwareRobot(MotorBoard(board_fake.url), tag, tag_silent_limit=3)
+        caplog.set_level(logging.INFO, logger="hwio.hardware")
+        anchors = dict(tag_fake.anchors)
+        tag_fake.anchors.clear()  # occlusion-like: the tag answers "not enough anchors"
+        for _ in range(5):
+            assert robot.read_uwb() is None
+        assert robot.tag_timeouts == 0
+        assert {r.levelname for r in caplog.records} == {"INFO"}
+        caplog.clear()
+        tag_fake.anchors.update(anchors)
+        tag_fake.silent = True  # the tag dies: no answer at all
+        assert robot.read_uwb() is None and robot.read_uwb() is None
+        assert robot.tag_timeouts == 2
+        assert [r.levelname for r in caplog.records] == ["WARNING", "WARNING"]
+        with pytest.raises(DeviceTimeoutError, match="timed out 3 times in a row"):
+            robot.read_uwb()
+        tag_fake.silent = False
+        fix = robot.read_uwb()
+        assert fix is not None and robot.tag_timeouts == 0
         robot.close()

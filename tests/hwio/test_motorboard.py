@@ -10,7 +10,15 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from hwio import MotorBoard
-from hwio.errors import DeviceStatusError, DeviceTimeoutError, ProtocolError
+from hwio.errors import (
+    ConfigError,
+    ConfigTypeError,
+    DeviceStatusError,
+    DeviceTimeoutError,
+    HwioError,
+    LinkError,
+    ProtocolError,
+)
 from hwio.fakes import FakeMotorBoard
 from hwio.framing import Frame, encode_frame
 from hwio.motorboard import Ack, AckStatus, MsgType, Odometry, parse_message, speed_payload
@@ -102,11 +110,52 @@ def test_parse_message_errors() -> None:
 
 
 def test_speed_and_constructor_validation() -> None:
-    with pytest.raises(ProtocolError, match=r"right_sps must be within \+-4000 steps/s, got -4001"):
+    with pytest.raises(ConfigError, match=r"right_sps must be within \+-4000 steps/s, got -4001"):
         speed_payload(0, -4001)
+    with pytest.raises(ConfigTypeError, match="left_sps must be an integer number of steps/s"):
+        speed_payload(True, 0)  # type: ignore[arg-type]
     with pytest.raises(ValueError, match="ack_timeout_s must be > 0, got 0"):
         MotorBoard("loop://", ack_timeout_s=0)
     with pytest.raises(ValueError, match="retries must be >= 1, got 0"):
         MotorBoard("loop://", retries=0)
     with pytest.raises(TypeError, match="port must be a pyserial URL or a serial-like object"):
         MotorBoard(42)  # type: ignore[arg-type]
+
+
+def test_missing_port_is_a_link_error() -> None:
+    with pytest.raises(LinkError, match="cannot open serial port '/dev/ttyRADSCAN_NONE'") as err:
+        MotorBoard("/dev/ttyRADSCAN_NONE")
+    assert isinstance(err.value, HwioError) and isinstance(err.value, OSError)
+    assert not isinstance(err.value, serial.SerialException)
+
+
+def test_non_integer_speed_is_refused_and_stops_the_wheels() -> None:
+    with FakeMotorBoard() as fake, MotorBoard(fake.url) as board:
+        board.set_speeds(100, 100)
+        with pytest.raises(
+            ConfigTypeError, match="left_sps must be an integer number of steps/s, got 10.7"
+        ):
+            board.set_speeds(10.7, 0)  # type: ignore[arg-type]
+        assert (fake.left_sps, fake.right_sps) == (0, 0)
+        board.set_speeds(100, 100)
+        with pytest.raises(ConfigError, match="right_sps must be within .* got 5000"):
+            board.set_speeds(0, 5000)
+        assert (fake.left_sps, fake.right_sps) == (0, 0)
+
+
+@settings(max_examples=30, deadline=None)
+@given(
+    st.one_of(st.integers(-6000, 6000), st.floats(allow_nan=True, allow_infinity=True)),
+    st.one_of(st.integers(-6000, 6000), st.floats(-5000, 5000)),
+)
+def test_fuzz_set_speeds_moves_the_board_only_within_its_limit(left: object, right: object) -> None:
+    with FakeMotorBoard() as fake, MotorBoard(fake.url) as board:
+        board.set_speeds(7, 7)
+        ok = all(isinstance(v, int) and abs(v) <= 4000 for v in (left, right))
+        if ok:
+            board.set_speeds(left, right)  # type: ignore[arg-type]
+            assert (fake.left_sps, fake.right_sps) == (left, right)
+        else:
+            with pytest.raises(ConfigError):
+                board.set_speeds(left, right)  # type: ignore[arg-type]
+            assert (fake.left_sps, fake.right_sps) == (0, 0)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import sys
 from collections.abc import Iterator
 
 import pytest
@@ -88,3 +89,14 @@ def test_bad_arguments(rig: tuple[FakePozyx, Pozyx]) -> None:
         tag.configure_anchors(THESIS_ANCHORS[:3] + THESIS_ANCHORS[:1])
     with pytest.raises(ValueError, match="anchor_id must be in 0..0xFFFF, got 0x10000"):
         Anchor(0x10000, 0.0, 0.0)
+
+
+def test_missing_port_and_missing_pypozyx_are_hwio_errors(monkeypatch: pytest.MonkeyPatch) -> None:
+    from hwio.errors import LinkError, MissingDependencyError
+
+    with pytest.raises(LinkError, match="cannot open Pozyx tag on '/dev/ttyRADSCAN_NONE': no such"):
+        Pozyx("/dev/ttyRADSCAN_NONE")
+    monkeypatch.setitem(sys.modules, "pypozyx", None)  # as if it were not installed
+    with pytest.raises(MissingDependencyError, match=r"pip install radscan\[pozyx\]") as err:
+        Pozyx("/dev/ttyRADSCAN_NONE")
+    assert isinstance(err.value, HwioError) and isinstance(err.value, ImportError)
