@@ -22,6 +22,7 @@ from covplan.errors import (
     InvalidGridError,
     InvalidPathError,
     InvalidProblemError,
+    InvalidSeedError,
     UnknownMethodError,
 )
 from covplan.grid import Grid
@@ -43,7 +44,7 @@ def plot(result, ax=None, **kwargs):  # type: ignore[no-untyped-def]
 
 __all__ = [
     "CoverageProblem", "CoverageResult", "CovplanError", "Drive", "Grid", "InvalidGridError",
-    "InvalidPathError", "InvalidProblemError", "Status", "UnknownMethodError", "instance_info",
-    "instances", "load_instance", "lower_bound", "methods", "plot", "register", "replan",
-    "ReplanResult", "simulate", "solve", "validate_path",
+    "InvalidPathError", "InvalidProblemError", "InvalidSeedError", "Status", "UnknownMethodError",
+    "instance_info", "instances", "load_instance", "lower_bound", "methods", "plot", "register",
+    "replan", "ReplanResult", "simulate", "solve", "validate_path",
 ]

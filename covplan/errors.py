@@ -22,3 +22,7 @@ class UnknownMethodError(CovplanError, KeyError):
 
     def __str__(self) -> str:  # KeyError would quote the message
         return str(self.args[0])
+
+
+class InvalidSeedError(CovplanError, TypeError, ValueError):
+    """A ``seed`` is not an int >= 0, a numpy Generator or None."""

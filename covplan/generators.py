@@ -7,6 +7,7 @@ import numpy as np
 from covplan.errors import CovplanError
 from covplan.grid import Grid
 from covplan.problem import CoverageProblem
+from covplan.seeds import generator
 from covplan.solvers.registry import Seed
 
 
@@ -28,7 +29,7 @@ def random_problem(rows: int, cols: int, obstacles: float = 0.15,
         raise CovplanError(f"rows and cols must be positive, got {rows} x {cols}")
     if not 0.0 <= obstacles < 1.0:
         raise CovplanError(f"obstacles must be a probability in [0, 1), got {obstacles!r}")
-    rng = np.random.default_rng(seed)
+    rng = generator(seed)
     free = rng.random((rows, cols)) >= obstacles
     if not free.any():
         free[0, 0] = True
@@ -49,7 +50,7 @@ def room_problem(rows: int, cols: int, room_size: int = 8, door_width: int = 2,
     if room_size < 1 or not 1 <= door_width <= room_size:
         raise CovplanError(f"need room_size >= 1 and 1 <= door_width <= room_size, got "
                            f"{room_size} and {door_width}")
-    rng = np.random.default_rng(seed)
+    rng = generator(seed)
     free = np.ones((rows, cols), dtype=bool)
     pitch = room_size + 1
     free[room_size::pitch, :] = False

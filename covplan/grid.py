@@ -11,6 +11,10 @@ from numpy.typing import ArrayLike, NDArray
 
 from covplan.errors import InvalidGridError
 
+MAX_ROOM_CELLS = 10_000_000
+"""Most waypoints :meth:`Grid.from_room` makes (a 3162 x 3162 grid; the planners' distance rows
+would already need far more memory): a larger request is refused before anything is allocated."""
+
 Cell = tuple[int, int]
 
 FREE_SYMBOL = "."
@@ -112,6 +116,11 @@ class Grid:
             raise InvalidGridError(
                 f"the room ({width} x {height} m) must be wider than one spacing "
                 f"(dx={dx}, dy={dy}) to hold a waypoint"
+            )
+        if rows * cols > MAX_ROOM_CELLS:
+            raise InvalidGridError(
+                f"the room ({width} x {height} m at dx={dx}, dy={dy}) needs {rows} x {cols} "
+                f"waypoints, more than MAX_ROOM_CELLS = {MAX_ROOM_CELLS}"
             )
         return cls(np.ones((rows, cols), dtype=bool), dx=dx, dy=dy, origin=(dx, dy))
 

@@ -48,6 +48,7 @@ from covplan.errors import CovplanError, InvalidPathError, InvalidProblemError, 
 from covplan.graph import GridGraph, reachable_mask
 from covplan.grid import Cell
 from covplan.problem import CoverageProblem, Status
+from covplan.seeds import generator
 from covplan.solvers.heuristic import PRIORITIES, least_visited_kernel
 from covplan.solvers.registry import Seed
 
@@ -172,6 +173,7 @@ def replan(problem: CoverageProblem, visited: ArrayLike, current: Cell, blocked:
         raise InvalidProblemError(f"kicks must be a non-negative integer, got {kicks!r}")
     counts = _checked_visits(problem, visited)
     cur = _checked_current(problem, current)
+    _check_history(problem, counts, cur)
     free = problem.grid.free & ~_checked_blocked(problem, blocked, cur)
     reach = reachable_mask(free, cur)
     if not reach[problem.goal]:
@@ -185,7 +187,7 @@ def replan(problem: CoverageProblem, visited: ArrayLike, current: Cell, blocked:
     need = counts[graph.cells[:, 0], graph.cells[:, 1]] == 0
     if method == "fast":
         walk, distances, info = _fast(graph, s, g, need, t0 + time_limit, int(kicks),
-                                      np.random.default_rng(seed))
+                                      generator(seed))
     else:
         walk, info = _thesis(graph, s, g, counts[graph.cells[:, 0], graph.cells[:, 1]])
         distances, _ = _distance_rows(graph.neighbor, np.array([s, g], dtype=np.int64),
@@ -220,6 +222,21 @@ def _checked_visits(problem: CoverageProblem, visited: ArrayLike) -> NDArray[np.
         raise InvalidProblemError(f"visited marks {len(on_obstacle)} known obstacle cells, first "
                                   f"{tuple(int(v) for v in on_obstacle[0])}")
     return counts
+
+
+def _check_history(problem: CoverageProblem, counts: NDArray[np.int64], current: Cell) -> None:
+    """The robot drove a walk from the start to ``current``: the visited cells and ``current``
+    are one 4-connected set that holds the start."""
+    seen = counts > 0
+    seen[current] = True
+    if not seen[problem.start]:
+        raise InvalidProblemError(f"visited must mark start {problem.start}, where the walk so far "
+                                  f"began, unless current is the start; got current {current}")
+    apart = np.argwhere(seen & ~reachable_mask(seen, problem.start))
+    if len(apart):
+        raise InvalidProblemError(f"visited and current must form one walk from start "
+                                  f"{problem.start}: cell {tuple(int(v) for v in apart[0])} is "
+                                  f"not connected to it through visited cells")
 
 
 def _checked_current(problem: CoverageProblem, current: Any) -> Cell:
@@ -333,8 +350,9 @@ def simulate(problem: CoverageProblem, plan: ArrayLike, hidden: ArrayLike, metho
             tuple(route[0]) != problem.start:
         raise InvalidProblemError(f"plan must be a (k, 2) array of cells from start "
                                   f"{problem.start}, got shape {route.shape}")
+    _check_steps(problem, route)
     hidden_mask = _checked_blocked(problem, hidden, problem.start)
-    rng = np.random.default_rng(seed)
+    rng = generator(seed)
     visits = np.zeros(problem.grid.shape, dtype=np.int64)
     walk = [problem.start]
     visits[problem.start] = 1
@@ -354,6 +372,25 @@ def simulate(problem: CoverageProblem, plan: ArrayLike, hidden: ArrayLike, metho
         visits[cell] += 1
         step += 1
     return Drive(walk=np.array(walk, dtype=np.int64), blocked=blocked, events=events)
+
+
+def _check_steps(problem: CoverageProblem, route: NDArray[np.int64]) -> None:
+    """``route`` is a walk: free cells of the grid, each 4-adjacent to the one before."""
+    rows, cols = problem.grid.shape
+    inside = (route[:, 0] >= 0) & (route[:, 0] < rows) & (route[:, 1] >= 0) & (route[:, 1] < cols)
+    if not inside.all():
+        bad = tuple(int(v) for v in route[np.argmin(inside)])
+        raise InvalidProblemError(f"plan must stay on the {rows}x{cols} grid, cell {bad} is off it")
+    on_free = problem.grid.free[route[:, 0], route[:, 1]]
+    if not on_free.all():
+        bad = tuple(int(v) for v in route[np.argmin(on_free)])
+        raise InvalidProblemError(f"plan must move on free cells, cell {bad} is a known obstacle")
+    jumps = np.flatnonzero(np.abs(np.diff(route, axis=0)).sum(axis=1) != 1)
+    if len(jumps):
+        i = int(jumps[0])
+        raise InvalidProblemError(f"plan must be a walk of 4-adjacent steps, step {i + 1} goes "
+                                  f"from {tuple(int(v) for v in route[i])} to "
+                                  f"{tuple(int(v) for v in route[i + 1])}")
 
 
 # --- strategy "fast": order of first visits of the required cells -------------------------------

@@ -383,8 +383,8 @@ class Ekf:
         """
         ax, ay = _two_finite("anchor", anchor)
         _positive("sigma", sigma)
-        if not math.isfinite(range_m):
-            raise InvalidInputError(f"range_m must be finite, got {range_m!r}")
+        if not (math.isfinite(range_m) and range_m >= 0.0):
+            raise InvalidInputError(f"range_m must be a finite distance >= 0, got {range_m!r}")
         H, R, y, S, K, W = self._work[1]
         self._last_m = 1
         self.nis = _update_range(

@@ -28,7 +28,13 @@ Examples
 import logging
 
 from trajopt.corridor import cells_of, in_boxes, on_free_cells, segment_boxes
-from trajopt.errors import InfeasibleError, InvalidLimitsError, InvalidWaypointsError, TrajoptError
+from trajopt.errors import (
+    InfeasibleError,
+    InvalidLimitsError,
+    InvalidTimeError,
+    InvalidWaypointsError,
+    TrajoptError,
+)
 from trajopt.optimal import OptimalResult, integrate_controls, optimal_trajectory
 from trajopt.path import Path, wrap_angle
 from trajopt.qp import (
@@ -64,6 +70,7 @@ __all__ = [
     "Dwell",
     "InfeasibleError",
     "InvalidLimitsError",
+    "InvalidTimeError",
     "InvalidWaypointsError",
     "Limits",
     "OptimalResult",

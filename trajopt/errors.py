@@ -17,3 +17,7 @@ class InvalidLimitsError(TrajoptError, ValueError):
 
 class InfeasibleError(TrajoptError, RuntimeError):
     """The optimiser found no trajectory that meets every constraint."""
+
+
+class InvalidTimeError(TrajoptError, ValueError):
+    """A time handed to a trajectory or controller is NaN or otherwise unusable."""

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from trajopt.errors import InvalidWaypointsError
+from trajopt.errors import InvalidTimeError, InvalidWaypointsError
 from trajopt.path import wrap_angle
 from trajopt.robot_model import TRACK_WIDTH_M, wheel_speeds
 
@@ -127,8 +127,17 @@ class Trajectory:
         )
 
     def __call__(self, t: ArrayLike) -> TrajectoryPoint:
-        """The reference state at time(s) ``t``, clamped to ``[0, duration]``."""
-        tq = np.clip(np.asarray(t, dtype=float), 0.0, self.duration)
+        """The reference state at time(s) ``t``, clamped to ``[0, duration]``.
+
+        Raises
+        ------
+        InvalidTimeError
+            When a time is NaN (infinite times clamp to the ends like any other).
+        """
+        tq = np.asarray(t, dtype=float)
+        if np.isnan(tq).any():
+            raise InvalidTimeError(f"t must not be NaN, got {t!r}")
+        tq = np.clip(tq, 0.0, self.duration)
         i = np.clip(np.searchsorted(self._t, tq, side="right") - 1, 0, len(self._t) - 2)
         h = self._t[i + 1] - self._t[i]
         tau = tq - self._t[i]

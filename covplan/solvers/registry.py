@@ -15,6 +15,7 @@ from numpy.typing import NDArray
 from covplan.bounds import lower_bound
 from covplan.errors import CovplanError, UnknownMethodError
 from covplan.problem import CoverageProblem, CoverageResult, Status, validate_path
+from covplan.seeds import generator
 
 log = logging.getLogger(__name__)
 
@@ -100,7 +101,7 @@ def solve(problem: CoverageProblem, method: str = "auto", time_limit: float = 10
         raise UnknownMethodError(f"method must be one of {methods()}, got {method!r}")
     if not (isinstance(time_limit, (int, float)) and time_limit > 0 and not math.isnan(time_limit)):
         raise CovplanError(f"time_limit must be a positive number of seconds, got {time_limit!r}")
-    rng = np.random.default_rng(seed)
+    rng = generator(seed)
     t0 = time.perf_counter()
     out = _REGISTRY[method](problem, time_limit=float(time_limit), rng=rng, **options)
     runtime = time.perf_counter() - t0

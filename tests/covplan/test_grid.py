@@ -76,3 +76,14 @@ def test_plot_draws_the_walk() -> None:
     walk_line = ax.get_lines()[0]
     assert len(walk_line.get_xdata()) == result.cost
     assert "optimal" in ax.get_title()
+
+
+def test_from_room_refuses_a_huge_grid_before_allocating_it() -> None:
+    import pytest
+
+    from covplan.grid import MAX_ROOM_CELLS
+
+    with pytest.raises(covplan.InvalidGridError, match="needs 99999999 x 99999999 waypoints, "
+                       f"more than MAX_ROOM_CELLS = {MAX_ROOM_CELLS}"):
+        covplan.Grid.from_room(1e6, 1e6, 0.01, 0.01)
+    assert covplan.Grid.from_room(30.0, 30.0, 0.01, 0.01).shape == (2999, 2999)  # 9 M: allowed

@@ -123,11 +123,17 @@ def _subset_optimum(free: np.ndarray, required: np.ndarray, start: tuple[int, in
 def test_bound_below_brute_force_optimum_below_cost(problem: covplan.CoverageProblem,
                                                     data: st.DataObject) -> None:
     cells = _cells(problem.graph.cells)
-    current = data.draw(st.sampled_from(cells))
+    # the walk so far: random 4-adjacent steps from the start; current is where it ends
     visited = np.zeros(problem.grid.shape, dtype=bool)
-    for cell in data.draw(st.lists(st.sampled_from(cells), max_size=len(cells))):
-        visited[cell] = True
-    others = [c for c in cells if c not in (current, problem.goal)]
+    current = problem.start
+    for _ in range(data.draw(st.integers(0, 2 * len(cells)))):
+        visited[current] = True
+        r, c = current
+        steps = [n for n in ((r + 1, c), (r, c + 1), (r - 1, c), (r, c - 1)) if n in cells]
+        if not steps:  # a one-cell problem
+            break
+        current = data.draw(st.sampled_from(steps))
+    others = [c for c in cells if c not in (current, problem.goal) and not visited[c]]
     blocked = data.draw(st.lists(st.sampled_from(others), unique=True, max_size=3)
                         if others else st.just([]))
     free = problem.grid.free.copy()
@@ -162,14 +168,14 @@ def test_same_seed_same_plan() -> None:
     from covplan.generators import random_problem
 
     problem = random_problem(16, 16, 0.15, seed=4)
+    plan = covplan.solve(problem, method="heuristic").path
     visited = np.zeros(problem.grid.shape, dtype=bool)
-    visited[0, :] = problem.grid.free[0, :]
-    current = _cells(np.argwhere(visited))[-1]
-    blocked = _cells(problem.graph.cells[100:104])
+    visited[plan[:20, 0], plan[:20, 1]] = True
+    current = (int(plan[19, 0]), int(plan[19, 1]))
+    blocked = [c for c in _cells(problem.graph.cells[100:110]) if not visited[c]][:4]
     runs = [covplan.replan(problem, visited, current, blocked, seed=7, kicks=50,
                            time_limit=10.0) for _ in range(2)]
     assert np.array_equal(runs[0].path, runs[1].path)
-    plan = covplan.solve(problem, method="heuristic").path
     drives = [simulate(problem, plan, blocked, seed=3, time_limit=10.0) for _ in range(2)]
     assert np.array_equal(drives[0].walk, drives[1].walk)
 
@@ -213,6 +219,11 @@ NONE = np.zeros((3, 4), dtype=bool)
     ({"method": "astar"}, r"method must be one of \['fast', 'thesis'\], got 'astar'"),
     ({"time_limit": 0}, "time_limit must be a positive number of seconds, got 0"),
     ({"kicks": -1}, "kicks must be a non-negative integer, got -1"),
+    ({"current": (2, 2)}, r"visited must mark start \(0, 0\), .* got current \(2, 2\)"),
+    ({"visited": np.array([[1, 0, 1, 0]] + [[0] * 4] * 2, dtype=bool), "current": (0, 0)},
+     r"visited and current must form one walk from start \(0, 0\): cell \(0, 2\) is not"),
+    ({"visited": np.pad(np.ones((1, 1), dtype=bool), ((0, 2), (0, 3))), "current": (2, 2)},
+     r"must form one walk from start \(0, 0\): cell \(2, 2\) is not connected"),
 ])
 def test_bad_input_is_rejected(kwargs: dict, message: str) -> None:
     args = {"visited": NONE, "current": (0, 0), "blocked": [], **kwargs}
@@ -224,6 +235,10 @@ def test_bad_input_is_rejected(kwargs: dict, message: str) -> None:
     ([(0, 1), (0, 0)], [], r"plan must be a \(k, 2\) array of cells from start \(0, 0\)"),
     ([(0, 0), (0, 1)], [(2, 3)], r"goal \(2, 3\) is blocked"),
     ([(0, 0), (0, 1)], [(0, 0)], r"current \(0, 0\) is blocked"),
+    ([(0, 0), (0, 2), (0, 3)], [], r"4-adjacent steps, step 1 goes from \(0, 0\) to \(0, 2\)"),
+    ([(0, 0), (0, 0)], [], r"walk of 4-adjacent steps, step 1 goes from \(0, 0\) to \(0, 0\)"),
+    ([(0, 0), (1, 0), (1, 1)], [], r"free cells, cell \(1, 1\) is a known obstacle"),
+    ([(0, 0), (-1, 0)], [], r"stay on the 3x4 grid, cell \(-1, 0\) is off it"),
 ])
 def test_simulate_rejects_bad_input(plan: list, hidden: list, message: str) -> None:
     with pytest.raises(covplan.InvalidProblemError, match=message):

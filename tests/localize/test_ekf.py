@@ -226,3 +226,7 @@ def test_errors():
         ekf.predict([1.0, 0.0], -0.1)
     with pytest.raises(InvalidInputError, match="sigma must be a positive"):
         ekf.update_range([0, 0], 1.0, 0.0)
+    x_before = ekf.x.copy()
+    with pytest.raises(InvalidInputError, match="range_m must be a finite distance >= 0, got -5.0"):
+        ekf.update_range([0, 0], -5.0, 0.05)
+    assert np.array_equal(ekf.x, x_before)  # refused before it could pull the state

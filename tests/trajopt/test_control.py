@@ -29,7 +29,7 @@ from trajopt.control import (
     run_closed_loop,
     saturate,
 )
-from trajopt.errors import InvalidLimitsError, InvalidWaypointsError
+from trajopt.errors import InvalidLimitsError, InvalidTimeError, InvalidWaypointsError
 
 START = (0.67, 0.67, math.pi / 2)
 CONTROLLERS = [PointFollower, SegmentFollower, KanayamaTracker, PurePursuit]
@@ -220,3 +220,55 @@ def test_true_pose_sources_need_a_simulator() -> None:
 
     with pytest.raises(ControlError, match="Blind has no true_pose"):
         TruePose().reset(Blind(), (0, 0, 0))  # type: ignore[arg-type]
+
+
+ANY_FLOAT = st.floats(allow_nan=True, allow_infinity=True)
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    cls=st.sampled_from(CONTROLLERS),
+    pose=st.tuples(ANY_FLOAT, st.floats(-1e9, 1e9), ANY_FLOAT),
+    t=ANY_FLOAT,
+)
+def test_fuzz_controllers_emit_finite_limited_speeds_or_refuse(cls, pose, t) -> None:
+    # the boundary where wheel speeds are produced: any input gives speeds within the limits or a
+    # clear error, never a NaN or a full-speed command made of one
+    ctrl: Controller = cls()
+    ctrl.reset(Reference.from_points([[0, 0], [0.5, 0], [0.5, 0.5]], speed=0.05))
+    try:
+        left, right = ctrl.command(pose, t)
+    except (InvalidPoseError, InvalidTimeError, ControlError):
+        assert not all(math.isfinite(v) for v in (*pose, t))  # refused only what was bad
+        return
+    assert all(math.isfinite(v) for v in (*pose, t))
+    assert max(abs(left), abs(right)) <= ctrl.limits.wheel_speed * (1 + 1e-12)
+
+
+def test_non_finite_speeds_and_times_are_refused() -> None:
+    with pytest.raises(ControlError, match="v and w must be finite to become wheel speeds"):
+        saturate(math.nan, 0.0, Limits())
+    ctrl = KanayamaTracker()
+    ctrl.reset(Reference.from_points([[0, 0], [0.5, 0]], speed=0.05))
+    with pytest.raises(InvalidTimeError, match="t must be a finite time in seconds, got nan"):
+        ctrl.command((0.0, 0.0, 0.0), math.nan)
+
+
+def test_closed_loop_stops_the_robot_when_the_estimate_fails() -> None:
+    class Broken(TruePose):
+        calls = 0
+
+        def pose(self, robot):  # type: ignore[no-untyped-def]
+            Broken.calls += 1
+            if Broken.calls > 5:
+                raise RuntimeError("estimator died")
+            return super().pose(robot)
+
+    robot = SimRobot(start=(0.0, 0.0, 0.0), seed=0)
+    ref = Reference.from_points([[0, 0], [1.0, 0]], speed=0.1)
+    with pytest.raises(RuntimeError, match="estimator died"):
+        run_closed_loop(robot, KanayamaTracker(), ref, pose_source=Broken())
+    robot.sleep(1.0)  # the wheels were told to stop: the robot comes to rest
+    x = robot.true_pose[0]
+    robot.sleep(1.0)
+    assert robot.true_pose[0] == x

@@ -60,3 +60,12 @@ def test_works_with_covplan_grid():
     assert len(spline.samples) == 240 and np.all(spline.spin == 0)
     boxes = trajopt.segment_boxes(grid, route)
     assert boxes.shape == (24, 4)
+
+
+def test_a_nan_time_is_refused_not_answered_with_nan():
+    traj = trajopt.Trajectory([0, 1], [0, 0.1], [0, 0], [0, 0], [0.1, 0.1], [0, 0])
+    with pytest.raises(trajopt.InvalidTimeError, match="t must not be NaN, got nan"):
+        traj(float("nan"))
+    with pytest.raises(trajopt.InvalidTimeError, match="t must not be NaN"):
+        traj([0.5, float("nan")])
+    assert float(traj(float("inf")).x) == pytest.approx(0.1)  # infinite times clamp to the end

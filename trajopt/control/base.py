@@ -9,12 +9,13 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from trajopt.control.reference import Reference
-from trajopt.errors import TrajoptError
+from trajopt.errors import InvalidTimeError, TrajoptError
 from trajopt.robot_model import Limits
 
 
 class ControlError(TrajoptError, RuntimeError):
-    """A controller was used out of order (a command before :meth:`Controller.reset`)."""
+    """A controller was used out of order (a command before :meth:`Controller.reset`) or computed
+    a speed that is not finite."""
 
 
 class InvalidPoseError(TrajoptError, ValueError):
@@ -38,7 +39,15 @@ def saturate(v: float, w: float, limits: Limits) -> tuple[float, float]:
     --------
     >>> [round(s, 4) for s in saturate(0.1, 2.0, Limits(wheel_speed=0.2, track_width=0.2))]
     [-0.0667, 0.2]
+
+    Raises
+    ------
+    ControlError
+        When ``v`` or ``w`` is not finite (``min``/``max`` would turn a NaN into a full-speed
+        command).
     """
+    if not (math.isfinite(v) and math.isfinite(w)):
+        raise ControlError(f"v and w must be finite to become wheel speeds, got v={v!r}, w={w!r}")
     v = max(-limits.v_max, min(limits.v_max, v))
     w = max(-limits.w_max, min(limits.w_max, w))
     half = w * limits.track_width / 2.0
@@ -97,6 +106,8 @@ class Controller(abc.ABC):
         p = np.asarray(pose, dtype=float)
         if p.shape != (3,) or not np.all(np.isfinite(p)):
             raise InvalidPoseError(f"pose must be three finite numbers [x, y, theta], got {pose!r}")
+        if not math.isfinite(t):
+            raise InvalidTimeError(f"t must be a finite time in seconds, got {t!r}")
         if not self.finished:
             v, w = self._control(ref, float(p[0]), float(p[1]), float(p[2]), float(t))
         if self.finished:

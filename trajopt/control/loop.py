@@ -116,20 +116,22 @@ def run_closed_loop(
     rows_est: list[Array] = []
     rows_cmd: list[tuple[float, float]] = []
     t = 0.0
-    while t <= limit:
-        estimate = source.pose(robot)
-        command = controller.command(estimate, t)
-        rows_t.append(t)
-        rows_est.append(estimate)
-        rows_cmd.append(command)
-        if has_truth:
-            rows_true.append(robot.true_pose)  # type: ignore[attr-defined]
-        if controller.finished:
-            break
-        robot.set_wheel_speeds(*command)
-        robot.sleep(period_s)
-        t = robot.time() - t0
-    robot.stop()
+    try:
+        while t <= limit:
+            estimate = source.pose(robot)
+            command = controller.command(estimate, t)
+            rows_t.append(t)
+            rows_est.append(estimate)
+            rows_cmd.append(command)
+            if has_truth:
+                rows_true.append(robot.true_pose)  # type: ignore[attr-defined]
+            if controller.finished:
+                break
+            robot.set_wheel_speeds(*command)
+            robot.sleep(period_s)
+            t = robot.time() - t0
+    finally:  # an error in the estimator or controller must not leave the wheels turning
+        robot.stop()
     if not controller.finished:
         logger.warning("%s did not finish within %.1f s", controller.name, limit)
     return ClosedLoopResult(
