@@ -8,6 +8,12 @@ A, B, C (exact tours from covplan) laid over the same 4 x 4 m room (cells 0.5 m)
 - ``qp-topp``: the route smoothed in its corridor by OSQP, then time-parametrised;
 - ``casadi``: the minimum-time unicycle trajectory (IPOPT), checked by integrating its controls.
 
+Each row carries its solver's own status (IPOPT's return status, OSQP's status of every corridor
+QP, ``direct`` for the time parametrisation, which has no iterations). A solve that did not
+converge is reported under ``METHOD [STATUS]``, a failed one as ``METHOD [failed: ...]`` with no
+figures, never under the method's name. ``drift`` columns: how far each trajectory's heading and
+position stray from the integral of its own ``w`` and ``v`` (:meth:`trajopt.Trajectory.drift`).
+
 A second table times the QP alone on 1000-point paths (windows along the 8x8A tour, new data each
 run): OSQP called directly on a problem built once and updated, OSQP built and solved from cold,
 and the same QP through cvxpy (whose overhead is its total minus OSQP's own solve time).
@@ -52,18 +58,39 @@ def _cases(names: list[str] | None) -> list[tuple[str, Any, np.ndarray]]:
     return out
 
 
+CONVERGED = {"direct", "solved", "Solve_Succeeded"}
+
+
+def _qp_topp(waypoints, grid, limits) -> tuple[trajopt.Trajectory, str]:
+    route = trajopt.smooth_route(waypoints, grid, tolerance=TOLERANCE_M)
+    worst = max((q.box_violation for q in route.solutions), default=0.0)
+    status = route.status
+    return trajopt.time_parametrize(route.path, limits), (
+        f"{status}" if status != "solved" else f"solved ({len(route.solutions)} QP, "
+        f"box violation {worst:.1e} m)")
+
+
+def _casadi(waypoints, grid, limits) -> tuple[trajopt.Trajectory, str]:
+    res = trajopt.optimal_trajectory(waypoints, TOLERANCE_M, limits, grid)
+    return res.trajectory, res.status
+
+
 def _methods(grid, waypoints, limits):
+    """name -> () -> (trajectory, the solver's own status)."""
     thesis = trajopt.Limits(v_max=trajopt.THESIS_SPEED_MPS)
     return {
-        "thesis-0.05": lambda: trajopt.time_parametrize(
-            trajopt.thesis_spline(waypoints, grid=grid).path(), thesis),
-        "spline-topp": lambda: trajopt.time_parametrize(
-            trajopt.thesis_spline(waypoints, grid=grid).path(), limits),
-        "qp-topp": lambda: trajopt.time_parametrize(
-            trajopt.smooth_route(waypoints, grid, tolerance=TOLERANCE_M), limits),
-        "casadi": lambda: trajopt.optimal_trajectory(
-            waypoints, TOLERANCE_M, limits, grid).trajectory,
+        "thesis-0.05": lambda: (trajopt.time_parametrize(
+            trajopt.thesis_spline(waypoints, grid=grid).path(), thesis), "direct"),
+        "spline-topp": lambda: (trajopt.time_parametrize(
+            trajopt.thesis_spline(waypoints, grid=grid).path(), limits), "direct"),
+        "qp-topp": lambda: _qp_topp(waypoints, grid, limits),
+        "casadi": lambda: _casadi(waypoints, grid, limits),
     }
+
+
+def _label(method: str, status: str) -> str:
+    """The method's name only for a converged solve."""
+    return method if status.split(" ")[0] in CONVERGED else f"{method} [{status}]"
 
 
 def _measure(case, method, grid, waypoints, traj, times, limits) -> dict[str, Any]:
@@ -75,9 +102,12 @@ def _measure(case, method, grid, waypoints, traj, times, limits) -> dict[str, An
                np.abs(np.concatenate(traj.wheel_speeds(s.t))).max())
     accel = np.abs(np.concatenate(traj.wheel_accelerations())).max()
     on_free = trajopt.on_free_cells(grid, np.column_stack([xs, ys]))
+    drift = traj.drift()
     return {
         "case": case,
         "method": method,
+        "heading_drift_rad": drift.heading_rad,
+        "position_drift_m": drift.position_m,
         "waypoints": waypoints.tolist(),
         "tolerance_m": TOLERANCE_M,
         "track_width_m": limits.track_width,
@@ -136,7 +166,8 @@ def _qp_timing(repeats: int, n: int = 1000) -> dict[str, Any]:
                           problems)
     total = [r[1]["total_s"] for r in via_cvxpy[1:]]
     solver = [r[1]["solver_s"] for r in via_cvxpy[1:]]
-    diff = max(float(np.abs(a - b[0]).max()) for a, b in zip(direct, via_cvxpy, strict=True))
+    diff = max(float(np.abs(a.points - b[0].points).max())
+               for a, b in zip(direct, via_cvxpy, strict=True))
     return {
         "points": n,
         "osqp_direct_update_solve_s": _stats(updated[1:]),
@@ -145,8 +176,10 @@ def _qp_timing(repeats: int, n: int = 1000) -> dict[str, Any]:
         "cvxpy_osqp_solve_s": _stats(solver),
         "cvxpy_overhead_s": _stats([a - b for a, b in zip(total, solver, strict=True)]),
         "max_difference_osqp_vs_cvxpy_m": diff,
-        "inside_boxes": all(bool(trajopt.in_boxes(z, b).all())
-                            for z, (_, b) in zip(direct, problems, strict=True)),
+        # the solver's own word and its solution's distance outside the boxes (nothing clipped)
+        "osqp_statuses": sorted({z.status for z in direct}),
+        "cvxpy_statuses": sorted({r[0].status for r in via_cvxpy}),
+        "max_box_violation_m": max(z.box_violation for z in direct),
     }
 
 
@@ -155,18 +188,29 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     reports, rows = [], []
     for case, grid, waypoints in _cases(args.cases):
         for method, fn in _methods(grid, waypoints, limits).items():
-            traj, times = timed(fn, repeats=args.repeats)
+            try:
+                (traj, status), times = timed(fn, repeats=args.repeats)
+            except trajopt.TrajoptError as error:
+                reports.append({"case": case, "method": method, "label": f"{method} [failed]",
+                                "status": f"failed: {error}"})
+                rows.append([case, f"{method} [failed: {type(error).__name__}]", len(waypoints),
+                             *["-"] * 10])
+                continue
             rep = _measure(case, method, grid, waypoints, traj, times, limits)
+            rep["status"], rep["label"] = status, _label(method, status)
             reports.append(rep)
-            rows.append([case, method, len(waypoints), rep["duration_s"], times["median"],
+            rows.append([case, rep["label"], len(waypoints), rep["duration_s"], times["median"],
                          times["min"], times["max"],
                          f"{rep['peak_wheel_speed']:.4f}/{rep['wheel_speed_max']:.2f}",
                          max(rep["closest_approach_m"]), rep["fraction_over_free_cells"],
-                         rep["turns_in_place"]])
+                         rep["turns_in_place"], f"{rep['heading_drift_rad']:.1e}",
+                         f"{rep['position_drift_m']:.1e}"])
             if args.plot:
                 _save_plot(args.plot, case, method, traj, grid, waypoints)
     print(table(["case", "method", "wps", "drive s", "solve med s", "min", "max",
-                 "peak wheel/limit", "worst approach m", "over free", "spins"], rows))
+                 "peak wheel/limit", "worst approach m", "over free", "spins",
+                 "drift rad", "drift m"], rows))
+    print("status: " + "; ".join(f"{r['case']} {r['method']}: {r['status']}" for r in reports))
     qp = _qp_timing(args.repeats)
     print()
     print(table(
@@ -176,6 +220,8 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
          ["cvxpy: total", *qp["cvxpy_total_s"].values()],
          ["cvxpy: OSQP's share", *qp["cvxpy_osqp_solve_s"].values()],
          ["cvxpy: overhead", *qp["cvxpy_overhead_s"].values()]]))
+    print(f"QP status: OSQP {qp['osqp_statuses']}, cvxpy {qp['cvxpy_statuses']}; solution at most "
+          f"{qp['max_box_violation_m']:.1e} m outside its boxes (not clipped)")
     return {"suite": "trajopt", "cases": reports, "qp_1000": qp}
 
 

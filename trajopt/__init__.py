@@ -54,13 +54,14 @@ from trajopt.robot_model import (
 )
 from trajopt.spline import THESIS_SPACING_M, ThesisSpline, thesis_headings, thesis_spline
 from trajopt.timing import Dwell, time_parametrize
-from trajopt.trajectory import Spin, Trajectory, TrajectoryPoint
+from trajopt.trajectory import Drift, Spin, Trajectory, TrajectoryPoint
 
 logging.getLogger(__name__).addHandler(logging.NullHandler())
 
 __all__ = [
     "CorridorProblem",
     "CorridorSmoother",
+    "Drift",
     "Dwell",
     "InfeasibleError",
     "InvalidLimitsError",

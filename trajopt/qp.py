@@ -15,6 +15,12 @@ cvxpy's modelling overhead against the direct call.
 :func:`corridor_points` turns a grid route into such a problem: the route densified to about
 ``ds`` spacing, each point boxed by the two free cells its segment joins, each waypoint boxed to
 within ``tolerance`` of itself (a square of half-side ``tolerance / sqrt(2)``), the two ends fixed.
+
+The solver's own solution is returned as it is (:class:`QpSolution`, with OSQP's status and how far
+the points lie outside their boxes, within OSQP's tolerance), never clipped into the boxes, so a
+check of the boxes checks the solver. :func:`smooth_route` splits the route where it turns
+straight back (a revisit): the robot stops there and turns in place (the thesis spline does the
+same), and each piece between is smoothed on its own.
 """
 
 from __future__ import annotations
@@ -35,6 +41,58 @@ FloatArray = NDArray[np.float64]
 logger = logging.getLogger(__name__)
 
 _OSQP_SETTINGS = {"eps_abs": 1e-6, "eps_rel": 1e-6, "max_iter": 20000}
+
+
+@dataclass(frozen=True)
+class QpSolution:
+    """The corridor QP's solution as the solver returned it.
+
+    Attributes
+    ----------
+    points : ndarray, shape (N, 2)
+        The solver's points, not clipped: they meet the boxes to the solver's tolerance.
+    status : str
+        The solver's own status (OSQP: ``"solved"``; cvxpy: ``"optimal"``).
+    box_violation : float
+        Largest distance (m) by which a coordinate lies outside its box (0 when inside).
+    iterations : int
+        Solver iterations.
+    solve_time_s : float
+        The solver's own run time.
+    """
+
+    points: FloatArray
+    status: str
+    box_violation: float
+    iterations: int
+    solve_time_s: float
+
+
+@dataclass(frozen=True)
+class SmoothedRoute:
+    """What :func:`smooth_route` found: the path and the QP solution of each piece.
+
+    Attributes
+    ----------
+    path : Path
+        The smoothed route, ready for :func:`trajopt.time_parametrize`.
+    solutions : tuple of QpSolution
+        One per piece between the route's reversals (no QP for a piece too short to bend).
+    """
+
+    path: Path
+    solutions: tuple[QpSolution, ...]
+
+    @property
+    def status(self) -> str:
+        """``"solved"`` when every piece's QP was solved (OSQP's word), else the first other."""
+        return next((q.status for q in self.solutions if q.status != "solved"), "solved")
+
+
+def _box_violation(points: FloatArray, boxes: FloatArray) -> float:
+    lo = np.maximum(boxes[:, [0, 2]] - points, 0.0)
+    hi = np.maximum(points - boxes[:, [1, 3]], 0.0)
+    return float(max(lo.max(), hi.max()))
 
 
 @dataclass(frozen=True)
@@ -130,8 +188,8 @@ class CorridorSmoother:
     >>> ref = np.column_stack([np.linspace(0, 1, 5), [0, 0, 0.2, 0, 0]])
     >>> box = np.tile([-1.0, 2.0, -1.0, 1.0], (5, 1))
     >>> out = sm.solve(ref, box)
-    >>> bool(out[2, 1] < 0.2)
-    True
+    >>> out.status, bool(out.points[2, 1] < 0.2)
+    ('solved', True)
     """
 
     def __init__(self, n: int, weight: float = 1.0, spacing: float = 0.05) -> None:
@@ -151,8 +209,8 @@ class CorridorSmoother:
         )
         self.last_solve_time_s = math.nan
 
-    def solve(self, points: ArrayLike, boxes: ArrayLike) -> FloatArray:
-        """The smoothed points, shape (n, 2), each inside its box.
+    def solve(self, points: ArrayLike, boxes: ArrayLike) -> QpSolution:
+        """The smoothed points, shape (n, 2), each inside its box to OSQP's tolerance.
 
         Raises
         ------
@@ -170,15 +228,14 @@ class CorridorSmoother:
         if res.info.status != "solved":
             raise InfeasibleError(f"CorridorSmoother: OSQP ended with status {res.info.status!r}")
         self.last_solve_time_s = float(res.info.run_time)
-        # OSQP meets the boxes to its tolerance (1e-6); clip that residual
-        x = np.clip(res.x[: self.n], bx[:, 0], bx[:, 1])
-        y = np.clip(res.x[self.n :], bx[:, 2], bx[:, 3])
-        return np.column_stack([x, y])
+        z = np.column_stack([res.x[: self.n], res.x[self.n :]])
+        return QpSolution(z, str(res.info.status), _box_violation(z, bx), int(res.info.iter),
+                          self.last_solve_time_s)
 
 
 def smooth_path(
     points: ArrayLike, boxes: ArrayLike, weight: float = 1.0, spacing: float | None = None
-) -> FloatArray:
+) -> QpSolution:
     """One-off corridor smoothing through OSQP directly (see :class:`CorridorSmoother`).
 
     ``spacing`` defaults to the mean distance between the points.
@@ -187,8 +244,8 @@ def smooth_path(
     --------
     >>> ref = np.column_stack([np.linspace(0, 1, 5), [0, 0, 0.2, 0, 0]])
     >>> out = smooth_path(ref, np.tile([-1.0, 2.0, -1.0, 1.0], (5, 1)))
-    >>> out.shape
-    (5, 2)
+    >>> out.points.shape, out.status
+    ((5, 2), 'solved')
     """
     pts, bx = _check_problem(points, boxes)
     h = float(np.mean(np.hypot(*np.diff(pts, axis=0).T))) if spacing is None else spacing
@@ -197,8 +254,8 @@ def smooth_path(
 
 def smooth_path_cvxpy(
     points: ArrayLike, boxes: ArrayLike, weight: float = 1.0, spacing: float | None = None
-) -> tuple[FloatArray, dict[str, float]]:
-    """The same QP stated in cvxpy and solved with OSQP; returns the points and timings.
+) -> tuple[QpSolution, dict[str, float]]:
+    """The same QP stated in cvxpy and solved with OSQP; returns the solution and timings.
 
     The timings are ``{"total_s", "solver_s"}``: the whole call and OSQP's own share, so
     ``total_s - solver_s`` is cvxpy's modelling overhead.
@@ -207,8 +264,8 @@ def smooth_path_cvxpy(
     --------
     >>> ref = np.column_stack([np.linspace(0, 1, 5), [0, 0, 0.2, 0, 0]])
     >>> out, times = smooth_path_cvxpy(ref, np.tile([-1.0, 2.0, -1.0, 1.0], (5, 1)))
-    >>> out.shape, times["total_s"] >= times["solver_s"]
-    ((5, 2), True)
+    >>> out.points.shape, out.status, times["total_s"] >= times["solver_s"]
+    ((5, 2), 'optimal', True)
     """
     import time
 
@@ -228,11 +285,12 @@ def smooth_path_cvxpy(
     if problem.status != cp.OPTIMAL:
         raise InfeasibleError(f"smooth_path_cvxpy: status {problem.status!r}")
     value = np.asarray(z.value, dtype=float)
-    out = np.column_stack([np.clip(value[:, 0], bx[:, 0], bx[:, 1]),
-                           np.clip(value[:, 1], bx[:, 2], bx[:, 3])])
     total = time.perf_counter() - t0
-    solver = problem.solver_stats.solve_time
-    return out, {"total_s": total, "solver_s": float(solver if solver is not None else math.nan)}
+    stats = problem.solver_stats
+    solver = float(stats.solve_time if stats.solve_time is not None else math.nan)
+    out = QpSolution(value, str(problem.status), _box_violation(value, bx),
+                     int(stats.num_iters or 0), solver)
+    return out, {"total_s": total, "solver_s": solver}
 
 
 def smooth_route(
@@ -242,17 +300,46 @@ def smooth_route(
     ds: float = 0.05,
     weight: float = 1.0,
     margin: float = 0.02,
-) -> Path:
-    """Corridor-smoothed route as a :class:`Path`, ready for :func:`trajopt.time_parametrize`.
+) -> SmoothedRoute:
+    """Corridor-smoothed route (see the module notes), ready for :func:`trajopt.time_parametrize`.
+
+    Where the route turns straight back (``P[k-1] == P[k+1]``) the path stops on ``P[k]`` and
+    turns in place; the pieces between are smoothed one by one, ends fixed.
+
+    Raises
+    ------
+    InfeasibleError
+        If OSQP does not solve a piece.
 
     Examples
     --------
     >>> from types import SimpleNamespace
     >>> g = SimpleNamespace(free=np.ones((2, 2), bool), dx=1.0, dy=1.0, origin=(0.0, 0.0))
-    >>> path = smooth_route([[0, 0], [1, 0], [1, 1]], g)
-    >>> bool(path.length < 2.0)
+    >>> out = smooth_route([[0, 0], [1, 0], [1, 1]], g)
+    >>> out.status, bool(out.path.length < 2.0)
+    ('solved', True)
+    >>> back = smooth_route([[0, 0], [1, 0], [1, 1], [1, 0]], g)
+    >>> turns = np.flatnonzero(back.path.spin)      # where the robot turns in place
+    >>> turns.tolist() == [back.path.waypoint_index[2]]
     True
     """
-    problem = corridor_points(waypoints, grid, ds=ds, tolerance=tolerance, margin=margin)
-    smoothed = smooth_path(problem.points, problem.boxes, weight=weight, spacing=ds)
-    return Path.from_points(smoothed, problem.waypoint_index)
+    p = as_waypoints(waypoints)
+    reversals = [k for k in range(1, len(p) - 1) if np.array_equal(p[k - 1], p[k + 1])]
+    bounds = [0, *reversals, len(p) - 1]
+    points: list[FloatArray] = []
+    index: list[int] = []
+    solutions = []
+    for a, b in zip(bounds[:-1], bounds[1:], strict=True):
+        problem = corridor_points(p[a : b + 1], grid, ds=ds, tolerance=tolerance, margin=margin)
+        if len(problem.points) >= 3:
+            solution = smooth_path(problem.points, problem.boxes, weight=weight, spacing=ds)
+            solutions.append(solution)
+            piece = solution.points
+        else:  # a straight piece no longer than ds: both ends fixed, nothing to smooth
+            piece = problem.points
+        skip = 0 if not points else 1  # the reversal point ends one piece and starts the next
+        offset = sum(len(q) for q in points) - skip
+        points.append(piece[skip:])
+        index += [offset + int(i) for i in problem.waypoint_index[skip:]]
+    path = Path.from_points(np.vstack(points), index, ds=min(ds, 0.01))
+    return SmoothedRoute(path, tuple(solutions))

@@ -23,7 +23,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from trajopt._checks import as_waypoints, positive
 from trajopt.corridor import GridLike, on_free_cells
-from trajopt.path import Path, wrap_angle
+from trajopt.path import MAX_TURN_RAD, Path, wrap_angle
 
 FloatArray = NDArray[np.float64]
 
@@ -139,12 +139,25 @@ class ThesisSpline:
         pts = self.evaluate(segment, u)
         return u, np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(pts, axis=0).T))])
 
+    def _turn_steps(self, segment: int) -> int:
+        """Samples a segment needs so that the heading turns by at most MAX_TURN_RAD per step."""
+        u = np.linspace(0.0, 1.0, _ARC_TABLE)
+        d1, d2 = self.evaluate(segment, u, 1), self.evaluate(segment, u, 2)
+        kappa = np.abs(d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0]) / np.hypot(*d1.T) ** 3
+        return int(np.ceil(kappa.max() * self.arc_length(segment) / MAX_TURN_RAD))
+
     def path(self, ds: float = 0.01) -> Path:
         """The spline as a dense :class:`Path`, each segment cut into pieces of at most ``ds``.
 
+        Where the spline bends tightly the pieces are shorter still, so that the heading turns by
+        at most :data:`trajopt.path.MAX_TURN_RAD` from one sample to the next (the time
+        parametrisation's ``w = kappa v`` is then the heading's derivative to that accuracy).
+
         Heading and curvature come from the spline's derivatives. The thesis spline is C1, not
-        C2: its curvature jumps at waypoints; the path takes the jump linearly over one sample
-        step, a transition whose offset from the spline is below ``|jump| ds^2``.
+        C2: its curvature jumps at waypoints; the path takes the jump linearly over the sample
+        steps either side, a transition whose offset from the spline is below ``|jump| ds^2``; the
+        joint's heading and curvature are set so that the heading remains the trapezoid
+        integral of the curvature.
 
         Examples
         --------
@@ -160,15 +173,15 @@ class ThesisSpline:
         spin: list[FloatArray] = []
         index = [0]
         for n in range(self.n_segments):
-            m = max(2, int(np.ceil(self.arc_length(n) / ds)))
+            m = max(2, int(np.ceil(self.arc_length(n) / ds)), self._turn_steps(n))
             u = self.arc_parameters(n, np.linspace(0.0, 1.0, m + 1))
             pts, d1, d2 = (self.evaluate(n, u, k) for k in range(3))
             speed = np.hypot(d1[:, 0], d1[:, 1])
             kappa = (d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0]) / speed**3
             theta = np.arctan2(d1[:, 1], d1[:, 0])
             first = 0 if n == 0 else 1
-            if n > 0:  # the joint sample: arrive from the left, spin, average the curvature
-                ka[-1][-1] = 0.5 * (ka[-1][-1] + kappa[0])
+            if n > 0 and self.spin[n] == 0.0:
+                _smooth_joint(xs[-1], ys[-1], th[-1], ka[-1], pts[:2], theta[1], kappa[1])
             xs.append(pts[first:, 0])
             ys.append(pts[first:, 1])
             th.append(theta[first:])
@@ -181,6 +194,23 @@ class ThesisSpline:
         x, y = np.concatenate(xs), np.concatenate(ys)
         s = np.concatenate([[0.0], np.cumsum(np.hypot(np.diff(x), np.diff(y)))])
         return Path(x, y, np.concatenate(th), np.concatenate(ka), s, spins, waypoint_index)
+
+
+def _smooth_joint(xs, ys, th, ka, right: FloatArray, theta_next: float, kappa_next: float):
+    """Take a waypoint's curvature jump over the steps either side of it, in place.
+
+    The joint sample (the last of ``xs, ys, th, ka``) gets the curvature and heading for which
+    the heading on both steps is the trapezoid integral of the curvature; with ``w = kappa v``
+    the driven heading is then the integral of ``w``. Where the robot spins, it stops at the
+    joint and none of this is needed.
+    """
+    ds_left = float(np.hypot(xs[-1] - xs[-2], ys[-1] - ys[-2]))
+    ds_right = float(np.hypot(*(right[1] - right[0])))
+    theta_prev = float(th[-2])
+    turn = float(wrap_angle(theta_next - theta_prev))
+    kappa = (2.0 * turn - ka[-2] * ds_left - kappa_next * ds_right) / (ds_left + ds_right)
+    th[-1] = theta_prev + 0.5 * (ka[-2] + kappa) * ds_left
+    ka[-1] = kappa
 
 
 def _hermite(p: FloatArray, h_out: FloatArray, h_in: FloatArray) -> FloatArray:

@@ -42,6 +42,19 @@ class Spin:
     angle: float
 
 
+@dataclass(frozen=True)
+class Drift:
+    """Largest accumulated disagreement of a trajectory's pose with its own ``v`` and ``w``.
+
+    ``heading_rad``: ``|theta(t) - theta(0) - integral of w|``; ``position_m``: the distance of
+    ``(x, y)(t)`` from the start plus the integral of ``v`` along the heading; both maxima over
+    the knots. See :meth:`Trajectory.drift`.
+    """
+
+    heading_rad: float
+    position_m: float
+
+
 class Trajectory:
     """A trajectory given by knots; between knots v and w change linearly (constant accelerations).
 
@@ -191,6 +204,39 @@ class Trajectory:
         # s is non-decreasing; the first knot of each distance is a fine inverse
         keep = np.concatenate([[True], np.diff(s) > 0])
         return self(np.interp(targets, s[keep], self._t[keep]))
+
+    def drift(self) -> Drift:
+        """How far the pose strays from the integral of the trajectory's own ``v`` and ``w``.
+
+        The heading is compared with ``theta(0)`` plus the integral of ``w`` (exact: ``w`` is
+        linear between knots), the position with ``(x, y)(0)`` plus the integral of
+        ``v (cos theta, sin theta)`` (Simpson, 4 panels per knot interval, on the interpolated
+        heading); each difference is accumulated from the start and its largest value returned.
+        A tracker's feed-forward (``v``, ``w``) drives the robot along the pose only when both are
+        small.
+
+        Examples
+        --------
+        >>> line = Trajectory([0, 1], [0, 0.1], [0, 0], [0, 0], [0.1, 0.1], [0, 0])
+        >>> d = line.drift()
+        >>> d.heading_rad, round(d.position_m, 12)
+        (0.0, 0.0)
+        >>> wrong = Trajectory([0, 1], [0, 0.1], [0, 0], [0, 0], [0.1, 0.1], [0, 0.5])
+        >>> round(wrong.drift().heading_rad, 3)  # w says it turned a quarter radian; theta did not
+        0.25
+        """
+        h = np.diff(self._t)
+        turned = np.cumsum(np.diff(self._theta) - 0.5 * (self._w[:-1] + self._w[1:]) * h)
+        u = np.linspace(0.0, 1.0, 9)
+        simpson = np.array([1, 4, 2, 4, 2, 4, 2, 4, 1]) / 24.0
+        p = self(self._t[:-1, None] + h[:, None] * u[None, :])
+        step = (p.v * np.cos(p.theta)) @ simpson * h, (p.v * np.sin(p.theta)) @ simpson * h
+        ex = np.cumsum(np.diff(self._x) - step[0])
+        ey = np.cumsum(np.diff(self._y) - step[1])
+        return Drift(
+            heading_rad=float(np.abs(turned).max()),
+            position_m=float(np.hypot(ex, ey).max()),
+        )
 
     def wheel_speeds(
         self, t: ArrayLike | None = None, track_width: float | None = None

@@ -1,4 +1,8 @@
-"""QP corridor smoothing: results stay in their boxes; OSQP direct and cvxpy agree."""
+"""QP corridor smoothing: the solver's own solution meets its boxes; OSQP direct and cvxpy agree.
+
+Nothing is clipped: the boxes are checked on the points the solver returned, to the solver's
+tolerance (OSQP's eps_abs + eps_rel |x|, here below 1e-5 m), with the solver's status.
+"""
 
 from __future__ import annotations
 
@@ -16,6 +20,15 @@ from trajopt.qp import (
     smooth_path_cvxpy,
     smooth_route,
 )
+
+BOX_TOL = 1e-5
+
+
+def check_solution(sol, boxes):
+    assert sol.status in ("solved", "optimal")
+    assert trajopt.in_boxes(sol.points, boxes, tol=BOX_TOL).all()
+    assert sol.box_violation <= BOX_TOL
+    assert not trajopt.in_boxes(sol.points, boxes, tol=-BOX_TOL).all() or sol.box_violation == 0
 
 
 def roughness(p, h):
@@ -37,8 +50,9 @@ def boxed_paths(draw):
 @given(boxed_paths(), st.floats(0.01, 100.0))
 def test_osqp_result_stays_in_its_boxes_and_is_smoother(problem, weight):
     pts, boxes = problem
-    out = smooth_path(pts, boxes, weight=weight)
-    assert trajopt.in_boxes(out, boxes).all()
+    sol = smooth_path(pts, boxes, weight=weight)
+    check_solution(sol, boxes)
+    out = sol.points
     h = float(np.mean(np.hypot(*np.diff(pts, axis=0).T)))
     # the reference itself is feasible, so the optimum costs no more than it does
     assert roughness(out, h) + weight * np.sum((out - pts) ** 2) <= roughness(pts, h) * (1 + 1e-4)
@@ -48,9 +62,10 @@ def test_osqp_result_stays_in_its_boxes_and_is_smoother(problem, weight):
 @given(boxed_paths())
 def test_cvxpy_agrees_with_osqp_direct(problem):
     pts, boxes = problem
-    direct = smooth_path(pts, boxes)
-    via_cvxpy, times = smooth_path_cvxpy(pts, boxes)
-    assert trajopt.in_boxes(via_cvxpy, boxes).all()
+    direct = smooth_path(pts, boxes).points
+    sol, times = smooth_path_cvxpy(pts, boxes)
+    check_solution(sol, boxes)
+    via_cvxpy = sol.points
     h = float(np.mean(np.hypot(*np.diff(pts, axis=0).T)))
     costs = [roughness(z, h) + np.sum((z - pts) ** 2) for z in (direct, via_cvxpy)]
     assert costs[0] == pytest.approx(costs[1], rel=1e-3, abs=1e-6)
@@ -68,12 +83,13 @@ def test_route_corridor_keeps_waypoints_within_tolerance_and_over_free_cells(wal
     grid.free[rc[:, 0] - lo[0], rc[:, 1] - lo[1]] = True
     tolerance = min(tolerance, 0.4 * min(dx, dy))
     problem = corridor_points(p, grid, ds=0.05, tolerance=tolerance)
-    out = smooth_path(problem.points, problem.boxes)
-    assert trajopt.in_boxes(out, problem.boxes).all()
+    sol = smooth_path(problem.points, problem.boxes)
+    check_solution(sol, problem.boxes)
+    out = sol.points
     assert np.all(trajopt.on_free_cells(grid, out))
     miss = np.hypot(*(out[problem.waypoint_index] - p).T)
-    assert miss.max() <= tolerance + 1e-12
-    np.testing.assert_array_equal(out[[0, -1]], p[[0, -1]])
+    assert miss.max() <= tolerance + 2 * BOX_TOL
+    np.testing.assert_allclose(out[[0, -1]], p[[0, -1]], atol=BOX_TOL)
     # its finite-difference curvature is rough, yet the time parametrisation keeps every limit
     limits = trajopt.Limits()
     check_limits(trajopt.time_parametrize(trajopt.Path.from_points(out, problem.waypoint_index),
@@ -87,16 +103,18 @@ def test_smoother_reuses_its_problem(thesis_room):
     first = sm.solve(problem.points, problem.boxes)
     shifted = problem.boxes + np.array([0.01, 0.01, 0.0, 0.0])
     second = sm.solve(problem.points, shifted)
-    assert trajopt.in_boxes(second, shifted).all()
-    assert not np.allclose(first, second)
-    np.testing.assert_allclose(sm.solve(problem.points, problem.boxes), first, atol=1e-5)
+    check_solution(second, shifted)
+    assert not np.allclose(first.points, second.points)
+    again = sm.solve(problem.points, problem.boxes).points
+    np.testing.assert_allclose(again, first.points, atol=1e-5)
 
 
 def test_smoothed_route_drives_faster_than_the_thesis_spline():
     grid = make_grid(5, 5, 0.67, 0.67)
     tour = to_world(snake_cells(5, 5), 0.67, 0.67)
-    path = smooth_route(tour, grid)
-    qp = trajopt.time_parametrize(path)
+    route = smooth_route(tour, grid)
+    assert route.status == "solved" and len(route.solutions) == 1
+    qp = trajopt.time_parametrize(route.path)
     spline = trajopt.time_parametrize(trajopt.thesis_spline(tour).path())
     assert qp.duration < spline.duration
 

@@ -6,6 +6,7 @@ import argparse
 
 import numpy as np
 
+import trajopt
 from benchmarks import trajopt as suite
 
 
@@ -15,7 +16,11 @@ def test_report_schema_and_consistency(capsys):
     assert "casadi" in capsys.readouterr().out
     methods = {c["method"] for c in report["cases"]}
     assert methods == {"thesis-0.05", "spline-topp", "qp-topp", "casadi"}
+    statuses = {c["method"]: c["status"] for c in report["cases"]}
+    assert statuses["casadi"] == "Solve_Succeeded" and statuses["qp-topp"].startswith("solved")
     for case in report["cases"]:
+        assert case["label"] == case["method"]  # converged, so under its own name
+        assert case["heading_drift_rad"] < 0.01 and case["position_drift_m"] < 0.002
         for key in ("case", "method", "waypoints", "tolerance_m", "track_width_m",
                     "wheel_speed_max", "duration_s"):
             assert key in case
@@ -29,4 +34,24 @@ def test_report_schema_and_consistency(capsys):
         assert max(case["closest_approach_m"]) <= case["tolerance_m"] + 1e-9
         assert len(case["closest_approach_m"]) == len(case["waypoints"]) == 25
     qp = report["qp_1000"]
-    assert qp["inside_boxes"] and qp["max_difference_osqp_vs_cvxpy_m"] < 1e-3
+    assert qp["osqp_statuses"] == ["solved"] and qp["cvxpy_statuses"] == ["optimal"]
+    assert qp["max_box_violation_m"] < 1e-5 and qp["max_difference_osqp_vs_cvxpy_m"] < 1e-3
+
+
+def test_unconverged_and_failed_solves_are_reported_as_such(monkeypatch, capsys):
+    def stalled(waypoints, grid, limits):
+        res = trajopt.optimal_trajectory(waypoints, suite.TOLERANCE_M, limits, grid, max_iter=1)
+        return res.trajectory, res.status
+
+    def broken(waypoints, grid, limits):
+        raise trajopt.InfeasibleError("OSQP ended with status 'primal infeasible'")
+
+    monkeypatch.setattr(suite, "_casadi", stalled)
+    monkeypatch.setattr(suite, "_qp_topp", broken)
+    report = suite.run(argparse.Namespace(repeats=1, cases=["thesis-5x5"], plot=None))
+    rows = {c["method"]: c for c in report["cases"]}
+    assert rows["casadi"]["label"].startswith("casadi [") and rows["casadi"]["status"] != (
+        "Solve_Succeeded")
+    assert rows["qp-topp"]["status"].startswith("failed: ") and "duration_s" not in rows["qp-topp"]
+    out = capsys.readouterr().out
+    assert "qp-topp [failed: InfeasibleError]" in out and rows["casadi"]["label"] in out
