@@ -105,15 +105,17 @@ def solve_genetic(problem: CoverageProblem, *, time_limit: float, rng: np.random
                   **options: Any) -> SolverOutput:
     """Run the genetic algorithm; ``options`` are the fields of :class:`GeneticParams`.
 
-    ``history`` holds ``(iteration, best cost)`` from iteration 0 (the initial population) on;
-    ``info["mean_cost"]`` the population's mean cost at the same iterations. The time limit is
-    checked between generations.
+    ``history`` holds ``(seconds, best cost)`` as every method does: the time since the solve
+    started and the best cost so far, from iteration 0 (the initial population) on, one entry
+    per iteration. By iteration, ``info["best_cost"][k]`` and ``info["mean_cost"][k]`` are the
+    population's best and mean cost after iteration ``k``. The time limit is checked between
+    generations.
 
     Examples
     --------
     >>> import covplan
     >>> r = covplan.solve(covplan.load_instance("thesis-5x5"), method="genetic", seed=1)
-    >>> r.cost >= 25 and r.history[0][0] == 0
+    >>> r.cost >= 25 and r.info["best_cost"][-1] == r.cost == r.history[-1][1]
     True
     """
     known = {f.name for f in fields(GeneticParams)}
@@ -127,12 +129,13 @@ def solve_genetic(problem: CoverageProblem, *, time_limit: float, rng: np.random
     g = problem.goal_index
     bound = lower_bound(problem)
     dist = ops.all_pairs_distances(graph.neighbor) if params.local_search else _NO_DISTANCES
+    t0 = time.perf_counter()
     pop, lens = _initial(problem, params, dist, rng)
-    history = [(0.0, int(lens.min()))]
-    means = [float(lens.mean())]
+    bests, means = [int(lens.min())], [float(lens.mean())]
+    history = [(time.perf_counter() - t0, bests[0])]
     timed_out = False
-    for it in range(1, params.iterations + 1):
-        if params.stop_at_bound and history[-1][1] == bound:
+    for _ in range(params.iterations):
+        if params.stop_at_bound and bests[-1] == bound:
             break
         if time.perf_counter() >= deadline:
             timed_out = True
@@ -140,14 +143,15 @@ def solve_genetic(problem: CoverageProblem, *, time_limit: float, rng: np.random
         pop, lens = ops.generation(pop, lens, graph.neighbor, params.crossover, params.mutation,
                                    params.n_elite, params.local_search, dist, g,
                                    int(rng.integers(_SEED_SPAN)))
-        history.append((float(it), int(lens.min())))
+        bests.append(int(lens.min()))
         means.append(float(lens.mean()))
+        history.append((time.perf_counter() - t0, bests[-1]))
     best = int(np.argmin(lens))
     log.debug("genetic: best %d after %d iterations", lens[best], len(history) - 1)
     return SolverOutput(path=pop[best, : lens[best]].copy(), lower_bound=bound,
                         timed_out=timed_out, history=history,
-                        info={"mean_cost": means, "initial_best": history[0][1],
-                              "iterations_run": len(history) - 1})
+                        info={"best_cost": bests, "mean_cost": means, "initial_best": bests[0],
+                              "iterations_run": len(bests) - 1})
 
 
 def _initial(problem: CoverageProblem, params: GeneticParams, dist: np.ndarray,

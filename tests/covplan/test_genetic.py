@@ -90,7 +90,8 @@ def test_same_seed_same_run(problem: covplan.CoverageProblem, seed: int, memetic
     a = covplan.solve(problem, method="genetic", **kwargs)
     b = covplan.solve(problem, method="genetic", **kwargs)
     assert np.array_equal(a.path, b.path)
-    assert a.history == b.history and a.info["mean_cost"] == b.info["mean_cost"]
+    assert a.info["best_cost"] == b.info["best_cost"] and a.info["mean_cost"] == b.info["mean_cost"]
+    assert [c for _, c in a.history] == a.info["best_cost"]
 
 
 @settings(max_examples=30, deadline=None)
@@ -99,7 +100,10 @@ def test_best_is_above_the_bound_and_never_worse_than_the_initial_best(
         problem: covplan.CoverageProblem, seed: int, memetic: bool) -> None:
     result = covplan.solve(problem, method="genetic", seed=seed, iterations=20,
                            population=10, local_search=memetic)
-    bests = [cost for _, cost in result.history]
+    bests = result.info["best_cost"]
+    assert [cost for _, cost in result.history] == bests
+    seconds = [t for t, _ in result.history]
+    assert 0 <= seconds[0] and seconds == sorted(seconds) and seconds[-1] <= result.runtime_s
     assert result.cost >= covplan.lower_bound(problem)
     assert result.cost == bests[-1] <= result.info["initial_best"] == bests[0]
     assert all(x >= y for x, y in zip(bests, bests[1:], strict=False))  # elitism
@@ -139,7 +143,7 @@ def test_memetic_reaches_the_proven_optimum_on_the_thesis_grids(name: str) -> No
 def test_faithful_run_records_every_iteration() -> None:
     result = covplan.solve(covplan.load_instance("thesis-8x8A"), method="genetic", seed=0,
                            iterations=30)
-    assert [it for it, _ in result.history] == list(range(31))  # 65 is not met in 30 iterations
+    assert len(result.history) == len(result.info["best_cost"]) == 31  # 65 is not met in 30
     assert result.status is covplan.Status.FEASIBLE
 
 
