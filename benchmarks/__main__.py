@@ -10,6 +10,7 @@ import sys
 from pathlib import Path
 
 import benchmarks
+from benchmarks.common import set_quiet
 
 _NOT_SUITES = {"common"}
 
@@ -30,9 +31,12 @@ def main(argv: list[str] | None = None) -> int:
         module = importlib.import_module(f"benchmarks.{name}")
         suite_parser = sub.add_parser(name, help=(module.__doc__ or "").strip().splitlines()[0])
         suite_parser.add_argument("--json", type=Path, help="write the full report to this file")
+        suite_parser.add_argument("--quiet", action="store_true",
+                                  help="no progress lines on stderr (tables still print)")
         module.add_arguments(suite_parser)
         suite_parser.set_defaults(module=module)
     args = parser.parse_args(argv)
+    set_quiet(args.quiet)
     report = args.module.run(args)
     if args.json is not None:
         args.json.parent.mkdir(parents=True, exist_ok=True)

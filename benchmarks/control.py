@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 
 import covplan
-from benchmarks.common import table
+from benchmarks.common import progress, pyplot, table, tracked
 from hwio import SimRobot
 from hwio.sim import SimParams
 from localize import path_error
@@ -138,11 +138,17 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     spline = thesis_spline(tour_waypoints())
     samples = spline.samples
     ref = Reference.from_path(spline.path(ds=0.005), speed=THESIS_SPEED_MPS)
+    if args.plot is not None and pyplot() is None:  # pyplot() printed why
+        args.plot = None
     runs, summaries = [], []
-    for case in CASES:
-        rows = [_run(case, seed, ref, samples) for seed in range(args.seeds)]
+    for k, case in enumerate(CASES, start=1):
+        label = (f"row {k}/{len(CASES)} {case.controller.name}, {case.pose_source}"
+                 + (", odometry errors" if case.odometry_errors else ""))
+        rows = [_run(case, seed, ref, samples)
+                for seed in tracked("control", f"{label}: seed", range(args.seeds))]
         runs += rows
         summaries.append(_summary(case, rows))
+        progress("control", f"{label}: median error {summaries[-1]['error_median']:.4f} m^2")
     print(
         f"thesis room tour: {len(samples)} spline samples, {ref.length:.2f} m, reference "
         f"{ref.duration:.1f} s at {THESIS_SPEED_MPS} m/s; eq. 5.1 error (m^2) over {args.seeds} "
@@ -170,11 +176,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
 def _plot(folder: Path, runs: list[dict[str, Any]]) -> None:
     """Reference against driven path (like Figures 5.12 and 5.14) and the error along the path,
     for seed 0 of every row."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = pyplot()
     folder.mkdir(parents=True, exist_ok=True)
     for r in (r for r in runs if r["seed"] == 0):
         ref, drv = np.array(r["reference"]), np.array(r["driven"])

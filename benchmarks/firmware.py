@@ -3,16 +3,16 @@
 from __future__ import annotations
 
 import argparse
-import sys
 from typing import Any
 
-from benchmarks.common import table
+from benchmarks.common import progress, table
 from hwio.fakes.avr import (
     CYCLES_PER_S,
     UNO_FLASH,
     UNO_RAM,
     SimulatedBoard,
     build_firmware,
+    missing_tools,
     step_rate,
 )
 from hwio.motorboard import MAX_STEPS_PER_S, WATCHDOG_MS, MotorBoard
@@ -27,6 +27,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> dict[str, Any]:
+    missing = missing_tools()
+    if missing:
+        raise SystemExit(f"firmware: needs {', '.join(missing)} (in a source checkout, "
+                         "`make firmware-deps` installs the Debian packages)")
     build = build_firmware()
     print(build.report)
     report: dict[str, Any] = {"suite": "firmware", "flash_bytes": build.flash,
@@ -34,7 +38,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
                               "step_rates": [], "watchdog": []}
     rows = []
     for left, right in SPEEDS:
-        print(f"[firmware] step rate {left}, {right} ...", file=sys.stderr, flush=True)
+        progress("firmware", f"step rate {left}, {right} ...")
         sim = SimulatedBoard(build)
         try:
             with MotorBoard(sim.port, ack_timeout_s=2.0, retries=1) as board:
@@ -55,7 +59,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     print(table(["commanded steps/s (L, R)", "counted on the STEP pins", "relative error"], rows))
     rows = []
     for k in range(args.watchdog_runs):
-        print(f"[firmware] watchdog run {k} ...", file=sys.stderr, flush=True)
+        progress("firmware", f"watchdog run {k + 1}/{args.watchdog_runs} ...")
         report["watchdog"].append(_watchdog_stop(build))
         w = report["watchdog"][-1]
         rows.append([str(k), f"{w['last_step_ms']:.1f}", f"{w['drivers_off_ms']:.1f}"])

@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from benchmarks.common import table, timed
+from benchmarks.common import progress, table, timed
 from hwio.fakes import FakeURG
 from hwio.framing import FrameDecoder, encode_frame
 from hwio.motorboard import MsgType, parse_message
@@ -74,6 +74,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     fake.laser_on = True
     rows, report = [], {"repeats": args.repeats, "batch": args.batch, "cases": []}
     for name, command, cluster, chars in _urg_cases():
+        progress("hwio", f"{name} ...")
         reply = fake.on_bytes(command.encode() + b"\n")
 
         def ours(
@@ -146,6 +147,7 @@ def _link_rows(args: argparse.Namespace, report: dict[str, Any]) -> list[list[An
     ]
     rows = []
     for name, fn, items in cases:
+        progress("hwio", f"{name} ...")
         _, t = _per_call(fn, max(args.batch // items, 5), args.repeats)
         rows.append(
             [name, len(stream) if items > 1 else "-", t["median"], t["min"], t["max"], None, None]

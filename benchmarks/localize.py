@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 
 import localize
-from benchmarks.common import table, timed
+from benchmarks.common import missing, progress, pyplot, table, timed, tracked
 from hwio import SimRobot
 from hwio.sim import SimParams
 
@@ -184,7 +184,8 @@ def monte_carlo(
     nis_dof: dict[tuple[str, str], int] = {}
     json_runs: list[dict[str, Any]] = []
     for scenario, outliers in SCENARIOS.items():
-        for seed in range(runs):
+        progress("localize", f"Monte Carlo '{scenario}': {runs} runs ...")
+        for seed in tracked("localize", f"Monte Carlo '{scenario}' run", range(runs)):
             log = simulate(seed, outliers)
             truth = log["truth"]
             x0 = START + rng.multivariate_normal(np.zeros(3), P0)
@@ -264,9 +265,8 @@ def _seeds(runs: list[dict[str, Any]]) -> str:
 
 
 def filterpy_side_by_side() -> tuple[list[list[Any]], dict[str, Any]]:
-    """Same model and data through localize.Ekf and filterpy's ExtendedKalmanFilter."""
-    from filterpy.kalman import ExtendedKalmanFilter
-
+    """Same model and data through localize.Ekf and filterpy's ExtendedKalmanFilter (a row
+    that says "not installed" without filterpy)."""
     log = simulate(0, 0.0)
     cfg = ekf_config(uwb_bias=localize.THESIS_UWB_BIAS, model="euler")
     cvv, cnn, cww = cfg.velocity_variances()
@@ -275,16 +275,6 @@ def filterpy_side_by_side() -> tuple[list[list[Any]], dict[str, Any]]:
     vl, vr = (np.diff(np.r_[[[0, 0]], log["steps"]], axis=0) * geo.metres_per_step / dt[:, None]).T
     v, w = localize.body_velocity(vl, vr, cfg.track_width)
     z = [None if f is None else np.array(f) - localize.THESIS_UWB_BIAS for f in log["fix"]]
-    H = np.array([[1.0, 0, 0], [0, 1.0, 0]])
-
-    class Thesis(ExtendedKalmanFilter):
-        x: np.ndarray  # filterpy's state column, shape (3, 1)
-
-        def predict_x(self, u: Any) -> None:
-            vk, wk, dk = u
-            th = self.x[2, 0]
-            self.x = self.x + np.array([[vk * dk * math.cos(th)], [vk * dk * math.sin(th)],
-                                        [wk * dk]])
 
     def run_ours() -> np.ndarray:
         ekf = localize.Ekf(START, P0, localize.EkfConfig(
@@ -297,34 +287,59 @@ def filterpy_side_by_side() -> tuple[list[list[Any]], dict[str, Any]]:
             out[k, :3], out[k, 3:] = ekf.x, ekf.P.ravel()
         return out
 
-    def run_filterpy() -> np.ndarray:
-        f = Thesis(dim_x=3, dim_z=2)
-        f.x, f.P, f.R = START[:, None].copy(), P0.copy(), np.array(localize.THESIS_UWB_R)
-        hj, hx = (lambda x: H), (lambda x: H @ x)
-        out = np.empty((len(v), 12))
-        for k in range(len(v)):
-            th, vd = f.x[2, 0], v[k] * dt[k]
-            f.F = np.array([[1, 0, -vd * math.sin(th)], [0, 1, vd * math.cos(th)], [0, 0, 1]])
-            c, s = math.cos(th), math.sin(th)
-            G = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
-            f.Q = dt[k] ** 2 * G @ np.diag([cvv, cnn, cww]) @ G.T
-            f.predict(u=(v[k], w[k], dt[k]))
-            if (zk := z[k]) is not None:
-                f.update(zk[:, None], hj, hx)
-            out[k, :3], out[k, 3:] = f.x[:, 0], f.P.ravel()
-        return out
-
+    progress("localize", "localize.Ekf and filterpy side by side ...")
     ours, t_ours = timed(run_ours, repeats=5)
-    ref, t_ref = timed(run_filterpy, repeats=5)
     n_updates = sum(zk is not None for zk in z)
-    diff = float(np.max(np.abs(ours - ref)))
+    fig: dict[str, Any] = {"steps": len(v), "updates": n_updates, "max_abs_difference": None}
+    timings = {"localize.Ekf": t_ours}
+    note = missing("filterpy")
+    if note is None:
+        ref, timings["filterpy ExtendedKalmanFilter"] = timed(
+            lambda: _filterpy_states(v, w, dt, z, (cvv, cnn, cww)), repeats=5)
+        fig["max_abs_difference"] = float(np.max(np.abs(ours - ref)))
     rows: list[list[Any]] = []
-    fig: dict[str, Any] = {"max_abs_difference": diff, "steps": len(v), "updates": n_updates}
-    for name, tm in (("localize.Ekf", t_ours), ("filterpy ExtendedKalmanFilter", t_ref)):
+    for name, tm in timings.items():
         fig[name] = {**tm, "steps_per_s": len(v) / tm["median"]}
         rows.append([name, len(v), n_updates, tm["median"], tm["min"], tm["max"],
                      len(v) / tm["median"]])
+    if note is not None:
+        fig["filterpy ExtendedKalmanFilter"] = {"not_installed": note}
+        rows.append(["filterpy ExtendedKalmanFilter", "not installed", *["-"] * 5])
     return rows, fig
+
+
+def _filterpy_states(v: np.ndarray, w: np.ndarray, dt: np.ndarray, z: list[Any],
+                     variances: tuple[float, float, float]) -> np.ndarray:
+    """The thesis EKF run through filterpy's ExtendedKalmanFilter: state and covariance rows."""
+    from filterpy.kalman import ExtendedKalmanFilter
+
+    cvv, cnn, cww = variances
+    H = np.array([[1.0, 0, 0], [0, 1.0, 0]])
+
+    class Thesis(ExtendedKalmanFilter):
+        x: np.ndarray  # filterpy's state column, shape (3, 1)
+
+        def predict_x(self, u: Any) -> None:
+            vk, wk, dk = u
+            th = self.x[2, 0]
+            self.x = self.x + np.array([[vk * dk * math.cos(th)], [vk * dk * math.sin(th)],
+                                        [wk * dk]])
+
+    f = Thesis(dim_x=3, dim_z=2)
+    f.x, f.P, f.R = START[:, None].copy(), P0.copy(), np.array(localize.THESIS_UWB_R)
+    hj, hx = (lambda x: H), (lambda x: H @ x)
+    out = np.empty((len(v), 12))
+    for k in range(len(v)):
+        th, vd = f.x[2, 0], v[k] * dt[k]
+        f.F = np.array([[1, 0, -vd * math.sin(th)], [0, 1, vd * math.cos(th)], [0, 0, 1]])
+        c, s = math.cos(th), math.sin(th)
+        G = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
+        f.Q = dt[k] ** 2 * G @ np.diag([cvv, cnn, cww]) @ G.T
+        f.predict(u=(v[k], w[k], dt[k]))
+        if (zk := z[k]) is not None:
+            f.update(zk[:, None], hj, hx)
+        out[k, :3], out[k, 3:] = f.x[:, 0], f.P.ravel()
+    return out
 
 
 def throughput() -> tuple[list[Any], dict[str, Any]]:
@@ -338,6 +353,7 @@ def throughput() -> tuple[list[Any], dict[str, Any]]:
             ekf.predict(u, 0.05)
             ekf.update(z)
 
+    progress("localize", f"throughput: {n} predict+update pairs x 5 ...")
     _, tm = timed(loop, repeats=5)
     return ["predict+update", n, tm["median"], tm["min"], tm["max"], n / tm["median"]], {
         **tm, "pairs": n, "pairs_per_s": n / tm["median"]}
@@ -348,7 +364,8 @@ def laser_accuracy(scans: int) -> tuple[list[list[Any]], dict[str, Any]]:
     a scan where the robot is hidden or not found counts as missed."""
     rng = np.random.default_rng(3)
     errors, dists = [], []
-    for _ in range(scans):
+    progress("localize", f"laser: {scans} scans ...")
+    for _ in tracked("localize", "laser scan", range(scans)):
         c = rng.uniform(0.3, 3.7, 2)
         legs = np.c_[rng.uniform(0, 4, (4, 2)), np.full(4, 0.02)]
         legs = legs[np.linalg.norm(legs[:, :2] - c, axis=1) > 0.25]
@@ -433,7 +450,8 @@ def closed_loop(runs: int) -> tuple[list[list[Any]], dict[str, Any], list[dict[s
     json_runs: list[dict[str, Any]] = []
     for name, make in controllers.items():
         errors, finished = [], 0
-        for seed in range(1000, 1000 + runs):
+        progress("localize", f"closed loop {name}: {runs} runs ...")
+        for seed in tracked("localize", f"closed loop {name} run", range(1000, 1000 + runs)):
             source = GatedEkfPose()
             res = run_closed_loop(SimRobot(REAL_ROOM, start=START, seed=seed), make(), reference,
                                   pose_source=source, pose0=START)
@@ -452,11 +470,7 @@ def closed_loop(runs: int) -> tuple[list[list[Any]], dict[str, Any], list[dict[s
 
 def plot(directory: Path, run: dict, odo: np.ndarray) -> Path:
     """Odometry, UWB, EKF and truth against the reference, like Figure 5.18."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = pyplot()
     ref = waypoints()
     series = [("odometry", odo[:, :2]), ("UWB (raw)", np.array(run["uwb"])[:, 1:]),
               ("EKF", np.array(run["ekf"])[:, 1:3]), ("truth", np.array(run["truth"])[:, 1:3])]
@@ -478,6 +492,8 @@ def plot(directory: Path, run: dict, odo: np.ndarray) -> Path:
 
 
 def run(args: argparse.Namespace) -> dict[str, Any]:
+    if args.plot is not None and pyplot() is None:  # pyplot() printed why
+        args.plot = None
     mc_rows, mc, json_runs = monte_carlo(args.runs, args.store_runs)
     print(f"Monte Carlo: {args.runs} runs per scenario of the thesis room tour on hwio.SimRobot "
           f"({len(tour_script())} legs, {PERIOD_S} s filter period)")
@@ -492,7 +508,9 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     tp_row, tp = throughput()
     print(table(["filter (same model, same data)", "steps", "updates", "median s", "min s", "max s",
                  "steps/s"], fp_rows))
-    print(f"max |localize - filterpy| over states and covariances: {fp['max_abs_difference']:.3g}")
+    if fp["max_abs_difference"] is not None:
+        print("max |localize - filterpy| over states and covariances: "
+              f"{fp['max_abs_difference']:.3g}")
     print(table(["localize.Ekf", "pairs", "median s", "min s", "max s", "pairs/s"], [tp_row]))
     print()
     laser_rows, laser = laser_accuracy(args.scans)

@@ -15,14 +15,13 @@ from __future__ import annotations
 
 import argparse
 import statistics
-import sys
 from functools import partial
 from typing import Any
 
 import numpy as np
 
 import covplan
-from benchmarks.common import table, timed
+from benchmarks.common import progress, table, timed
 from covplan.generators import random_problem, room_problem
 from covplan.graph import reachable_mask
 
@@ -54,7 +53,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
                               "repeats": args.repeats, "layouts": {}}
     for seed in range(args.seeds):
         for name, problem in layouts(seed).items():
-            _progress(f"{name} seed {seed} ...")
+            progress("replan", f"{name} seed {seed} ...")
             entry = _layout(problem, seed, args)
             report["layouts"].setdefault(name, []).append(entry)
     rows = [_row(name, strategy, entries) for name, entries in report["layouts"].items()
@@ -140,6 +139,3 @@ def _warm_up() -> None:
     for strategy in STRATEGIES:
         covplan.replan(problem, np.zeros((5, 5), dtype=bool), (0, 0), [(2, 2)], method=strategy)
 
-
-def _progress(message: str) -> None:
-    print(f"[replan] {message}", file=sys.stderr, flush=True)

@@ -23,9 +23,9 @@ parent process. The goals of issue 4 end the output as PASS/FAIL lines.
 from __future__ import annotations
 
 import argparse
+import importlib
 import multiprocessing
 import statistics
-import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass
@@ -34,8 +34,9 @@ from typing import Any
 import numpy as np
 
 import covplan
-from benchmarks.common import table
+from benchmarks.common import missing, progress, table
 from covplan.generators import random_problem, room_problem
+from covplan.peers import REQUIRES
 
 REPEATS = 3
 GOAL_REPEATS = 5  # the 48x48 3 s goal: a search that ends at a time limit varies run to run
@@ -83,9 +84,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> dict[str, Any]:
     settings = _settings(args)
     cases = _cases(settings)
-    _progress(f"{len(cases)} cases: {', '.join(c.name for c in cases)}")
+    progress("scale", f"{len(cases)} cases: {', '.join(c.name for c in cases)}")
     baseline = _in_fresh_process({"baseline": True})
-    _progress(f"baseline worker RSS (libraries imported): {baseline['rss_mib']:.1f} MiB")
+    progress("scale", f"baseline worker RSS (libraries imported): {baseline['rss_mib']:.1f} MiB")
     report: dict[str, Any] = {"suite": "scale", "settings": settings,
                               "baseline_rss_mib": baseline["rss_mib"], "cases": []}
     for case in cases:
@@ -143,20 +144,25 @@ def _run_case(case: Case, settings: dict[str, Any]) -> dict[str, Any]:
     t0 = time.perf_counter()
     lp = covplan.lower_bound(problem, lp=True, time_limit=60.0)
     lp_s = time.perf_counter() - t0
-    _progress(f"{case.name}: {problem.n_cells} cells, bounds {comb} (comb, {comb_s:.3f} s), "
-              f"{lp} (LP, {lp_s:.2f} s)")
+    progress("scale", f"{case.name}: {problem.n_cells} cells, bounds {comb} (comb, "
+            f"{comb_s:.3f} s), {lp} (LP, {lp_s:.2f} s)")
     entry: dict[str, Any] = {"case": {**asdict(case), "name": case.name},
                              "free_cells": problem.n_cells, "comb_bound": comb, "comb_s": comb_s,
                              "lp_bound": lp, "lp_s": lp_s, "methods": []}
     for task in _tasks(case, problem, settings):
+        if task.get("not_installed"):
+            entry["methods"].append({"label": task["label"],
+                                     "not_installed": task["not_installed"]})
+            progress("scale", f"{case.name} {task['label']}: {task['not_installed']}")
+            continue
         out = _in_fresh_process(task)
         covplan.validate_path(problem, np.asarray(out["result"]["path"]))
         out["valid"] = True
         entry["methods"].append(out)
         result = out["result"]
-        _progress(f"{case.name} {out['label']}: cost {result['cost']}, bound "
-                  f"{result['lower_bound']}, gap {result['gap']:.2%}, "
-                  f"{out['time_s']['median']:.2f} s, RSS {out['rss_peak_mib']:.0f} MiB")
+        progress("scale", f"{case.name} {out['label']}: cost {result['cost']}, bound "
+                 f"{result['lower_bound']}, gap {result['gap']:.2%}, "
+                 f"{out['time_s']['median']:.2f} s, RSS {out['rss_peak_mib']:.0f} MiB")
     return entry
 
 
@@ -181,7 +187,8 @@ def _tasks(case: Case, problem: covplan.CoverageProblem,
     if (settings["peers"] and problem.n_cells <= PEER_MAX_CELLS and case.kind == "random"
             and case.obstacles > 0):
         tasks.append({**base, "label": f"lkh3 runs={LKH_RUNS}", "peer": "lkh3",
-                      "options": {"runs": LKH_RUNS}, "time_limit": None})
+                      "options": {"runs": LKH_RUNS}, "time_limit": None,
+                      "not_installed": missing(REQUIRES["lkh3"])})
         tasks.append({**base, "label": f"ortools {limit:g}s", "peer": "ortools-routing",
                       "options": {"time_limit": limit}, "time_limit": limit})
     return tasks
@@ -198,9 +205,9 @@ def _worker(task: dict[str, Any]) -> dict[str, Any]:
     """Import, warm up on a tiny grid, time the runs, read the peak RSS, trace one more run."""
     import tracemalloc
 
-    import elkai  # noqa: F401 - the baseline imports every library a run may use
-    import highspy  # noqa: F401
-    from ortools.constraint_solver import pywrapcp  # noqa: F401
+    for module in ("elkai", "highspy", "ortools.constraint_solver.pywrapcp"):
+        if missing(module) is None:  # the baseline imports every library a run may use
+            importlib.import_module(module)
 
     if task.get("baseline"):
         return {"rss_mib": _rss_mib()}
@@ -275,6 +282,9 @@ def _case_row(entry: dict[str, Any]) -> list[Any]:
 def _method_rows(entry: dict[str, Any]) -> list[list[Any]]:
     rows = []
     for m in entry["methods"]:
+        if "not_installed" in m:
+            rows.append([entry["case"]["name"], m["label"], "not installed", *["-"] * 10])
+            continue
         r, t = m["result"], m["time_s"]
         spread = (f"{t['median']:.3g}" if m["runs"] == 1
                   else f"{t['median']:.3g} ({t['min']:.3g}-{t['max']:.3g})")
@@ -318,7 +328,7 @@ def _find(cases: list[dict[str, Any]], kind: str, size: int, label: str) -> dict
         if case["kind"] == kind and case["size"] == size and case["obstacles"] == (
                 0.15 if kind == "random" else 0.0):
             for m in entry["methods"]:
-                if m["label"] == label:
+                if m["label"] == label and "result" in m:
                     return m
     return None
 
@@ -372,6 +382,3 @@ def _goals(cases: list[dict[str, Any]]) -> list[dict[str, Any]]:
             lambda m=m: said(m), seconds)
     return goals
 
-
-def _progress(message: str) -> None:
-    print(f"[scale] {message}", file=sys.stderr, flush=True)

@@ -13,15 +13,14 @@ from __future__ import annotations
 
 import argparse
 import statistics
-import sys
 import time
 from functools import partial
 from pathlib import Path
 from typing import Any
 
 import covplan
-from benchmarks.common import table, timed
-from covplan.peers import solve_peer
+from benchmarks.common import missing, progress, pyplot, table, timed
+from covplan.peers import REQUIRES, solve_peer
 
 METHODS = ["heuristic", "exact"]
 GENETIC = {"genetic": {}, "genetic+ls": {"local_search": True}}
@@ -43,9 +42,11 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     names = args.instances or covplan.instances()
     report: dict[str, Any] = {"suite": "thesis", "repeats": args.repeats, "seeds": args.seeds,
                               "instances": []}
+    if args.plot is not None and pyplot() is None:  # pyplot() printed why
+        args.plot = None
     rows, long_rows = [], []
     for name in names:
-        _progress(f"{name} ...")
+        progress("thesis", f"{name} ...")
         problem = covplan.load_instance(name)
         info = covplan.instance_info(name)
         entry: dict[str, Any] = {
@@ -58,7 +59,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
             result, times = timed(partial(covplan.solve, problem, method=method, seed=0),
                                   repeats=args.repeats)
             entry["methods"][method] = {**result.to_dict(), "time_s": times}
-            _progress(f"{name} {method}: cost {result.cost}, {_ms(times['median'])} ms")
+            progress("thesis", f"{name} {method}: cost {result.cost}, {_ms(times['median'])} ms")
         for label, options in GENETIC.items():
             entry["methods"][label] = _genetic(name, problem, args.seeds, options)
         if not args.no_peers:
@@ -95,8 +96,8 @@ def _genetic(name: str, problem: covplan.CoverageProblem, seeds: int,
         result = covplan.solve(problem, method="genetic", seed=seed, **options)
         times.append(time.perf_counter() - t0)
         runs.append({**result.to_dict(), "seed": seed})
-        _progress(f"{name} {label} seed {seed + 1}/{seeds}: cost {result.cost}, "
-                  f"{_ms(times[-1])} ms", end="\r")
+        progress("thesis", f"{name} {label} seed {seed + 1}/{seeds}: cost {result.cost}, "
+                 f"{_ms(times[-1])} ms", transient=True)
     costs = [r["cost"] for r in runs]
     summary = {
         "options": options,
@@ -106,9 +107,9 @@ def _genetic(name: str, problem: covplan.CoverageProblem, seeds: int,
         "time_s": {"median": statistics.median(times), "min": min(times), "max": max(times)},
         "runs": runs,
     }
-    _progress(f"{name} {label}: cost best/median/worst {min(costs)}/"
-              f"{statistics.median(costs):g}/{max(costs)}, at the bound in "
-              f"{summary['optimal_runs']}/{seeds}, median {_ms(summary['time_s']['median'])} ms")
+    progress("thesis", f"{name} {label}: cost best/median/worst {min(costs)}/"
+             f"{statistics.median(costs):g}/{max(costs)}, at the bound in "
+             f"{summary['optimal_runs']}/{seeds}, median {_ms(summary['time_s']['median'])} ms")
     return summary
 
 
@@ -117,12 +118,17 @@ def _peers(name: str, problem: covplan.CoverageProblem,
     options = {"ortools-routing": {"time_limit": args.routing_time},
                "lkh3": {"runs": args.lkh_runs},
                "cpsat-circuit": {"time_limit": args.cpsat_time}}
-    out = {}
+    out: dict[str, Any] = {}
     for peer, kwargs in options.items():
-        _progress(f"{name} {peer} ...")
+        note = missing(REQUIRES[peer])
+        if note is not None:
+            out[peer] = {"not_installed": note}
+            progress("thesis", f"{name} {peer}: {note}")
+            continue
+        progress("thesis", f"{name} {peer} ...")
         result, times = timed(partial(solve_peer, problem, peer, **kwargs), repeats=args.repeats)
         out[peer] = {**result.to_dict(), "options": kwargs, "time_s": times}
-        _progress(f"{name} {peer}: cost {result.cost}, {_ms(times['median'])} ms")
+        progress("thesis", f"{name} {peer}: cost {result.cost}, {_ms(times['median'])} ms")
     return out
 
 
@@ -150,6 +156,9 @@ def _method_rows(name: str, info: dict[str, Any], entry: dict[str, Any]) -> list
          _time(thesis["genetic_s"]), "-"],
     ]
     for label, data in [*entry["methods"].items(), *entry["peers"].items()]:
+        if "not_installed" in data:
+            rows.append([grid, label, "not installed", "-", "-", "-", "-", "-"])
+            continue
         times = data["time_s"]
         spread = f"{_time(times['median'])} ({_time(times['min'])}-{_time(times['max'])})"
         if "runs" in data:
@@ -170,19 +179,18 @@ def _method_rows(name: str, info: dict[str, Any], entry: dict[str, Any]) -> list
 def _plot(folder: Path, name: str, problem: covplan.CoverageProblem,
           entry: dict[str, Any]) -> None:
     """The GA convergence of the median-cost seed and the path of every method."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
     import numpy as np
+
+    plt = pyplot()
 
     folder.mkdir(parents=True, exist_ok=True)
     fig, ax = plt.subplots(figsize=(7, 4.5))
     for label, colour in (("genetic", "tab:blue"), ("genetic+ls", "tab:purple")):
         runs = sorted(entry["methods"][label]["runs"], key=lambda r: (r["cost"], r["seed"]))
         run = runs[len(runs) // 2]
-        it = [h[0] for h in run["history"]]
-        ax.plot(it, [h[1] for h in run["history"]], "-o", ms=3, c=colour,
+        best = run["info"]["best_cost"]
+        it = range(len(best))
+        ax.plot(it, best, "-o", ms=3, c=colour,
                 label=f"{label} best (seed {run['seed']})")
         ax.plot(it, run["info"]["mean_cost"], ":", c=colour, label=f"{label} mean")
     ax.axhline(entry["methods"]["heuristic"]["cost"], c="tab:orange", label="heuristic")
@@ -199,7 +207,7 @@ def _plot(folder: Path, name: str, problem: covplan.CoverageProblem,
     for label in GENETIC:  # the median-cost run of each GA
         runs = sorted(entry["methods"][label]["runs"], key=lambda r: (r["cost"], r["seed"]))
         picked[label] = runs[len(runs) // 2]
-    picked.update(entry["peers"])
+    picked.update({p: d for p, d in entry["peers"].items() if "not_installed" not in d})
     for label, data in picked.items():
         result = covplan.CoverageResult(
             problem=problem, path=np.asarray(data["path"]), lower_bound=data["lower_bound"],
@@ -208,13 +216,6 @@ def _plot(folder: Path, name: str, problem: covplan.CoverageProblem,
         ax = covplan.plot(result)
         ax.figure.savefig(folder / f"{name}-{label}.png", dpi=110, bbox_inches="tight")
         plt.close(ax.figure)
-
-
-def _progress(message: str, end: str = "\n") -> None:
-    """Progress on stderr; per-seed lines overwrite each other on a terminal."""
-    if end == "\r" and not sys.stderr.isatty():
-        return
-    print(f"[thesis] {message}", file=sys.stderr, end=end, flush=True)
 
 
 def _gap(cost: float, bound: int) -> str:

@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 
 import trajopt
-from benchmarks.common import table, timed
+from benchmarks.common import progress, pyplot, table, timed
 
 TOLERANCE_M = 0.05
 QP_SPACING_M = 0.0325
@@ -153,9 +153,13 @@ def _qp_timing(repeats: int, n: int = 1000) -> dict[str, Any]:
 def run(args: argparse.Namespace) -> dict[str, Any]:
     limits = trajopt.Limits()
     reports, rows = [], []
+    if args.plot and pyplot() is None:  # pyplot() printed why
+        args.plot = None
     for case, grid, waypoints in _cases(args.cases):
         for method, fn in _methods(grid, waypoints, limits).items():
+            progress("trajopt", f"{case} {method} ...", transient=True)
             traj, times = timed(fn, repeats=args.repeats)
+            progress("trajopt", f"{case} {method}: {times['median']:.3g} s")
             rep = _measure(case, method, grid, waypoints, traj, times, limits)
             reports.append(rep)
             rows.append([case, method, len(waypoints), rep["duration_s"], times["median"],
@@ -167,6 +171,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
                 _save_plot(args.plot, case, method, traj, grid, waypoints)
     print(table(["case", "method", "wps", "drive s", "solve med s", "min", "max",
                  "peak wheel/limit", "worst approach m", "over free", "spins"], rows))
+    progress("trajopt", f"QP timing, {args.repeats} repeats ...")
     qp = _qp_timing(args.repeats)
     print()
     print(table(
@@ -182,12 +187,9 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
 def _save_plot(folder: str, case: str, method: str, traj, grid, waypoints) -> None:
     from pathlib import Path
 
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     from trajopt.plotting import plot_trajectory
+
+    plt = pyplot()
 
     Path(folder).mkdir(parents=True, exist_ok=True)
     ax = plot_trajectory(traj, grid=grid, waypoints=waypoints)

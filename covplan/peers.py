@@ -12,7 +12,8 @@ and :func:`tour_to_walk` expands it back to a cell walk, which :func:`solve_peer
 - ``"cpsat-circuit"``: OR-Tools CP-SAT with one ``add_circuit`` constraint over every ordered pair
   of cells and the arc g -> s forced: exact, with a proven bound on the time limit.
 
-The packages are imported inside the functions that use them (all three ship with the dev extra).
+The packages are imported inside the functions that use them: OR-Tools is a core dependency,
+``elkai`` comes with the ``bench`` extra (:data:`REQUIRES` names each peer's package).
 They are not registered as ``covplan.solve`` methods: they are outside references, kept here so
 the benchmark and the tests drive them in one way.
 """
@@ -200,6 +201,8 @@ PEERS: dict[str, Callable[..., tuple[Order, int, bool]]] = {
     "lkh3": lkh3,
     "cpsat-circuit": cpsat_circuit,
 }
+REQUIRES = {"ortools-routing": "ortools", "lkh3": "elkai", "cpsat-circuit": "ortools"}
+""":data:`PEERS` name -> the package it imports."""
 
 
 def solve_peer(problem: CoverageProblem, peer: str, **options: Any) -> CoverageResult:

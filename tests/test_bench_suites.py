@@ -6,6 +6,7 @@ from __future__ import annotations
 import contextlib
 import io
 import json
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -73,3 +74,35 @@ def test_maps_suite(tmp_path: Path) -> None:
     (entry,) = report["imports"]
     assert "ward 220x180 px" in printed and entry["shape"] == [18, 22]
     assert sum(map(sum, entry["free_mask"])) == entry["free"]
+
+
+def test_thesis_suite_marks_missing_peers_and_plots(tmp_path: Path,
+                                                    monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setitem(sys.modules, "elkai", None)  # import fails as if not installed
+    monkeypatch.setitem(sys.modules, "matplotlib", None)
+    report, printed = run_suite(tmp_path, "thesis", "--instances", "thesis-5x5", "--seeds", "1",
+                                "--repeats", "1", "--routing-time", "0.1", "--cpsat-time", "2",
+                                "--plot", str(tmp_path / "plots"))
+    assert "plots skipped: matplotlib not installed" in printed
+    assert not (tmp_path / "plots").exists()
+    peers = report["instances"][0]["peers"]
+    assert peers["lkh3"] == {"not_installed": "elkai not installed (pip install 'radscan[bench]')"}
+    assert peers["cpsat-circuit"]["cost"] == 25
+    lkh_row = next(line for line in printed.splitlines() if " lkh3 " in line)
+    assert "not installed" in lkh_row
+
+
+def test_firmware_suite_outside_a_checkout_says_so(tmp_path: Path,
+                                                   monkeypatch: pytest.MonkeyPatch) -> None:
+    from hwio.fakes import avr
+
+    monkeypatch.setattr(avr, "FIRMWARE", tmp_path / "firmware")  # as in an installed wheel
+    with pytest.raises(SystemExit, match="firmware: needs a source checkout of radscan"):
+        cli.main(["firmware"])
+
+
+def test_quiet_silences_progress(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    run_suite(tmp_path, "hwio", "--repeats", "5", "--batch", "1", "--quiet")
+    assert capsys.readouterr().err == ""
+    run_suite(tmp_path, "hwio", "--repeats", "5", "--batch", "1")
+    assert "[hwio] GD full (682 steps) ..." in capsys.readouterr().err

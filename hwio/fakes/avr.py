@@ -21,6 +21,8 @@ from hwio.errors import DeviceTimeoutError, HwioError
 from hwio.motorboard import MotorBoard
 
 ROOT = Path(__file__).resolve().parents[2]
+#: The sources; an installed wheel has no firmware/ beside hwio/, only a source checkout has.
+FIRMWARE = ROOT / "firmware"
 ARDUINO_CORE = Path("/usr/share/arduino/hardware/arduino/avr/cores/arduino/Arduino.h")
 PACKAGES = "gcc-avr avr-libc arduino-core-avr simavr libsimavr-dev libelf-dev"
 CYCLES_PER_S = 16_000_000
@@ -33,6 +35,8 @@ def missing_tools() -> list[str]:
     """What the AVR build and the harness need that this machine lacks."""
     tools = ["avr-gcc", "avr-g++", "avr-objcopy", "avr-size", "gcc", "make", "pkg-config"]
     missing = [t for t in tools if shutil.which(t) is None]
+    if not (FIRMWARE / "avr" / "Makefile").is_file():
+        missing.insert(0, f"a source checkout of radscan (no firmware sources at {FIRMWARE})")
     if not ARDUINO_CORE.exists():
         missing.append("the Arduino AVR core")
     if shutil.which("pkg-config") is not None:
@@ -57,9 +61,9 @@ def build_firmware(build_dir: Path = ROOT / "build" / "avr") -> Build:
     """Build the Uno image and the simavr harness (``make -C firmware/avr``)."""
     missing = missing_tools()
     if missing:
-        raise HwioError(f"AVR toolchain missing ({', '.join(missing)}): `make firmware-deps` "
-                        f"installs the Debian packages {PACKAGES}")
-    out = subprocess.run(["make", "-C", str(ROOT / "firmware" / "avr"), f"BUILD={build_dir}"],
+        raise HwioError(f"the firmware build needs {', '.join(missing)}; in a source checkout "
+                        f"`make firmware-deps` installs the Debian packages {PACKAGES}")
+    out = subprocess.run(["make", "-C", str(FIRMWARE / "avr"), f"BUILD={build_dir}"],
                          check=True, capture_output=True, text=True).stdout
     sizes = subprocess.run(["avr-size", "-A", str(build_dir / "radscan_motor.elf")],
                            check=True, capture_output=True, text=True).stdout
