@@ -1,0 +1,219 @@
+"""The operator web app: the page, the JSON API and the live-state WebSocket (FastAPI).
+
+Routes (all under ``/api`` need ``Authorization: Bearer <token>``, see :mod:`radscan.web.auth`):
+
+- ``GET /``: the page (public: it holds no data; it asks for the token and then uses the API);
+- ``GET /api/state``: the live state, ``pose`` as ``{"x", "y", "theta"}``;
+- ``POST /api/mission/start`` (a scenario, or ``{}`` for the default), ``/stop`` (abort: the
+  measurements and a partial report stay on disk), ``/pause``, ``/resume``, ``/estop``;
+- ``GET /api/surveys`` and ``GET /api/surveys/{id}/report``: past surveys and their reports;
+- ``WS /api/ws``: the live state pushed at up to :data:`PUSH_HZ` per second, on every change.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import logging
+from collections.abc import AsyncIterator, Callable
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+from fastapi import APIRouter, Depends, FastAPI, HTTPException, WebSocket, WebSocketDisconnect
+from fastapi.responses import FileResponse, HTMLResponse, Response
+
+from radscan.web.auth import SUBPROTOCOL, BearerAuth
+from radscan.web.errors import MissionConflictError
+from radscan.web.models import ScenarioIn
+from radscan.web.session import MissionSession
+
+logger = logging.getLogger(__name__)
+
+PUSH_HZ = 10.0
+"""Most states pushed per second to each socket."""
+
+KEEPALIVE_S = 2.0
+"""A socket with nothing new gets the state again after this long (and a dead one is noticed)."""
+
+SurveyLister = Callable[[], list[dict[str, Any]]]
+"""Returns the past surveys, newest first; each a dict with ``id`` and ``report_html`` (a path)."""
+
+
+class Hub:
+    """Pushes the session's state to every connected socket, encoded once per push.
+
+    The mission's thread only sets an event (thread-safe, through the event loop); the hub then
+    waits out the rest of the push period, reads the newest state and hands it to each client's
+    one-slot queue, so a slow client only skips states and never holds up the others.
+    """
+
+    def __init__(self, session: MissionSession) -> None:
+        self._session = session
+        self._clients: set[asyncio.Queue[str]] = set()
+        self._wake = asyncio.Event()
+        self._loop = asyncio.get_running_loop()
+        self._pending = False
+        session.add_listener(self._notify)
+
+    def _notify(self) -> None:  # mission thread
+        if not self._pending:
+            self._pending = True
+            self._loop.call_soon_threadsafe(self._wake.set)
+
+    def subscribe(self) -> asyncio.Queue[str]:
+        queue: asyncio.Queue[str] = asyncio.Queue(maxsize=1)
+        queue.put_nowait(self._session.state_json())
+        self._clients.add(queue)
+        return queue
+
+    def unsubscribe(self, queue: asyncio.Queue[str]) -> None:
+        self._clients.discard(queue)
+
+    async def run(self) -> None:
+        period = 1.0 / PUSH_HZ
+        last = -period
+        while True:
+            await self._wake.wait()
+            self._wake.clear()
+            # the rate limit is waited out before reading the state, so what goes out is fresh
+            await asyncio.sleep(max(0.0, last + period - self._loop.time()))
+            self._pending = False
+            last = self._loop.time()
+            text = self._session.state_json()
+            for queue in self._clients:
+                if queue.full():
+                    queue.get_nowait()
+                queue.put_nowait(text)
+
+
+def create_app(
+    session: MissionSession,
+    token: str,
+    default_scenario: dict[str, Any] | None = None,
+    surveys: SurveyLister | None = None,
+) -> FastAPI:
+    """The FastAPI application around ``session``.
+
+    Parameters
+    ----------
+    session : MissionSession
+        Runs the missions.
+    token : str
+        The operator token every ``/api`` route and the socket require.
+    default_scenario : dict, optional
+        What ``POST /api/mission/start`` with ``{}`` runs, and the base that a partial scenario
+        from the page is laid over.
+    surveys : callable, optional
+        Lists past surveys (the survey database); none listed without it.
+
+    Examples
+    --------
+    >>> from fastapi.testclient import TestClient
+    >>> app = create_app(MissionSession(lambda *a: None, Path(".")), token="0123456789abcdef")
+    >>> TestClient(app).get("/api/state").status_code
+    401
+    """
+    auth = BearerAuth(token)
+    base = dict(default_scenario or {})
+    list_surveys: SurveyLister = surveys if surveys is not None else list
+    hub: list[Hub] = []
+
+    @contextlib.asynccontextmanager
+    async def lifespan(_: FastAPI) -> AsyncIterator[None]:
+        hub.append(Hub(session))
+        task = asyncio.create_task(hub[0].run())
+        try:
+            yield
+        finally:
+            task.cancel()
+            await asyncio.to_thread(session.shutdown)
+
+    app = FastAPI(title="radscan", lifespan=lifespan, docs_url=None, redoc_url=None)
+    api = APIRouter(prefix="/api", dependencies=[Depends(auth)])
+
+    @app.get("/", response_class=HTMLResponse, include_in_schema=False)
+    def page() -> HTMLResponse:
+        html = resources.files("radscan.web").joinpath("static/index.html").read_text("utf-8")
+        return HTMLResponse(html, headers={"Cache-Control": "no-store"})
+
+    @api.get("/state")
+    def get_state() -> Response:
+        return Response(session.state_json(), media_type="application/json")
+
+    @api.post("/mission/start")
+    def start(body: ScenarioIn) -> dict[str, Any]:
+        scenario = body.to_scenario(base)
+        try:
+            out_dir = session.start(scenario)
+        except MissionConflictError as exc:
+            raise HTTPException(status_code=409, detail=str(exc)) from exc
+        except ValueError as exc:  # the mission's own validation of the scenario
+            raise HTTPException(status_code=422, detail=str(exc)) from exc
+        return {"status": "running", "out_dir": str(out_dir)}
+
+    def control(action: Callable[[], None]) -> dict[str, Any]:
+        try:
+            action()
+        except MissionConflictError as exc:
+            raise HTTPException(status_code=409, detail=str(exc)) from exc
+        return {"ok": True}
+
+    @api.post("/mission/pause")
+    def pause() -> dict[str, Any]:
+        return control(session.pause)
+
+    @api.post("/mission/resume")
+    def resume() -> dict[str, Any]:
+        return control(session.resume)
+
+    @api.post("/mission/stop")
+    def stop() -> dict[str, Any]:
+        return control(session.abort)
+
+    @api.post("/mission/estop")
+    async def estop() -> dict[str, Any]:
+        # async: runs on the event loop at once, never queued behind the thread pool
+        return {"ok": True, "was_running": session.emergency_stop()}
+
+    @api.get("/surveys")
+    def get_surveys() -> list[dict[str, Any]]:
+        return [_public(s) for s in list_surveys()]
+
+    @api.get("/surveys/{survey_id}/report")
+    def get_report(survey_id: int) -> FileResponse:
+        for s in list_surveys():
+            if s.get("id") == survey_id and s.get("report_html"):
+                path = Path(s["report_html"])
+                if path.is_file():
+                    return FileResponse(path, media_type="text/html")
+        raise HTTPException(status_code=404, detail=f"survey_id: no report for {survey_id}")
+
+    app.include_router(api)
+
+    @app.websocket("/api/ws")
+    async def live(websocket: WebSocket) -> None:
+        if not auth.websocket_ok(websocket):
+            await websocket.close(code=1008)  # before accept: the handshake gets HTTP 403
+            return
+        offered = SUBPROTOCOL in websocket.scope.get("subprotocols", [])
+        await websocket.accept(subprotocol=SUBPROTOCOL if offered else None)
+        queue = hub[0].subscribe()
+        try:
+            while True:
+                try:
+                    text = await asyncio.wait_for(queue.get(), KEEPALIVE_S)
+                except TimeoutError:
+                    text = session.state_json()
+                await websocket.send_text(text)
+        except (WebSocketDisconnect, RuntimeError):
+            pass  # the page went away; the mission goes on
+        finally:
+            hub[0].unsubscribe(queue)
+
+    return app
+
+
+def _public(survey: dict[str, Any]) -> dict[str, Any]:
+    """A survey record without server paths (the report is fetched by id)."""
+    return {k: v for k, v in survey.items() if k not in {"report_html", "out_dir", "path"}}

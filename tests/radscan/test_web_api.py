@@ -1,0 +1,246 @@
+"""The web app's HTTP API and socket through FastAPI's TestClient, on a scripted stand-in mission.
+
+The stand-in drives a point along a straight line in small wall-clock steps and honours pause,
+resume, abort and emergency stop the way ``radscan.Mission`` does, so these tests check the
+server (auth, validation, state, control, socket) fast and without the robot's physics; the
+browser tests run the real mission.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+import pytest
+from fastapi.testclient import TestClient
+from starlette.websockets import WebSocketDisconnect
+
+from radscan.web import MissionSession, create_app
+from radscan.web.auth import resolve_token
+from radscan.web.errors import WebConfigError
+
+TOKEN = "test-token-0123456789"
+AUTH = {"Authorization": f"Bearer {TOKEN}"}
+
+
+class LineMission:
+    """Moves x by 0.01 m per 5 ms step until x = 1; writes measurements.csv as it goes."""
+
+    def __init__(self, scenario: dict[str, Any], out_dir: Path, on_state: Any) -> None:
+        self.scenario, self.out_dir, self.on_state = scenario, out_dir, on_state
+        self.x = 0.0
+        self.wheels_stopped_at: float | None = None
+        self._go = threading.Event()
+        self._go.set()
+        self._halt = threading.Event()
+
+    def run(self) -> None:
+        rows = []
+        while self.x < 1.0 and not self._halt.is_set():
+            self._go.wait()
+            if self._halt.is_set():
+                break
+            self.x += 0.01
+            rows.append(f"{self.x:.2f}")
+            (self.out_dir / "measurements.csv").write_text("\n".join(rows))
+            self.on_state({"pose": {"x": self.x, "y": 0.5, "theta": 0.0}, "phase": "drive"})
+            time.sleep(0.005)
+        (self.out_dir / "report.json").write_text('{"partial": %s}' % str(self.x < 1.0).lower())
+
+    def pause(self) -> None:
+        self._go.clear()
+
+    def resume(self) -> None:
+        self._go.set()
+
+    def abort(self) -> None:
+        self._halt.set()
+        self._go.set()
+
+    def emergency_stop(self) -> None:
+        self.wheels_stopped_at = time.perf_counter()
+        self.abort()
+
+
+@pytest.fixture
+def made(tmp_path: Path) -> list[LineMission]:
+    return []
+
+
+@pytest.fixture
+def client(tmp_path: Path, made: list[LineMission]) -> Any:
+    def factory(scenario: dict[str, Any], out_dir: Path, on_state: Any) -> LineMission:
+        made.append(LineMission(scenario, out_dir, on_state))
+        return made[-1]
+
+    session = MissionSession(factory, tmp_path / "runs")
+    report = tmp_path / "report.html"
+    report.write_text("<html>report 7</html>")
+    surveys = [{"id": 7, "verdict": "clean", "report_html": str(report)}]
+    app = create_app(session, TOKEN, default_scenario={"trigger": 0.15}, surveys=lambda: surveys)
+    with TestClient(app) as c:
+        c.session = session  # type: ignore[attr-defined]
+        yield c
+
+
+def wait_for(predicate: Any, timeout_s: float = 5.0) -> None:
+    deadline = time.monotonic() + timeout_s
+    while not predicate():
+        if time.monotonic() > deadline:
+            raise AssertionError("condition not reached in time")
+        time.sleep(0.01)
+
+
+def test_page_is_served_without_token_and_loads_nothing_from_the_network(client: Any) -> None:
+    page = client.get("/")
+    assert page.status_code == 200 and "<canvas" in page.text
+    assert "http://" not in page.text and "https://" not in page.text
+
+
+@pytest.mark.parametrize(
+    ("method", "path"),
+    [("get", "/api/state"), ("post", "/api/mission/start"), ("post", "/api/mission/stop"),
+     ("post", "/api/mission/pause"), ("post", "/api/mission/resume"),
+     ("post", "/api/mission/estop"), ("get", "/api/surveys"), ("get", "/api/surveys/7/report")],
+)
+def test_every_api_route_refuses_without_the_right_token(
+    client: Any, method: str, path: str, caplog: pytest.LogCaptureFixture
+) -> None:
+    with caplog.at_level(logging.WARNING, logger="radscan.web.auth"):
+        missing = client.request(method, path, json={})
+        wrong = client.request(method, path, json={}, headers={"Authorization": "Bearer nope"})
+    assert missing.status_code == 401 and wrong.status_code == 401
+    assert missing.headers["www-authenticate"] == "Bearer"
+    assert sum(f"refused {method.upper()} {path}" in r.getMessage() for r in caplog.records) == 2
+    assert client.session.state()["status"] == "idle"  # nothing started or changed
+
+
+def test_start_runs_default_scenario_and_state_follows_the_pose(
+    client: Any, made: list[LineMission]
+) -> None:
+    assert client.get("/api/state", headers=AUTH).json()["pose"] is None
+    started = client.post("/api/mission/start", json={}, headers=AUTH)
+    assert started.status_code == 200
+    assert made[0].scenario == {"trigger": 0.15}
+    wait_for(lambda: client.session.state()["status"] == "finished")
+    state = client.get("/api/state", headers=AUTH).json()
+    assert state["pose"]["x"] == pytest.approx(1.0)
+    assert set(state["pose"]) == {"x", "y", "theta"}
+    assert (Path(started.json()["out_dir"]) / "report.json").read_text() == '{"partial": false}'
+
+
+def test_partial_scenario_is_laid_over_the_default(client: Any, made: list[LineMission]) -> None:
+    body = {"room": {"width_m": 4, "height_m": 3, "dx_m": 0.67, "dy_m": 0.5, "start": [0, 0]},
+            "waypoints": [[0.5, 0.5], [1.5, 0.5]]}
+    assert client.post("/api/mission/start", json=body, headers=AUTH).status_code == 200
+    assert made[0].scenario == {
+        "trigger": 0.15,
+        "room": {"width_m": 4.0, "height_m": 3.0, "dx_m": 0.67, "dy_m": 0.5, "blocked": [],
+                 "start": [0, 0]},
+        "waypoints": [[0.5, 0.5], [1.5, 0.5]],
+    }
+
+
+@pytest.mark.parametrize(
+    ("body", "field"),
+    [({"trigger": -1}, "trigger"), ({"room": {"width_m": 4}}, "height_m"),
+     ({"room": {"width_m": 4, "height_m": 4, "map": "/etc/passwd"}}, "map"),
+     ({"waypoints": [[0, 0]]}, "waypoints"), ({"sources": [{"x": 1, "y": 1}]}, "strength"),
+     ({"trigger": "NaN"}, "trigger"), ({"speed": 3}, "speed")],
+)
+def test_bad_scenarios_are_refused_naming_the_field(client: Any, body: Any, field: str) -> None:
+    reply = client.post("/api/mission/start", json=body, headers=AUTH)
+    assert reply.status_code == 422
+    assert field in str(reply.json()["detail"])
+    assert client.session.state()["status"] == "idle"
+
+
+def test_pause_resume_and_a_second_start_conflicts(client: Any, made: list[LineMission]) -> None:
+    client.post("/api/mission/start", json={}, headers=AUTH)
+    assert client.post("/api/mission/start", json={}, headers=AUTH).status_code == 409
+    assert client.post("/api/mission/pause", headers=AUTH).status_code == 200
+    time.sleep(0.05)
+    x = made[0].x
+    time.sleep(0.1)
+    assert made[0].x == x  # paused: no step
+    assert client.post("/api/mission/resume", headers=AUTH).status_code == 200
+    wait_for(lambda: made[0].x > x)
+
+
+def test_stop_aborts_and_leaves_measurements_and_partial_report(
+    client: Any, made: list[LineMission]
+) -> None:
+    out_dir = Path(client.post("/api/mission/start", json={}, headers=AUTH).json()["out_dir"])
+    wait_for(lambda: made and made[0].x > 0.1)
+    assert client.post("/api/mission/stop", headers=AUTH).status_code == 200
+    wait_for(lambda: client.session.state()["status"] == "finished")
+    assert made[0].x < 1.0
+    assert (out_dir / "measurements.csv").read_text().count("\n") >= 9
+    assert (out_dir / "report.json").read_text() == '{"partial": true}'
+
+
+def test_control_without_mission_conflicts_but_estop_is_never_refused(client: Any) -> None:
+    for action in ("pause", "resume", "stop"):
+        reply = client.post(f"/api/mission/{action}", headers=AUTH)
+        assert reply.status_code == 409 and "none is running" in reply.json()["detail"]
+    reply = client.post("/api/mission/estop", headers=AUTH)
+    assert reply.json() == {"ok": True, "was_running": False}
+
+
+def test_estop_reaches_the_mission_before_the_reply(client: Any, made: list[LineMission]) -> None:
+    client.post("/api/mission/start", json={}, headers=AUTH)
+    wait_for(lambda: made[0].x > 0.05)
+    sent = time.perf_counter()
+    reply = client.post("/api/mission/estop", headers=AUTH)
+    assert reply.json() == {"ok": True, "was_running": True}
+    assert made[0].wheels_stopped_at is not None and made[0].wheels_stopped_at >= sent
+    wait_for(lambda: client.session.state()["status"] == "finished")
+
+
+def test_socket_needs_the_token(client: Any) -> None:
+    with pytest.raises(WebSocketDisconnect) as refused, client.websocket_connect("/api/ws"):
+        pass
+    assert refused.value.code == 1008
+    with pytest.raises(WebSocketDisconnect), client.websocket_connect(
+        "/api/ws", subprotocols=["radscan", "bearer.wrong-token-0123456"]
+    ):
+        pass
+
+
+def test_socket_pushes_states_and_closing_it_does_not_stop_the_scan(
+    client: Any, made: list[LineMission]
+) -> None:
+    with client.websocket_connect("/api/ws", subprotocols=["radscan", f"bearer.{TOKEN}"]) as ws:
+        assert ws.accepted_subprotocol == "radscan"
+        assert ws.receive_json()["status"] == "idle"
+        client.post("/api/mission/start", json={}, headers=AUTH)
+        seen = [ws.receive_json() for _ in range(3)]
+    assert all(s["pose"] is None or s["pose"]["y"] == 0.5 for s in seen)
+    assert [s["seq"] for s in seen] == sorted(s["seq"] for s in seen)
+    x = made[0].x
+    wait_for(lambda: client.session.state()["status"] == "finished")
+    assert made[0].x == pytest.approx(1.0) and made[0].x > x
+
+
+def test_socket_accepts_the_header_too(client: Any) -> None:
+    with client.websocket_connect("/api/ws", headers=AUTH) as ws:
+        assert ws.receive_json()["status"] == "idle"
+
+
+def test_surveys_list_hides_server_paths_and_serves_reports(client: Any) -> None:
+    assert client.get("/api/surveys", headers=AUTH).json() == [{"id": 7, "verdict": "clean"}]
+    assert client.get("/api/surveys/7/report", headers=AUTH).text == "<html>report 7</html>"
+    assert client.get("/api/surveys/8/report", headers=AUTH).status_code == 404
+
+
+def test_token_rules() -> None:
+    token, generated = resolve_token("127.0.0.1", {})
+    assert generated and len(token) >= 16
+    with pytest.raises(WebConfigError, match="host: '192.168.1.5' is not a loopback"):
+        resolve_token("192.168.1.5", {})
+    assert resolve_token("192.168.1.5", {"RADSCAN_TOKEN": TOKEN}) == (TOKEN, False)
+    with pytest.raises(WebConfigError, match="token: must be 16 to 256"):
+        resolve_token("127.0.0.1", {"RADSCAN_TOKEN": "short"})
