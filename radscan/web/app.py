@@ -21,6 +21,7 @@ from pathlib import Path
 from typing import Any
 
 from fastapi import APIRouter, Depends, FastAPI, HTTPException, WebSocket, WebSocketDisconnect
+from fastapi import Path as PathParam
 from fastapi.responses import FileResponse, HTMLResponse, Response
 
 from radscan.web.auth import SUBPROTOCOL, BearerAuth
@@ -181,9 +182,11 @@ def create_app(
         return [_public(s) for s in list_surveys()]
 
     @api.get("/surveys/{survey_id}/report")
-    def get_report(survey_id: int) -> FileResponse:
+    def get_report(
+        survey_id: str = PathParam(pattern=r"^[A-Za-z0-9._-]{1,128}$"),  # noqa: B008
+    ) -> FileResponse:
         for s in list_surveys():
-            if s.get("id") == survey_id and s.get("report_html"):
+            if str(s.get("id")) == survey_id and s.get("report_html"):
                 path = Path(s["report_html"])
                 if path.is_file():
                     return FileResponse(path, media_type="text/html")

@@ -1,0 +1,111 @@
+"""``radscan serve``: the web app on uvicorn, with the mission runner and the survey database.
+
+:func:`build_app` is the one place where the web app meets :class:`radscan.Mission`; the
+``serve`` subcommand (:func:`add_arguments`, :func:`main`) prints the token once and runs uvicorn.
+"""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from fastapi import FastAPI
+
+from radscan.web.app import create_app
+from radscan.web.auth import TOKEN_ENV, resolve_token
+from radscan.web.errors import WebConfigError
+from radscan.web.session import MissionSession
+
+DEFAULT_PORT = 8000
+
+
+def build_app(
+    token: str,
+    *,
+    sim: bool = True,
+    db: str | Path | None = None,
+    speedup: float = 1.0,
+    scenario: str | Path | None = None,
+    out: str | Path = "radscan-runs",
+    seed: int | None = None,
+) -> FastAPI:
+    """The web app driving ``radscan.Mission`` on the simulated robot.
+
+    Parameters
+    ----------
+    token : str
+        The operator token.
+    sim : bool
+        Drive the simulated robot; the real one is driven by ``radscan scan`` only (for now).
+    db : path, optional
+        The survey database (``radscan.SurveyDB``'s default location when omitted).
+    speedup : float
+        Simulated seconds per wall-clock second.
+    scenario : path or name, optional
+        The default scenario (``radscan.load_scenario``): what ``{}`` starts, and the base a
+        scenario from the page is laid over.
+    out : path
+        Each mission writes its report and measurements into a fresh folder below it.
+    seed : int, optional
+        Seed of the simulation.
+
+    Examples
+    --------
+    >>> app = build_app("0123456789abcdef", out="/tmp/radscan-runs")
+    >>> [r.path for r in app.routes][-1]
+    '/api/ws'
+    """
+    if not sim:
+        raise WebConfigError("sim: only the simulated robot can be served for now; pass --sim")
+    if not speedup > 0:
+        raise WebConfigError(f"speedup: must be > 0, got {speedup!r}")
+    from radscan import Mission, SurveyDB, load_scenario  # the mission runner, on top of it all
+
+    default = load_scenario(scenario).data
+    survey_db = SurveyDB(db)
+
+    def factory(data: dict[str, Any], out_dir: Path, on_state: Callable[[Any], None]) -> Any:
+        return Mission(data, out_dir=out_dir, db=survey_db, seed=seed, speedup=speedup,
+                       on_state=on_state)
+
+    def surveys() -> list[dict[str, Any]]:
+        return [dict(s, report_html=str(Path(s["out_dir"]) / "report.html"))
+                for s in reversed(survey_db.history())]
+
+    return create_app(MissionSession(factory, Path(out)), token, default, surveys)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """The options of ``radscan serve``."""
+    parser.add_argument("--sim", action="store_true", help="drive the simulated robot")
+    parser.add_argument("--host", default="127.0.0.1",
+                        help=f"address to listen on (default 127.0.0.1; others need {TOKEN_ENV})")
+    parser.add_argument("--port", type=int, default=DEFAULT_PORT, help="TCP port (default 8000)")
+    parser.add_argument("--db", type=Path, help="survey database (SQLite file)")
+    parser.add_argument("--speedup", type=float, default=1.0,
+                        help="simulated seconds per second (default 1: real time)")
+    parser.add_argument("--scenario", help="default scenario file or shipped name")
+    parser.add_argument("--out", type=Path, default=Path("radscan-runs"),
+                        help="folder that receives one sub-folder per scan")
+    parser.add_argument("--seed", type=int, help="seed of the simulation")
+
+
+def main(args: argparse.Namespace) -> int:
+    """Run ``radscan serve`` with parsed ``args``; prints the page's address (and a new token)."""
+    import uvicorn
+
+    if not 0 < args.port < 65536:
+        raise WebConfigError(f"port: must be in 1..65535, got {args.port}")
+    token, generated = resolve_token(args.host)
+    app = build_app(token, sim=args.sim, db=args.db, speedup=args.speedup,
+                    scenario=args.scenario, out=args.out, seed=args.seed)
+    host = f"[{args.host}]" if ":" in args.host else args.host
+    if generated:
+        print(f"{TOKEN_ENV} not set; this run's token: {token}")
+        print(f"open http://{host}:{args.port}/#token={token}", flush=True)
+    else:
+        print(f"open http://{host}:{args.port}/ and give the token from {TOKEN_ENV}", flush=True)
+    uvicorn.run(app, host=args.host, port=args.port, log_level="info")
+    return 0
