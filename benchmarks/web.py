@@ -27,12 +27,9 @@ import time
 from pathlib import Path
 from typing import Any
 
-import httpx
 import numpy as np
-import uvicorn
 
 from benchmarks.common import table
-from radscan.web.server import build_app
 
 TOKEN = "benchmark-token-0123456789"
 AUTH = {"Authorization": f"Bearer {TOKEN}"}
@@ -55,6 +52,10 @@ class Served:
     """The app of ``radscan serve --sim`` on uvicorn in a thread, on a free loopback port."""
 
     def __init__(self, root: Path, speedup: float) -> None:
+        import uvicorn  # the web extra, imported only when this suite runs
+
+        from radscan.web.server import build_app
+
         app = build_app(TOKEN, db=root / "surveys.sqlite", out=root / "runs", speedup=speedup,
                         seed=0)
         self._sock = socket.socket()
@@ -65,6 +66,8 @@ class Served:
                                         kwargs={"sockets": [self._sock]}, daemon=True)
 
     def __enter__(self) -> Served:
+        import httpx
+
         self._thread.start()
         while not self._server.started:
             time.sleep(0.02)
@@ -91,11 +94,13 @@ class Served:
 def _watch(port: int, count: int, seconds: float, ready: Any, out: Any) -> None:
     """Watcher process: ``count`` sockets for ``seconds``; sends [(recv, stamp, seq)] per socket."""
     import websockets
+    from websockets.typing import Subprotocol
 
     async def one() -> list[tuple[float, float, int]]:
         rows = []
         async with websockets.connect(f"ws://127.0.0.1:{port}/api/ws",
-                                      subprotocols=["radscan", f"bearer.{TOKEN}"]) as ws:
+                                      subprotocols=[Subprotocol("radscan"),
+                                                    Subprotocol(f"bearer.{TOKEN}")]) as ws:
             ready.release()
             end = time.time() + seconds
             while (left := end - time.time()) > 0:
@@ -187,7 +192,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     print(f"live state at speed-up {args.speedup:g}, {args.seconds:g} s watched per run")
     print(table(["watchers", "rate Hz (median)", "rate min", "latency ms (median)", "p95 ms",
                  "max ms", "estop reply ms"], rows))
-    print(f"\nwhole scans at speed-up {args.fast_speedup:g}, {args.repeats} each (median, min, max)")
+    print(f"\nwhole scans at speed-up {args.fast_speedup:g}, {args.repeats} each")
     print(table(["watchers", "wall s", "min", "max"],
                 [[n, median[n], min(w), max(w)] for n, w in walls.items()]))
     print(f"slowdown with {args.watchers} watchers: {100 * slowdown:+.1f} % "

@@ -1,4 +1,4 @@
-"""Bearer-token access to the web app: one dependency for the ``/api`` router, one check for the socket.
+"""Bearer-token access: one dependency for the ``/api`` router, one check for the socket.
 
 Only the operator may move the robot, so every ``/api`` route and the live-state WebSocket need
 ``Authorization: Bearer <token>``. Browsers cannot set headers on a WebSocket, so the socket also
@@ -26,7 +26,7 @@ TOKEN_ENV = "RADSCAN_TOKEN"
 """Environment variable that holds the operator's token."""
 
 SUBPROTOCOL = "radscan"
-"""The WebSocket subprotocol the server selects; the token travels as ``bearer.<token>`` beside it."""
+"""The WebSocket subprotocol the server selects; the token comes as ``bearer.<token>`` beside it."""
 
 _TOKEN_PREFIX = "bearer."
 # Characters allowed in a Sec-WebSocket-Protocol value (RFC 6455 -> RFC 7230 token), minus the
@@ -61,10 +61,10 @@ def resolve_token(host: str, environ: dict[str, str] | None = None) -> tuple[str
     --------
     >>> resolve_token("127.0.0.1", {"RADSCAN_TOKEN": "s3cret-token-0123"})
     ('s3cret-token-0123', False)
-    >>> resolve_token("0.0.0.0", {})
+    >>> resolve_token("0.0.0.0", {})  # doctest: +ELLIPSIS
     Traceback (most recent call last):
     ...
-    radscan.web.errors.WebConfigError: host: '0.0.0.0' is not a loopback address, so RADSCAN_TOKEN must be set
+    radscan.web.errors.WebConfigError: host: '0.0.0.0' is not a loopback address, so ...
     """
     env = os.environ if environ is None else environ
     given = env.get(TOKEN_ENV)

@@ -14,7 +14,8 @@ from typing import Annotated, Any
 from pydantic import BaseModel, ConfigDict, Field
 
 Cell = tuple[Annotated[int, Field(ge=0, le=999)], Annotated[int, Field(ge=0, le=999)]]
-Point = tuple[Annotated[float, Field(ge=-1000, le=1000)], Annotated[float, Field(ge=-1000, le=1000)]]
+Metres = Annotated[float, Field(ge=-1000, le=1000)]
+Point = tuple[Metres, Metres]
 
 
 class _Strict(BaseModel):

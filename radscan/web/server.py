@@ -53,9 +53,10 @@ def build_app(
 
     Examples
     --------
-    >>> app = build_app("0123456789abcdef", out="/tmp/radscan-runs")
-    >>> [r.path for r in app.routes][-1]
-    '/api/ws'
+    >>> build_app("0123456789abcdef", speedup=0)
+    Traceback (most recent call last):
+    ...
+    radscan.web.errors.WebConfigError: speedup: must be > 0, got 0
     """
     if not sim:
         raise WebConfigError("sim: only the simulated robot can be served for now; pass --sim")

@@ -224,7 +224,9 @@ def encode_snapshot(snapshot: Any) -> dict[str, Any]:
     elif isinstance(snapshot, Mapping):
         fields = dict(snapshot)
     else:
-        raise TypeError(f"snapshot: must be a dataclass or a mapping, got {type(snapshot).__name__}")
+        raise TypeError(
+            f"snapshot: must be a dataclass or a mapping, got {type(snapshot).__name__}"
+        )
     if fields.get("driven") is not None:
         fields["driven"] = _thin(np.asarray(fields["driven"], dtype=float))
     return {key: _plain(value) for key, value in fields.items()}

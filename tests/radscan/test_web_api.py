@@ -48,7 +48,8 @@ class LineMission:
             (self.out_dir / "measurements.csv").write_text("\n".join(rows))
             self.on_state({"pose": {"x": self.x, "y": 0.5, "theta": 0.0}, "phase": "drive"})
             time.sleep(0.005)
-        (self.out_dir / "report.json").write_text('{"partial": %s}' % str(self.x < 1.0).lower())
+        partial = "true" if self.x < 1.0 else "false"
+        (self.out_dir / "report.json").write_text(f'{{"partial": {partial}}}')
 
     def pause(self) -> None:
         self._go.clear()
@@ -79,7 +80,7 @@ def client(tmp_path: Path, made: list[LineMission]) -> Any:
     session = MissionSession(factory, tmp_path / "runs")
     report = tmp_path / "report.html"
     report.write_text("<html>report 7</html>")
-    surveys = [{"id": 7, "verdict": "clean", "report_html": str(report)}]
+    surveys = [{"id": "m-7", "status": "clean", "out_dir": "/srv", "report_html": str(report)}]
     app = create_app(session, TOKEN, default_scenario={"trigger": 0.15}, surveys=lambda: surveys)
     with TestClient(app) as c:
         c.session = session  # type: ignore[attr-defined]
@@ -104,7 +105,7 @@ def test_page_is_served_without_token_and_loads_nothing_from_the_network(client:
     ("method", "path"),
     [("get", "/api/state"), ("post", "/api/mission/start"), ("post", "/api/mission/stop"),
      ("post", "/api/mission/pause"), ("post", "/api/mission/resume"),
-     ("post", "/api/mission/estop"), ("get", "/api/surveys"), ("get", "/api/surveys/7/report")],
+     ("post", "/api/mission/estop"), ("get", "/api/surveys"), ("get", "/api/surveys/m-7/report")],
 )
 def test_every_api_route_refuses_without_the_right_token(
     client: Any, method: str, path: str, caplog: pytest.LogCaptureFixture
@@ -231,9 +232,10 @@ def test_socket_accepts_the_header_too(client: Any) -> None:
 
 
 def test_surveys_list_hides_server_paths_and_serves_reports(client: Any) -> None:
-    assert client.get("/api/surveys", headers=AUTH).json() == [{"id": 7, "verdict": "clean"}]
-    assert client.get("/api/surveys/7/report", headers=AUTH).text == "<html>report 7</html>"
-    assert client.get("/api/surveys/8/report", headers=AUTH).status_code == 404
+    assert client.get("/api/surveys", headers=AUTH).json() == [{"id": "m-7", "status": "clean"}]
+    assert client.get("/api/surveys/m-7/report", headers=AUTH).text == "<html>report 7</html>"
+    assert client.get("/api/surveys/m-8/report", headers=AUTH).status_code == 404
+    assert client.get("/api/surveys/..%2Fetc/report", headers=AUTH).status_code in (404, 422)
 
 
 def test_token_rules() -> None:
