@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from benchmarks.common import table, timed
+from benchmarks.common import progress, table, timed
 from hwio.fakes import FakeURG
 from hwio.framing import FrameDecoder, encode_frame
 from hwio.motorboard import MsgType, parse_message
@@ -74,6 +74,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     fake.laser_on = True
     rows, report = [], {"repeats": args.repeats, "batch": args.batch, "cases": []}
     for name, command, cluster, chars in _urg_cases():
+        progress("hwio", f"{name} ...")
         reply = fake.on_bytes(command.encode() + b"\n")
 
         def ours(
@@ -132,8 +133,9 @@ def _link_rows(args: argparse.Namespace, report: dict[str, Any]) -> list[list[An
     def frames() -> int:
         return len([parse_message(f) for f in FrameDecoder().feed(stream)])
 
-    cmd = encode_packet(1, 0.5, WheelCommand(0.05, 0.05))
-    state = encode_packet(2, 0.5, RobotState(1.0, 2.0, 0.5, 0.05, 0.0, (0.5, np.nan)))
+    key = bytes(32)  # the keyed link: the HMAC-SHA256 tag is checked on every decode
+    cmd = encode_packet(1, 0.5, WheelCommand(0.05, 0.05), key=key)
+    state = encode_packet(2, 0.5, RobotState(1.0, 2.0, 0.5, 0.05, 0.0, (0.5, np.nan)), key=key)
     cases = [
         (
             "encode SET_SPEED frame",
@@ -141,11 +143,12 @@ def _link_rows(args: argparse.Namespace, report: dict[str, Any]) -> list[list[An
             1,
         ),
         ("decode 100 odometry frames", frames, 100),
-        ("decode UDP wheel command", lambda: decode_packet(cmd), 1),
-        ("decode UDP robot state", lambda: decode_packet(state), 1),
+        ("decode UDP wheel command", lambda: decode_packet(cmd, key), 1),
+        ("decode UDP robot state", lambda: decode_packet(state, key), 1),
     ]
     rows = []
     for name, fn, items in cases:
+        progress("hwio", f"{name} ...")
         _, t = _per_call(fn, max(args.batch // items, 5), args.repeats)
         rows.append(
             [name, len(stream) if items > 1 else "-", t["median"], t["min"], t["max"], None, None]

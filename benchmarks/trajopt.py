@@ -28,7 +28,7 @@ from typing import Any
 import numpy as np
 
 import trajopt
-from benchmarks.common import table, timed
+from benchmarks.common import progress, pyplot, table, timed
 
 TOLERANCE_M = 0.05
 QP_SPACING_M = 0.0325
@@ -186,16 +186,21 @@ def _qp_timing(repeats: int, n: int = 1000) -> dict[str, Any]:
 def run(args: argparse.Namespace) -> dict[str, Any]:
     limits = trajopt.Limits()
     reports, rows = [], []
+    if args.plot and pyplot() is None:  # pyplot() printed why
+        args.plot = None
     for case, grid, waypoints in _cases(args.cases):
         for method, fn in _methods(grid, waypoints, limits).items():
+            progress("trajopt", f"{case} {method} ...", transient=True)
             try:
                 (traj, status), times = timed(fn, repeats=args.repeats)
             except trajopt.TrajoptError as error:
+                progress("trajopt", f"{case} {method}: failed ({error})")
                 reports.append({"case": case, "method": method, "label": f"{method} [failed]",
                                 "status": f"failed: {error}"})
                 rows.append([case, f"{method} [failed: {type(error).__name__}]", len(waypoints),
                              *["-"] * 10])
                 continue
+            progress("trajopt", f"{case} {method}: {times['median']:.3g} s ({status})")
             rep = _measure(case, method, grid, waypoints, traj, times, limits)
             rep["status"], rep["label"] = status, _label(method, status)
             reports.append(rep)
@@ -211,6 +216,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
                  "peak wheel/limit", "worst approach m", "over free", "spins",
                  "drift rad", "drift m"], rows))
     print("status: " + "; ".join(f"{r['case']} {r['method']}: {r['status']}" for r in reports))
+    progress("trajopt", f"QP timing, {args.repeats} repeats ...")
     qp = _qp_timing(args.repeats)
     print()
     print(table(
@@ -228,12 +234,9 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
 def _save_plot(folder: str, case: str, method: str, traj, grid, waypoints) -> None:
     from pathlib import Path
 
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     from trajopt.plotting import plot_trajectory
+
+    plt = pyplot()
 
     Path(folder).mkdir(parents=True, exist_ok=True)
     ax = plot_trajectory(traj, grid=grid, waypoints=waypoints)
