@@ -85,10 +85,21 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     return report
 
 
+def warm_up(problem: covplan.CoverageProblem, options: dict[str, Any]) -> None:
+    """Compile (or load from numba's cache) every kernel the timed GA runs use.
+
+    A plain run may meet the bound in its initial population and stop before the generation
+    kernel is ever called; the timed seed that first needs it would then pay the compile time
+    inside its time limit. So the warm-up runs two generations whatever it finds.
+    """
+    covplan.solve(problem, method="genetic", seed=0, iterations=2, stop_at_bound=False,
+                  **options)
+
+
 def _genetic(name: str, problem: covplan.CoverageProblem, seeds: int,
              options: dict[str, Any]) -> dict[str, Any]:
     """One run per seed; cost spread, runs at the bound, time spread, and every run's path."""
-    covplan.solve(problem, method="genetic", seed=seeds, **options)  # warm-up: numba kernels
+    warm_up(problem, options)
     runs, times = [], []
     label = "genetic+ls" if options else "genetic"
     for seed in range(seeds):
