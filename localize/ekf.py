@@ -308,10 +308,6 @@ class Ekf:
         self._q = (*cfg.velocity_variances(), cfg.bias_walk**2)
         self._arc = _model_flag(cfg.model)
         self._gate = (cfg.gate_threshold(1), cfg.gate_threshold(2))
-        self._H2 = np.zeros((2, n))
-        self._H2[0, 0] = self._H2[1, 1] = 1.0
-        if cfg.estimate_bias:
-            self._H2[0, 3] = self._H2[1, 4] = 1.0
         self._R2 = cfg._R.copy()
         # Per observation size m: H, R, y, S, K and the scratch space of _correct.
         self._work = {
@@ -319,6 +315,11 @@ class Ekf:
                 np.zeros((n, m)), np.zeros((n, 2 * m + 2 * n)))
             for m in (1, 2)
         }
+        # The position fix's Jacobian is constant; it lives in the work slot that H reads.
+        self._H2 = self._work[2][0]
+        self._H2[0, 0] = self._H2[1, 1] = 1.0
+        if cfg.estimate_bias:
+            self._H2[0, 3] = self._H2[1, 4] = 1.0
         self._x_prior, self._P_prior = self._x.copy(), self._P.copy()
         self._last_m = 2
         self.nis = math.nan

@@ -97,6 +97,21 @@ def test_nis_is_recomputed_each_update():
     assert not np.allclose(ekf.S, S)
 
 
+@pytest.mark.parametrize("bias", [False, True])
+def test_h_is_the_jacobian_of_the_last_update(bias):
+    # H read a work buffer that the position update never filled (all zeros)
+    ekf = Ekf([0.5, 0.5, 0.3], np.eye(3) * 0.01, EkfConfig(estimate_bias=bias))
+    ekf.update([0.52, 0.49])
+    expected = np.zeros((2, 5 if bias else 3))
+    expected[0, 0] = expected[1, 1] = 1.0
+    if bias:
+        expected[0, 3] = expected[1, 4] = 1.0
+    assert np.array_equal(ekf.H, expected)
+    x, y = ekf.x[:2]  # the range update linearises here
+    ekf.update_range([0.0, 0.0], 0.7, 0.05)
+    assert ekf.H[0, :2] == pytest.approx(np.array([x, y]) / np.hypot(x, y))
+
+
 def test_bias_estimation_and_calibration():
     rng = np.random.default_rng(1)
     bias = np.array([-0.074, -0.013])
