@@ -361,12 +361,7 @@ class URG:
     # --- internals -------------------------------------------------------------------------------
     def _stop_stream(self) -> None:
         self._port.write(b"QT\n")
-        deadline = time.monotonic() + self._timeout_s
-        while time.monotonic() < deadline:  # a scan may still arrive before the QT echo
-            reply = self._read_reply()
-            if reply.startswith(b"QT\n"):
-                return
-        raise DeviceTimeoutError(f"URG did not answer QT within {self._timeout_s} s")
+        self._await(b"QT\n")  # a scan may still arrive before the QT echo
 
     def _check_range(
         self, start: int | None, end: int | None, cluster: int, encoding: str
@@ -404,16 +399,22 @@ class URG:
     def _ask(self, command: str) -> bytes:
         self._buf.clear()
         self._port.write(command.encode("ascii") + b"\n")
-        echo = command.encode("ascii") + b"\n"
+        return self._await(command.encode("ascii") + b"\n")
+
+    def _await(self, echo: bytes) -> bytes:
+        """The reply that starts with ``echo``, within one timeout from now in all: replies to
+        other commands (the SCIP2.0 switch, scans before QT) are skipped, but a stream of them
+        must not hold the call open (each used to restart the deadline)."""
+        deadline = time.monotonic() + self._timeout_s
         while True:
-            reply = self._read_reply()
+            reply = self._read_reply(deadline)
             if reply.startswith(echo):
                 return reply
-            # a late reply to an earlier command (the SCIP2.0 switch, a scan before QT): skip it
             log.debug("skipping a reply to another command: %r", reply[:20])
 
-    def _read_reply(self) -> bytes:
-        deadline = time.monotonic() + self._timeout_s
+    def _read_reply(self, deadline: float | None = None) -> bytes:
+        if deadline is None:
+            deadline = time.monotonic() + self._timeout_s
         while True:
             end = self._buf.find(b"\n\n")
             if end >= 0:

@@ -139,3 +139,42 @@ def test_bad_arguments(rig: tuple[FakeURG, URG]) -> None:
         urg.scans(count=100)
     with pytest.raises(ValueError, match="timeout_s must be > 0"):
         URG("loop://", timeout_s=0)
+
+
+class _ChattyPort:
+    """A port that streams replies to another command forever, one per read, each taking 0.5 s
+    of a fake clock; it gives up (an error the driver does not catch) after 1000 of them."""
+
+    def __init__(self, clock: list[float]) -> None:
+        self.clock = clock
+        self.reads = 0
+
+    in_waiting = 0
+
+    def write(self, data: bytes) -> int:
+        return len(data)
+
+    def read(self, size: int = 1) -> bytes:
+        self.reads += 1
+        if self.reads > 1000:
+            raise RuntimeError("the driver still waits after 1000 foreign replies")
+        self.clock[0] += 0.5
+        return b"MD0044072501000\n99b\n\n"
+
+    def close(self) -> None:
+        pass
+
+
+def test_a_stream_of_foreign_replies_times_out(rig: tuple[FakeURG, URG],
+                                               monkeypatch: pytest.MonkeyPatch) -> None:
+    # each foreign reply used to restart the per-reply deadline, so the call never returned
+    _, urg = rig
+    clock = [0.0]
+    monkeypatch.setattr("hwio.urg.time.monotonic", lambda: clock[0])
+    real_port, urg._port = urg._port, _ChattyPort(clock)
+    try:
+        with pytest.raises(DeviceTimeoutError, match="within 2.0 s"):
+            urg.state()
+        assert clock[0] <= 2.0 + 0.5  # one timeout in all, not one per reply
+    finally:
+        urg._port = real_port
