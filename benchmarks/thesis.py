@@ -203,7 +203,7 @@ def _plot(folder: Path, name: str, problem: covplan.CoverageProblem,
     for label, data in picked.items():
         result = covplan.CoverageResult(
             problem=problem, path=np.asarray(data["path"]), lower_bound=data["lower_bound"],
-            optimal=data["optimal"], status=covplan.Status(data["status"]),
+            status=covplan.Status(data["status"]),
             runtime_s=data["runtime_s"], method=label)
         ax = covplan.plot(result)
         ax.figure.savefig(folder / f"{name}-{label}.png", dpi=110, bbox_inches="tight")

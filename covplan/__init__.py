@@ -20,16 +20,19 @@ from covplan.bounds import lower_bound
 from covplan.errors import (
     CovplanError,
     InvalidGridError,
+    InvalidOptionError,
     InvalidPathError,
     InvalidProblemError,
     UnknownMethodError,
 )
 from covplan.grid import Grid
 from covplan.instances import instance_info, instances, load_instance
-from covplan.problem import CoverageProblem, CoverageResult, Status, validate_path
+from covplan.problem import CoverageProblem, validate_path
 from covplan.replan import Drive, ReplanResult, replan, simulate
+from covplan.result import CoverageResult, PlanResult
 from covplan.solvers import auto, exact, genetic, heuristic, lns  # noqa: F401 - importing registers the methods
-from covplan.solvers.registry import methods, register, solve
+from covplan.solvers.registry import method_options, methods, register, solve
+from covplan.types import Status
 
 logging.getLogger(__name__).addHandler(logging.NullHandler())
 
@@ -43,7 +46,8 @@ def plot(result, ax=None, **kwargs):  # type: ignore[no-untyped-def]
 
 __all__ = [
     "CoverageProblem", "CoverageResult", "CovplanError", "Drive", "Grid", "InvalidGridError",
-    "InvalidPathError", "InvalidProblemError", "Status", "UnknownMethodError", "instance_info",
-    "instances", "load_instance", "lower_bound", "methods", "plot", "register", "replan",
-    "ReplanResult", "simulate", "solve", "validate_path",
+    "InvalidOptionError", "InvalidPathError", "InvalidProblemError", "PlanResult", "ReplanResult",
+    "Status", "UnknownMethodError", "instance_info", "instances", "load_instance", "lower_bound",
+    "method_options", "methods", "plot", "register", "replan", "simulate", "solve",
+    "validate_path",
 ]

@@ -1,11 +1,23 @@
-"""Proven lower bounds on the cost of a cover walk."""
+"""Proven lower bounds on the cost of a cover walk: combinatorial (forced visits and colours,
+O(n)) and the linear relaxation of the edge-multiplicity model with connectivity cuts.
+
+Dropping integrality from :class:`covplan.model.CoverMIP` and keeping the degree rows, the
+forced-visit bounds, the cuts of every 2-cell and 2x2-cell set, and the cut of every component of
+the fractional support (added in rounds until the support is connected) leaves a linear program
+whose optimum bounds every cover walk from below (raised to the parity every walk's cost has, see
+:func:`parity_ceil`). On random grids it lies 1-2 % above the combinatorial bound, and its
+solution is mostly integral, which the large-grid method uses as a starting point.
+"""
 
 from __future__ import annotations
+
+import time
 
 import numpy as np
 from numpy.typing import NDArray
 
 from covplan.graph import GridGraph
+from covplan.model import CoverMIP, cut_need, small_sets
 from covplan.problem import CoverageProblem
 
 
@@ -13,8 +25,8 @@ def lower_bound(problem: CoverageProblem, lp: bool = False, time_limit: float = 
     """A proven lower bound on the cost (waypoints, revisits counted) of any cover walk.
 
     With ``lp=True`` the bound is the larger of the combinatorial one below and the linear
-    relaxation with connectivity cuts of :mod:`covplan.solvers.relaxation` (HiGHS; seconds on
-    10,000 cells, within ``time_limit``).
+    relaxation with connectivity cuts (:class:`Relaxation`; HiGHS; seconds on 10,000 cells,
+    within ``time_limit``).
 
     The argument, in two steps.
 
@@ -44,18 +56,29 @@ def lower_bound(problem: CoverageProblem, lp: bool = False, time_limit: float = 
     65
     """
     if lp:
-        from covplan.solvers.relaxation import relaxation
-
         return max(lower_bound(problem), relaxation(problem, time_limit)[0])
-    graph = problem.graph
-    forced = forced_visits(graph, problem.start_index, problem.goal_index)
+    graph, s, g = problem.graph, problem.start_index, problem.goal_index
+    return colour_bound(graph, s, g, forced_visits(graph, s, g))
+
+
+def colour_bound(graph: GridGraph, start: int, goal: int, visits: NDArray[np.int64]) -> int:
+    """Step 2 of :func:`lower_bound`: the least cost of a walk from ``start`` to ``goal`` that
+    visits each cell u at least ``visits[u]`` times, by the chessboard colours alone.
+
+    Examples
+    --------
+    >>> import covplan
+    >>> p = covplan.load_instance("thesis-8x8A")
+    >>> colour_bound(p.graph, p.start_index, p.goal_index, np.ones(64, dtype=np.int64))
+    65
+    """
     colour = graph.colour()
-    own = int(colour[problem.start_index])
-    l_own = int(forced[colour == own].sum())
-    l_other = int(forced[colour != own].sum())
-    if colour[problem.goal_index] == own:
+    own = int(colour[start])
+    l_own = int(visits[colour == own].sum())
+    l_other = int(visits[colour != own].sum())
+    if colour[goal] == own:  # own colour visited once more than the other
         return 2 * max(l_other, l_own - 1) + 1
-    return 2 * max(l_own, l_other)
+    return 2 * max(l_own, l_other)  # both colours equally often
 
 
 def parity_ceil(graph: GridGraph, start: int, goal: int, bound: float) -> int:
@@ -135,3 +158,40 @@ def _dfs_low(graph: GridGraph, root: int) -> tuple[NDArray[np.int64], ...]:
             if parent[u] >= 0:
                 low[parent[u]] = min(low[parent[u]], low[u])
     return np.array(order, dtype=np.int64), parent, low
+
+
+class Relaxation:
+    """The relaxation of ``problem`` with its cuts, kept so that it can be solved again, also
+    under other edge costs (the large-grid method's kicks take parts of such solutions)."""
+
+    def __init__(self, problem: CoverageProblem) -> None:
+        graph = problem.graph
+        self.problem = problem
+        self.terminals = problem.terminals()
+        self.model = CoverMIP(graph, self.terminals % 2,
+                              2 * forced_visits(graph, problem.start_index, problem.goal_index)
+                              - self.terminals, integer=False)
+        sets = small_sets(graph)
+        self.model.add_cuts(sets, cut_need(sets, self.terminals))
+
+    def solve(self, deadline: float,
+              costs: NDArray[np.float64] | None = None) -> tuple[int, NDArray[np.float64] | None]:
+        """The proven bound on the cost (0 if not even one round finished in time, and 0 under
+        ``costs``, one per edge instead of 1, which bound nothing) and the last fractional
+        solution (edge multiplicities, or None). Cuts found on the way stay in the model."""
+        m = self.model.m
+        self.model.highs.changeColsCost(m, np.arange(m, dtype=np.int32),
+                                        np.ones(m) if costs is None else costs)
+        objective, x = self.model.separate_support_cuts(self.terminals, deadline)
+        if x is None or costs is not None:
+            return 0, x
+        problem = self.problem
+        return parity_ceil(problem.graph, problem.start_index, problem.goal_index,
+                           objective + 1), x
+
+
+def relaxation(problem: CoverageProblem,
+               time_limit: float = 60.0) -> tuple[int, NDArray[np.float64] | None]:
+    """The relaxation's proven bound on the cost (0 if not even one round finished in time)
+    and its last fractional solution (edge multiplicities, or None)."""
+    return Relaxation(problem).solve(time.perf_counter() + time_limit)

@@ -17,6 +17,10 @@ class InvalidPathError(CovplanError, ValueError):
     """A path is not a valid cover walk of its problem."""
 
 
+class InvalidOptionError(CovplanError, ValueError):
+    """An option of a method (a field of its parameters) is unknown or breaks its rule."""
+
+
 class UnknownMethodError(CovplanError, KeyError):
     """``covplan.solve`` was asked for a method that is not registered."""
 

@@ -7,7 +7,7 @@ import numpy as np
 from covplan.errors import CovplanError
 from covplan.grid import Grid
 from covplan.problem import CoverageProblem
-from covplan.solvers.registry import Seed
+from covplan.types import Seed
 
 
 def random_problem(rows: int, cols: int, obstacles: float = 0.15,

@@ -9,8 +9,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from covplan.errors import InvalidGridError
-
-Cell = tuple[int, int]
+from covplan.types import Cell
 
 FREE_SYMBOL = "."
 BLOCKED_SYMBOL = "#"

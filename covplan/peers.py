@@ -29,8 +29,10 @@ from numpy.typing import NDArray
 
 from covplan.bounds import lower_bound
 from covplan.errors import CovplanError
-from covplan.problem import CoverageProblem, CoverageResult, Status, validate_path
-from covplan.solvers import genetic_ops as ops
+from covplan.graph import distance_rows, walk_through
+from covplan.problem import CoverageProblem, validate_path
+from covplan.result import CoverageResult
+from covplan.types import Status
 
 Order = NDArray[np.int64]
 
@@ -49,7 +51,8 @@ def distance_matrix(problem: CoverageProblem) -> NDArray[np.int64]:
     >>> d.shape, int(d[0, 24])
     ((25, 25), 8)
     """
-    dist = ops.all_pairs_distances(problem.graph.neighbor)
+    graph = problem.graph
+    dist = distance_rows(graph.neighbor, np.arange(graph.n)).astype(np.int64)
     dist.setflags(write=False)
     return dist
 
@@ -72,8 +75,8 @@ def tour_to_walk(problem: CoverageProblem, order: Any,
     if len(order) < 1 or order[0] != s or order[-1] != g or sorted(body.tolist()) != list(range(n)):
         raise CovplanError(f"order must list the {n} cells once, from start {s} to goal {g}, "
                            f"got {order.tolist()[:12]}")
-    return ops.expand_order(order, problem.graph.neighbor,
-                            distance_matrix(problem) if dist is None else dist)
+    return walk_through(order, distance_matrix(problem) if dist is None else dist, order,
+                        problem.graph.neighbor, np.zeros(n, dtype=bool), False)
 
 
 def _terminal_nodes(problem: CoverageProblem) -> tuple[NDArray[np.int64], int, int]:
@@ -227,5 +230,5 @@ def solve_peer(problem: CoverageProblem, peer: str, **options: Any) -> CoverageR
     if optimal:
         bound = len(path)
     status = Status.OPTIMAL if optimal else Status.FEASIBLE
-    return CoverageResult(problem=problem, path=path, lower_bound=bound, optimal=optimal,
-                          status=status, runtime_s=runtime, method=peer)
+    return CoverageResult(problem=problem, path=path, lower_bound=bound, status=status,
+                          runtime_s=runtime, method=peer)

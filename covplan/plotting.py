@@ -7,10 +7,10 @@ from typing import Any
 import numpy as np
 
 from covplan.errors import CovplanError
-from covplan.problem import CoverageResult
+from covplan.result import PlanResult
 
 
-def plot_result(result: CoverageResult, ax: Any = None, annotate: bool = True) -> Any:
+def plot_result(result: PlanResult, ax: Any = None, annotate: bool = True) -> Any:
     """Draw the grid, its obstacles, start and goal, and the walk with its visit order.
 
     Cells visited more than once are ringed in red; with ``annotate`` each cell shows the step

@@ -1,9 +1,7 @@
-"""Coverage problems, their results, and the validity check of a cover walk."""
+"""Coverage problems and the validity check of a cover walk."""
 
 from __future__ import annotations
 
-import enum
-from dataclasses import dataclass, field
 from functools import cached_property
 from typing import Any
 
@@ -12,7 +10,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from covplan.errors import InvalidPathError, InvalidProblemError
 from covplan.graph import GridGraph, reachable_mask
-from covplan.grid import Cell, Grid
+from covplan.grid import Grid
+from covplan.types import Cell
 
 _MAX_LISTED = 12
 
@@ -41,8 +40,8 @@ class CoverageProblem:
         if not isinstance(grid, Grid):
             raise InvalidProblemError(f"grid must be a covplan.Grid, got {type(grid).__name__}")
         self.grid = grid
-        self.start = _checked_cell(grid, "start", start)
-        self.goal = _checked_cell(grid, "goal", goal)
+        self.start = checked_cell(grid, "start", start)
+        self.goal = checked_cell(grid, "goal", goal)
         self.cover_mask = reachable_mask(grid.free, self.start)
         if not self.cover_mask[self.goal]:
             raise InvalidProblemError(f"goal {self.goal} is unreachable from start {self.start}")
@@ -92,56 +91,6 @@ class CoverageProblem:
         return f"CoverageProblem({self.grid!r}, start={self.start}, goal={self.goal})"
 
 
-class Status(enum.Enum):
-    """How a solver ended."""
-
-    OPTIMAL = "optimal"        # cost proven equal to the lower bound
-    FEASIBLE = "feasible"      # a valid walk, optimality not proven, the method ran to its end
-    TIME_LIMIT = "time_limit"  # a valid walk, the time limit stopped the method
-
-
-@dataclass
-class CoverageResult:
-    """What :func:`covplan.solve` returns, whatever the method.
-
-    ``cost`` is ``len(path)``, the thesis metric (waypoints visited, revisits counted);
-    ``lower_bound`` is proven; ``gap = (cost - lower_bound) / lower_bound``.
-    """
-
-    problem: CoverageProblem = field(repr=False)
-    path: NDArray[np.int64]
-    lower_bound: int
-    optimal: bool
-    status: Status
-    runtime_s: float
-    method: str
-    history: list[tuple[float, int]] = field(default_factory=list)
-    info: dict[str, Any] = field(default_factory=dict)
-
-    @property
-    def cost(self) -> int:
-        return int(len(self.path))
-
-    @property
-    def length_m(self) -> float:
-        return self.problem.length_m(self.path)
-
-    @property
-    def gap(self) -> float:
-        return (self.cost - self.lower_bound) / self.lower_bound
-
-    def to_dict(self) -> dict[str, Any]:
-        """JSON-ready summary, the path included as a list of [row, col]."""
-        return {
-            "method": self.method, "cost": self.cost, "length_m": self.length_m,
-            "lower_bound": self.lower_bound, "optimal": self.optimal, "gap": self.gap,
-            "status": self.status.value, "runtime_s": self.runtime_s,
-            "start": list(self.problem.start), "goal": list(self.problem.goal),
-            "path": self.path.tolist(), "history": [list(h) for h in self.history],
-            "info": self.info,
-        }
-
-
 def validate_path(problem: CoverageProblem, path: ArrayLike) -> None:
     """Raise :class:`InvalidPathError` unless ``path`` is a valid cover walk of ``problem``.
 
@@ -189,7 +138,11 @@ def validate_path(problem: CoverageProblem, path: ArrayLike) -> None:
         raise InvalidPathError(f"path misses {len(missed)} cells: {listed}")
 
 
-def _checked_cell(grid: Grid, name: str, cell: Any) -> Cell:
+def checked_cell(grid: Grid, name: str, cell: Any, allowed: NDArray[np.bool_] | None = None,
+                 why: str = "is on an obstacle") -> Cell:
+    """``cell`` as a (row, col) tuple, or :class:`InvalidProblemError` naming ``name`` unless it
+    is a pair of integers inside ``grid`` where ``allowed`` (default: the free cells) holds;
+    ``why`` says what the message says otherwise."""
     try:
         values = tuple(cell)
     except TypeError:
@@ -201,8 +154,8 @@ def _checked_cell(grid: Grid, name: str, cell: Any) -> Cell:
     if not grid.contains(result):
         raise InvalidProblemError(f"{name} {result} lies outside the {grid.shape[0]}x"
                                   f"{grid.shape[1]} grid")
-    if not grid.free[result]:
-        raise InvalidProblemError(f"{name} {result} is on an obstacle")
+    if not (grid.free if allowed is None else allowed)[result]:
+        raise InvalidProblemError(f"{name} {result} {why}")
     return result
 
 

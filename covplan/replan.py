@@ -40,29 +40,25 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
-from covplan.bounds import parity_ceil
-from covplan.errors import CovplanError, InvalidPathError, InvalidProblemError, UnknownMethodError
-from covplan.graph import GridGraph, reachable_mask
-from covplan.grid import Cell
-from covplan.problem import CoverageProblem, Status
-from covplan.solvers.heuristic import PRIORITIES, least_visited_kernel
-from covplan.solvers.registry import Seed
+from covplan.bounds import colour_bound, parity_ceil
+from covplan.errors import InvalidPathError, InvalidProblemError, UnknownMethodError
+from covplan.graph import GridGraph, distance_rows, reachable_mask
+from covplan.problem import CoverageProblem, checked_cell
+from covplan.result import PlanResult
+from covplan.solvers.heuristic import least_visited
+from covplan.solvers.tour import solve_tour
+from covplan.types import Cell, Seed, Status
 
 log = logging.getLogger(__name__)
 
 STRATEGIES = ("fast", "thesis")
-NEIGHBOURS = 10  # candidate list length of the local search
 KICKS = 500
-KICK_SPAN = 30  # stops between the cuts of a kick
-KICK_CHUNK = 25  # kicks between two looks at the clock
-MAX_DISTANCE_ENTRIES = 20_000_000  # int32 distance rows: 80 MB at most (a 64x64 grid fits)
 
 
-@dataclass
-class ReplanResult:
+@dataclass(kw_only=True)
+class ReplanResult(PlanResult):
     """What :func:`replan` returns.
 
     ``path`` runs from the current cell to the goal, (k, 2) of (row, col); ``cost = len(path)``
@@ -71,42 +67,12 @@ class ReplanResult:
     cells the blocked ones cut off (skipped); ``free`` is the map the plan was made on.
     """
 
-    problem: CoverageProblem = field(repr=False)
-    path: NDArray[np.int64]
-    lower_bound: int
-    status: Status
-    runtime_s: float
-    method: str
     required: int
     unreachable: list[Cell]
     free: NDArray[np.bool_] = field(repr=False)
-    info: dict[str, Any] = field(default_factory=dict)
 
-    @property
-    def cost(self) -> int:
-        return int(len(self.path))
-
-    @property
-    def optimal(self) -> bool:
-        return self.cost == self.lower_bound
-
-    @property
-    def gap(self) -> float:
-        return (self.cost - self.lower_bound) / self.lower_bound
-
-    @property
-    def length_m(self) -> float:
-        return self.problem.length_m(self.path)
-
-    def to_dict(self) -> dict[str, Any]:
-        """JSON-ready summary, the path included as a list of [row, col]."""
-        return {
-            "method": self.method, "cost": self.cost, "length_m": self.length_m,
-            "lower_bound": self.lower_bound, "optimal": self.optimal, "gap": self.gap,
-            "status": self.status.value, "runtime_s": self.runtime_s, "required": self.required,
-            "unreachable": [list(c) for c in self.unreachable], "path": self.path.tolist(),
-            "info": self.info,
-        }
+    def _details(self) -> dict[str, Any]:
+        return {"required": self.required, "unreachable": [list(c) for c in self.unreachable]}
 
 
 def replan(problem: CoverageProblem, visited: ArrayLike, current: Cell, blocked: ArrayLike = (),
@@ -171,7 +137,9 @@ def replan(problem: CoverageProblem, visited: ArrayLike, current: Cell, blocked:
     if isinstance(kicks, bool) or not isinstance(kicks, (int, np.integer)) or kicks < 0:
         raise InvalidProblemError(f"kicks must be a non-negative integer, got {kicks!r}")
     counts = _checked_visits(problem, visited)
-    cur = _checked_current(problem, current)
+    cur = checked_cell(problem.grid, "current", current, problem.cover_mask,
+                       f"is not a cell of the problem (an obstacle, or cut off from start "
+                       f"{problem.start})")
     free = problem.grid.free & ~_checked_blocked(problem, blocked, cur)
     reach = reachable_mask(free, cur)
     if not reach[problem.goal]:
@@ -184,12 +152,11 @@ def replan(problem: CoverageProblem, visited: ArrayLike, current: Cell, blocked:
     s, g = int(graph.index[cur]), int(graph.index[problem.goal])
     need = counts[graph.cells[:, 0], graph.cells[:, 1]] == 0
     if method == "fast":
-        walk, distances, info = _fast(graph, s, g, need, t0 + time_limit, int(kicks),
+        walk, distances, info = solve_tour(graph, s, g, need, t0 + time_limit, int(kicks),
                                       np.random.default_rng(seed))
     else:
-        walk, info = _thesis(graph, s, g, counts[graph.cells[:, 0], graph.cells[:, 1]])
-        distances, _ = _distance_rows(graph.neighbor, np.array([s, g], dtype=np.int64),
-                                      np.full(graph.n, -1, dtype=np.int64), 0)
+        walk, info = least_visited(graph, s, g, counts[graph.cells[:, 0], graph.cells[:, 1]])
+        distances = distance_rows(graph.neighbor, np.array([s, g], dtype=np.int64))
     path = graph.cells[walk]
     _check_plan(free, need, graph, cur, problem.goal, path)
     bound = _bound(graph, distances[0], distances[-1], s, g, need)
@@ -220,25 +187,6 @@ def _checked_visits(problem: CoverageProblem, visited: ArrayLike) -> NDArray[np.
         raise InvalidProblemError(f"visited marks {len(on_obstacle)} known obstacle cells, first "
                                   f"{tuple(int(v) for v in on_obstacle[0])}")
     return counts
-
-
-def _checked_current(problem: CoverageProblem, current: Any) -> Cell:
-    try:
-        values = tuple(current)
-    except TypeError:
-        values = ()
-    if len(values) != 2 or not all(isinstance(v, (int, np.integer)) and not isinstance(v, bool)
-                                   for v in values):
-        raise InvalidProblemError(f"current must be a (row, col) pair of integers, got "
-                                  f"{current!r}")
-    cell = (int(values[0]), int(values[1]))
-    if not problem.grid.contains(cell):
-        raise InvalidProblemError(f"current {cell} lies outside the {problem.grid.shape[0]}x"
-                                  f"{problem.grid.shape[1]} grid")
-    if not problem.cover_mask[cell]:
-        raise InvalidProblemError(f"current {cell} is not a cell of the problem (an obstacle, or "
-                                  f"cut off from start {problem.start})")
-    return cell
 
 
 def _checked_blocked(problem: CoverageProblem, blocked: ArrayLike, current: Cell
@@ -281,15 +229,9 @@ def _check_plan(free: NDArray[np.bool_], need: NDArray[np.bool_], graph: GridGra
 def _bound(graph: GridGraph, from_s: NDArray[np.int32], from_g: NDArray[np.int32], s: int, g: int,
            need: NDArray[np.bool_]) -> int:
     """Proven lower bound of :func:`replan`: chessboard colours, then distances through a cell."""
-    colour = graph.colour()
     must = need.copy()  # cells any plan visits at least once
     must[s] = must[g] = True
-    own = int(((colour == colour[s]) & must).sum())
-    other = int(must.sum()) - own
-    if colour[g] == colour[s]:  # own colour visited once more than the other
-        by_colour = 2 * max(other, own - 1) + 1
-    else:  # both colours equally often
-        by_colour = 2 * max(own, other)
+    by_colour = colour_bound(graph, s, g, must.astype(np.int64))
     through = int((from_s[must] + from_g[must]).max()) + 1
     return max(by_colour, parity_ceil(graph, s, g, through))
 
@@ -354,290 +296,3 @@ def simulate(problem: CoverageProblem, plan: ArrayLike, hidden: ArrayLike, metho
         visits[cell] += 1
         step += 1
     return Drive(walk=np.array(walk, dtype=np.int64), blocked=blocked, events=events)
-
-
-# --- strategy "fast": order of first visits of the required cells -------------------------------
-
-def _fast(graph: GridGraph, s: int, g: int, need: NDArray[np.bool_], deadline: float, kicks: int,
-          rng: np.random.Generator) -> tuple[NDArray[np.int64], NDArray[np.int32], dict[str, Any]]:
-    middle = np.flatnonzero(need & (np.arange(graph.n) != s) & (np.arange(graph.n) != g))
-    cell_of = np.concatenate([[s], middle, [g]]).astype(np.int64)
-    if len(cell_of) * graph.n > MAX_DISTANCE_ENTRIES:
-        raise CovplanError(f"method 'fast' needs {len(cell_of)} distance rows of {graph.n} cells, "
-                           f"more than {MAX_DISTANCE_ENTRIES} entries; use method='thesis'")
-    stop_of = np.full(graph.n, -1, dtype=np.int64)
-    stop_of[middle] = np.arange(1, len(middle) + 1)
-    distances, nearest = _distance_rows(graph.neighbor, cell_of, stop_of, NEIGHBOURS)
-    tour = _nearest_neighbour_order(graph.neighbor, distances, cell_of, need)
-    _descend(tour, distances, cell_of, nearest, np.ones(len(tour), dtype=np.bool_))
-    best, best_cost = tour.copy(), _tour_cost(tour, distances, cell_of)
-    draws = rng.random((kicks if len(tour) >= 5 else 0, 3))
-    tried, idle, timed_out = 0, 0, False
-    # chunks of kicks, so the time limit is looked at between them; a stop per kick in vain
-    while tried < len(draws) and idle < len(tour):
-        if time.perf_counter() > deadline:
-            timed_out = True
-            break
-        chunk = draws[tried:tried + KICK_CHUNK]
-        best_cost, idle = _kick(best, best_cost, idle, distances, cell_of, nearest, chunk)
-        tried += len(chunk)
-    walk = _join(best, distances, cell_of, graph.neighbor, need)
-    return walk, distances, {"kicks": tried, "timed_out": timed_out, "order_cost": best_cost}
-
-
-@njit(cache=True)
-def _kick(best: NDArray[np.int64], best_cost: int, idle: int, distances: NDArray[np.int32],
-          cell_of: NDArray[np.int64], nearest: NDArray[np.int64],
-          draws: NDArray[np.float64]) -> tuple[int, int]:  # pragma: no cover - compiled
-    """Iterated local search: per row of ``draws`` (three uniforms) a double bridge between
-    nearby stops (cuts at most ``KICK_SPAN`` apart, which the descent can repair; far cuts make
-    joins too long), a descent from the stops at the new joins, and ``best`` kept in place.
-    Returns the best cost and the kicks in a row that did not improve it."""
-    m = best.shape[0]
-    tour = np.empty(m, dtype=np.int64)
-    for u in draws:
-        first = 1 + int(u[0] * (m - 4))  # 1 <= first < second < third <= m - 2
-        second = min(first + 1 + int(u[1] * KICK_SPAN), m - 3)
-        third = min(second + 1 + int(u[2] * KICK_SPAN), m - 2)
-        active = np.zeros(m, dtype=np.bool_)
-        for c in (first, second, third):
-            active[best[c - 1]] = active[best[c]] = True
-        moved = third - second
-        tour[:first] = best[:first]
-        tour[first:first + moved] = best[second:third]
-        tour[first + moved:third] = best[first:second]
-        tour[third:] = best[third:]
-        _descend(tour, distances, cell_of, nearest, active)
-        cost = _tour_cost(tour, distances, cell_of)
-        idle += 1
-        if cost < best_cost:
-            best[:] = tour
-            best_cost, idle = cost, 0
-    return best_cost, idle
-
-
-@njit(cache=True)
-def _distance_rows(neighbor: NDArray[np.int64], sources: NDArray[np.int64],
-                   stop_of: NDArray[np.int64],
-                   k: int) -> tuple[NDArray[np.int32], NDArray[np.int64]]:  # pragma: no cover
-    """Breadth-first steps from each source to every cell (-1 where unreachable), and for each
-    source the first ``k`` other stops the search meets (``stop_of[cell]`` >= 0 marks a stop): its
-    nearest ones, -1 padded."""
-    n = neighbor.shape[0]
-    rows = np.full((sources.shape[0], n), -1, dtype=np.int32)
-    nearest = np.full((sources.shape[0], k), -1, dtype=np.int64)
-    queue = np.empty(n, dtype=np.int64)
-    for i in range(sources.shape[0]):
-        row = rows[i]
-        row[sources[i]] = 0
-        queue[0] = sources[i]
-        head, tail, found = 0, 1, 0
-        while head < tail:
-            u = queue[head]
-            head += 1
-            if found < k and stop_of[u] >= 0 and u != sources[i]:
-                nearest[i, found] = stop_of[u]
-                found += 1
-            for j in range(4):
-                v = neighbor[u, j]
-                if v >= 0 and row[v] < 0:
-                    row[v] = row[u] + 1
-                    queue[tail] = v
-                    tail += 1
-    return rows, nearest
-
-
-@njit(cache=True)
-def _nearest_neighbour_order(neighbor: NDArray[np.int64], distances: NDArray[np.int32],
-                             cell_of: NDArray[np.int64],
-                             need: NDArray[np.bool_]) -> NDArray[np.int64]:  # pragma: no cover
-    """Stops in nearest-neighbour order from stop 0; ties go to the cell with the fewest required
-    uncovered neighbours (Warnsdorff), so corridors are not left behind."""
-    m = cell_of.shape[0]
-    open_around = np.zeros(neighbor.shape[0], dtype=np.int64)
-    for u in range(neighbor.shape[0]):
-        for k in range(4):
-            if neighbor[u, k] >= 0 and need[neighbor[u, k]]:
-                open_around[u] += 1
-    done = np.zeros(m, dtype=np.bool_)
-    tour = np.empty(m, dtype=np.int64)
-    tour[0], tour[m - 1] = 0, m - 1
-    at = 0
-    for step in range(1, m - 1):
-        best, best_key = -1, 1 << 40
-        for b in range(1, m - 1):
-            if not done[b]:
-                key = distances[at, cell_of[b]] * 8 + open_around[cell_of[b]]
-                if key < best_key:
-                    best, best_key = b, key
-        done[best] = True
-        tour[step] = best
-        for k in range(4):
-            v = neighbor[cell_of[best], k]
-            if v >= 0:
-                open_around[v] -= 1
-        at = best
-    return tour
-
-
-@njit(cache=True)
-def _tour_cost(tour: NDArray[np.int64], distances: NDArray[np.int32],
-               cell_of: NDArray[np.int64]) -> int:  # pragma: no cover - compiled
-    total = 1
-    for i in range(tour.shape[0] - 1):
-        total += distances[tour[i], cell_of[tour[i + 1]]]
-    return total
-
-
-@njit(cache=True)
-def _descend(tour: NDArray[np.int64], distances: NDArray[np.int32], cell_of: NDArray[np.int64],
-             nearest: NDArray[np.int64], active: NDArray[np.bool_]) -> None:  # pragma: no cover
-    """First-improvement 2-opt and Or-opt (segments of 1-3 stops, either way round) on the
-    neighbour lists, in place, end stops fixed, until no move improves. Don't-look bits: only
-    stops flagged in ``active`` are tried; a move flags the stops at its new joins."""
-    m = tour.shape[0]
-    pos = np.empty(m, dtype=np.int64)
-    for i in range(m):
-        pos[tour[i]] = i
-    improved = True
-    while improved:
-        improved = False
-        for i in range(m - 1):
-            if not active[tour[i]]:
-                continue
-            if _two_opt(tour, pos, i, distances, cell_of, nearest, active) or (
-                    1 <= i and _or_opt(tour, pos, i, distances, cell_of, nearest, active)):
-                improved = True
-            else:
-                active[tour[i]] = False
-
-
-@njit(cache=True)
-def _two_opt(tour: NDArray[np.int64], pos: NDArray[np.int64], i: int, distances: NDArray[np.int32],
-             cell_of: NDArray[np.int64], nearest: NDArray[np.int64],
-             active: NDArray[np.bool_]) -> bool:  # pragma: no cover - compiled
-    """A 2-opt move that joins ``tour[i]`` to one of its near stops, if one gains."""
-    m = tour.shape[0]
-    a = tour[i]
-    for b in nearest[a]:
-        if b < 0:
-            break
-        lo, hi = min(i, pos[b]), max(i, pos[b])
-        if hi - lo < 2:
-            continue
-        for variant in range(2):  # reverse lo+1..hi, or lo..hi-1
-            first, last = (lo + 1, hi) if variant == 0 else (lo, hi - 1)
-            if first < 1 or last > m - 2:
-                continue
-            before, after = tour[first - 1], tour[last + 1]
-            old = distances[before, cell_of[tour[first]]] + distances[tour[last], cell_of[after]]
-            new = distances[before, cell_of[tour[last]]] + distances[tour[first], cell_of[after]]
-            if new < old:
-                for stop in (before, after, tour[first], tour[last]):
-                    active[stop] = True
-                tour[first:last + 1] = tour[first:last + 1][::-1].copy()
-                for j in range(first, last + 1):
-                    pos[tour[j]] = j
-                return True
-    return False
-
-
-@njit(cache=True)
-def _or_opt(tour: NDArray[np.int64], pos: NDArray[np.int64], i: int, distances: NDArray[np.int32],
-            cell_of: NDArray[np.int64], nearest: NDArray[np.int64],
-            active: NDArray[np.bool_]) -> bool:  # pragma: no cover - compiled
-    """Move the segment of 1-3 stops starting at ``i`` next to a near stop, if that gains."""
-    m = tour.shape[0]
-    for length in range(1, 4):
-        end = i + length - 1
-        if end > m - 2:
-            return False
-        head, tail = tour[i], tour[end]
-        prev, nxt = tour[i - 1], tour[end + 1]
-        gain = (distances[prev, cell_of[head]] + distances[tail, cell_of[nxt]]
-                - distances[prev, cell_of[nxt]])
-        for side in range(2):
-            for b in nearest[head if side == 0 else tail]:
-                if b < 0:
-                    break
-                for p in (pos[b] - 1, pos[b]):  # insert between tour[p] and tour[p + 1]
-                    if p < 0 or p > m - 2 or (i - 1 <= p <= end):
-                        continue
-                    x, y = tour[p], tour[p + 1]
-                    keep = distances[x, cell_of[head]] + distances[tail, cell_of[y]]
-                    flip = distances[x, cell_of[tail]] + distances[head, cell_of[y]]
-                    base = distances[x, cell_of[y]]
-                    if min(keep, flip) - base < gain:
-                        for stop in (prev, nxt, head, tail, x, y):
-                            active[stop] = True
-                        _move(tour, pos, i, end, p, flip < keep)
-                        return True
-    return False
-
-
-@njit(cache=True)
-def _move(tour: NDArray[np.int64], pos: NDArray[np.int64], i: int, end: int, p: int,
-          flip: bool) -> None:  # pragma: no cover - compiled
-    """Take ``tour[i..end]`` out and put it after the stop now at ``p`` (reversed if ``flip``)."""
-    segment = tour[i:end + 1].copy()
-    if flip:
-        segment = segment[::-1].copy()
-    length = end - i + 1
-    if p < i:  # shift tour[p+1..i-1] right, segment goes at p+1
-        tour[p + 1 + length:end + 1] = tour[p + 1:i].copy()
-        tour[p + 1:p + 1 + length] = segment
-        lo, hi = p + 1, end
-    else:  # shift tour[end+1..p] left, segment ends at p
-        tour[i:p - length + 1] = tour[end + 1:p + 1].copy()
-        tour[p - length + 1:p + 1] = segment
-        lo, hi = i, p
-    for j in range(lo, hi + 1):
-        pos[tour[j]] = j
-
-
-@njit(cache=True)
-def _join(tour: NDArray[np.int64], distances: NDArray[np.int32], cell_of: NDArray[np.int64],
-          neighbor: NDArray[np.int64],
-          need: NDArray[np.bool_]) -> NDArray[np.int64]:  # pragma: no cover - compiled
-    """The walk along shortest paths between the stops, skipping stops already crossed; each step
-    prefers an uncovered required cell among the neighbours that keep the path shortest."""
-    left = need.copy()
-    walk = np.empty(_tour_cost(tour, distances, cell_of), dtype=np.int64)
-    u = cell_of[tour[0]]
-    walk[0] = u
-    left[u] = False
-    length = 1
-    m = tour.shape[0]
-    for k in range(1, m):
-        stop = tour[k]
-        if k < m - 1 and not left[cell_of[stop]]:
-            continue
-        row = distances[stop]
-        while u != cell_of[stop]:
-            step = -1
-            for j in range(4):
-                v = neighbor[u, j]
-                if v >= 0 and row[v] == row[u] - 1 and (step < 0 or (left[v] and not left[step])):
-                    step = v
-            u = step
-            left[u] = False
-            walk[length] = u
-            length += 1
-    return walk[:length].copy()
-
-
-# --- strategy "thesis": the least-visited walk, resumed -----------------------------------------
-
-def _thesis(graph: GridGraph, s: int, g: int,
-            counts: NDArray[np.int64]) -> tuple[NDArray[np.int64], dict[str, Any]]:
-    # Every cell keeps being visited (a cell visited finitely often next to one visited infinitely
-    # often would become the least visited), so the walk ends; the cap only guards that argument.
-    cap = 4 * graph.n * (graph.n + int(counts.max())) + 8
-    walks = [least_visited_kernel(graph.neighbor, s, g, np.asarray(p, dtype=np.int64), counts,
-                                  cap) for p in PRIORITIES]
-    costs = [len(w) for w in walks]
-    best = int(np.argmin(costs))
-    if walks[best][-1] != g:
-        raise CovplanError(f"the least-visited walk passed {cap} steps without finishing")
-    return walks[best], {"costs": costs, "priority": list(PRIORITIES[best])}
-

@@ -3,15 +3,12 @@ plans with a proven bound and gap."""
 
 from __future__ import annotations
 
-from typing import Any
-
 import numpy as np
 
-from covplan.errors import CovplanError
 from covplan.problem import CoverageProblem
-from covplan.solvers.exact import solve_exact
-from covplan.solvers.lns import solve_lns
-from covplan.solvers.registry import SolverOutput, register
+from covplan.solvers.exact import ExactParams, solve_exact
+from covplan.solvers.lns import LnsParams, solve_lns
+from covplan.solvers.registry import NoParams, SolverOutput, register
 
 # With 30 s, the MIP finished the proof on 5 of 6 random 26x26 grids (about 580 cells) where LNS
 # alone had not met the LP bound in its 15 s; from LNS's 917 on the 32x32 grid (884 cells,
@@ -21,12 +18,10 @@ EXACT_UP_TO_CELLS = 700
 
 
 @register("auto")
-def solve_auto(problem: CoverageProblem, *, time_limit: float, rng: np.random.Generator,
-               **options: Any) -> SolverOutput:
+def solve_auto(problem: CoverageProblem, params: NoParams, *, time_limit: float,
+               rng: np.random.Generator) -> SolverOutput:
     """``"exact"`` (which starts with ``"lns"`` above 100 cells) up to ``EXACT_UP_TO_CELLS``
     cells, ``"lns"`` above."""
-    if options:
-        raise CovplanError(f"method 'auto' takes no options, got {sorted(options)}")
     if problem.n_cells <= EXACT_UP_TO_CELLS:
-        return solve_exact(problem, time_limit=time_limit, rng=rng)
-    return solve_lns(problem, time_limit=time_limit, rng=rng)
+        return solve_exact(problem, ExactParams(), time_limit=time_limit, rng=rng)
+    return solve_lns(problem, LnsParams(), time_limit=time_limit, rng=rng)

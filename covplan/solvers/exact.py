@@ -1,6 +1,6 @@
 """Method ``"exact"``: a proven optimum by integer programming over edge multiplicities (HiGHS).
 
-The model is :class:`covplan.solvers.mip.CoverMIP` on the whole grid, with each cell's degree
+The model is :class:`covplan.model.CoverMIP` on the whole grid, with each cell's degree
 bounded below by its forced visits (:func:`covplan.bounds.forced_visits`). Connectivity is imposed
 lazily: after each MIP solve every component S of the solution gets the cut
 ``x(delta(S)) >= 2 - t_S mod 2`` (t_S = terminals in S), and the loop repeats until the solution is
@@ -20,17 +20,17 @@ cells, where the MIP closes the rest in seconds, and above that kicks until the 
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from covplan.bounds import forced_visits, lower_bound, parity_ceil
-from covplan.errors import CovplanError
+from covplan.model import CoverMIP, component_need, cut_need, small_sets
 from covplan.multigraph import components, connect, euler_walk, multiplicity, patch
 from covplan.problem import CoverageProblem, validate_path
-from covplan.solvers.heuristic import solve_heuristic
-from covplan.solvers.lns import solve_lns
-from covplan.solvers.mip import CoverMIP, component_need, cut_need, small_sets
+from covplan.solvers.heuristic import HeuristicParams, solve_heuristic
+from covplan.solvers.lns import LnsParams, solve_lns
 from covplan.solvers.registry import SolverOutput, register
 
 LNS_FIRST_CELLS = 100  # up to this the MIP alone proves optima in milliseconds
@@ -38,17 +38,26 @@ ONE_SEARCH_CELLS = 500
 LNS_SHARE = 0.5
 
 
-@register("exact")
-def solve_exact(problem: CoverageProblem, *, time_limit: float, rng: np.random.Generator,
-                initial_path: Any = None, known_bound: int = 0, **options: Any) -> SolverOutput:
-    """Prove the optimum, or return the best walk found and a proven bound on the time limit.
+@dataclass(frozen=True)
+class ExactParams:
+    """Options of ``"exact"``.
 
-    Options: ``initial_path`` (a valid walk as (row, col) cells, used as the first incumbent when
-    shorter than the thesis heuristic's) and ``known_bound`` (a proven bound already known).
+    Parameters
+    ----------
+    initial_path : array_like of (row, col) or None
+        A valid walk, used as the first incumbent when shorter than the thesis heuristic's (and
+        then no ``"lns"`` start); checked with :func:`covplan.validate_path`.
     """
-    if options:
-        raise CovplanError(f"method 'exact' takes only initial_path and known_bound, got "
-                           f"{sorted(options)}")
+
+    initial_path: Any = None
+
+
+@register("exact", params=ExactParams)
+def solve_exact(problem: CoverageProblem, params: ExactParams, *, time_limit: float,
+                rng: np.random.Generator) -> SolverOutput:
+    """Prove the optimum, or return the best walk found and a proven bound on the time limit."""
+    initial_path = params.initial_path
+    known_bound = 0  # a bound proven on the way (by the relaxation of "lns")
     t0 = time.perf_counter()
     deadline = t0 + time_limit
     graph, s, g = problem.graph, problem.start_index, problem.goal_index
@@ -56,23 +65,25 @@ def solve_exact(problem: CoverageProblem, *, time_limit: float, rng: np.random.G
     info: dict[str, Any] = {"rounds": 0}
     if initial_path is None and problem.n_cells > LNS_FIRST_CELLS:
         kicks = 0 if problem.n_cells <= ONE_SEARCH_CELLS else None
-        near = solve_lns(problem, time_limit=LNS_SHARE * time_limit, rng=rng, kicks=kicks)
+        near = solve_lns(problem, LnsParams(kicks=kicks), time_limit=LNS_SHARE * time_limit,
+                         rng=rng)
         history, info["lns"] = near.history, near.info
         initial_path = graph.cells[np.asarray(near.path)]
-        known_bound = max(int(known_bound), near.lower_bound)
-    best = np.asarray(solve_heuristic(problem, time_limit=time_limit, rng=rng).path)
+        known_bound = near.lower_bound
+    best = np.asarray(solve_heuristic(problem, HeuristicParams(), time_limit=time_limit,
+                                      rng=rng).path)
     if initial_path is not None:
         validate_path(problem, initial_path)
         cells = np.asarray(initial_path)
         if len(cells) < len(best):
             best = graph.index[cells[:, 0], cells[:, 1]]
-    bound = max(lower_bound(problem), int(known_bound))
+    bound = max(lower_bound(problem), known_bound)
     if not history or history[-1][1] > len(best):
         history.append((time.perf_counter() - t0, len(best)))
 
     def result(proven: bool) -> SolverOutput:
         return SolverOutput(path=best, lower_bound=len(best) if proven else bound,
-                            proven_optimal=proven, timed_out=not proven, history=history,
+                            timed_out=not proven, history=history,
                             info=info)
 
     if len(best) == bound or len(graph.edges) == 0:

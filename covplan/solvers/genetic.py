@@ -16,28 +16,28 @@ first visits (:func:`covplan.solvers.genetic_ops.local_search`).
 from __future__ import annotations
 
 import logging
-import math
 import time
-from dataclasses import dataclass, fields
-from typing import Any
+from dataclasses import dataclass
 
 import numpy as np
 
 from covplan.bounds import lower_bound
-from covplan.errors import CovplanError
+from covplan.graph import distance_rows
 from covplan.problem import CoverageProblem
 from covplan.solvers import genetic_ops as ops
-from covplan.solvers.heuristic import solve_heuristic
-from covplan.solvers.registry import SolverOutput, register
+from covplan.solvers.heuristic import HeuristicParams, solve_heuristic
+from covplan.solvers.registry import (
+    SolverOutput,
+    check_bool,
+    check_fraction,
+    check_int,
+    register,
+)
 
 log = logging.getLogger(__name__)
 
 _SEED_SPAN = 2**31 - 1
-_NO_DISTANCES = np.zeros((0, 0), dtype=np.int64)  # the faithful GA needs no distance matrix
-
-
-class InvalidParameterError(CovplanError, ValueError):
-    """A parameter of the genetic algorithm breaks its rule."""
+_NO_DISTANCES = np.zeros((0, 0), dtype=np.int32)  # the faithful GA needs no distance matrix
 
 
 @dataclass(frozen=True)
@@ -68,7 +68,7 @@ class GeneticParams:
     >>> GeneticParams(mutation=1.5)
     Traceback (most recent call last):
     ...
-    covplan.solvers.genetic.InvalidParameterError: mutation must lie in [0, 1], got 1.5
+    covplan.errors.InvalidOptionError: mutation must lie in [0, 1], got 1.5
     """
 
     population: int = 50
@@ -80,19 +80,12 @@ class GeneticParams:
     stop_at_bound: bool = True
 
     def __post_init__(self) -> None:
-        for name, low in (("population", 2), ("iterations", 0)):
-            value = getattr(self, name)
-            if not isinstance(value, (int, np.integer)) or isinstance(value, bool) or value < low:
-                raise InvalidParameterError(f"{name} must be an integer >= {low}, got {value!r}")
+        check_int("population", self.population, 2)
+        check_int("iterations", self.iterations, 0)
         for name in ("crossover", "mutation", "elite"):
-            value = getattr(self, name)
-            if (not isinstance(value, (int, float)) or isinstance(value, bool) or math.isnan(value)
-                    or not 0.0 <= value <= 1.0):
-                raise InvalidParameterError(f"{name} must lie in [0, 1], got {value!r}")
+            check_fraction(name, getattr(self, name))
         for name in ("local_search", "stop_at_bound"):
-            if not isinstance(getattr(self, name), bool):
-                raise InvalidParameterError(
-                    f"{name} must be True or False, got {getattr(self, name)!r}")
+            check_bool(name, getattr(self, name))
 
     @property
     def n_elite(self) -> int:
@@ -100,10 +93,10 @@ class GeneticParams:
         return max(1, round(self.elite * self.population))
 
 
-@register("genetic")
-def solve_genetic(problem: CoverageProblem, *, time_limit: float, rng: np.random.Generator,
-                  **options: Any) -> SolverOutput:
-    """Run the genetic algorithm; ``options`` are the fields of :class:`GeneticParams`.
+@register("genetic", params=GeneticParams)
+def solve_genetic(problem: CoverageProblem, params: GeneticParams, *, time_limit: float,
+                  rng: np.random.Generator) -> SolverOutput:
+    """Run the genetic algorithm; its options are the fields of :class:`GeneticParams`.
 
     ``history`` holds ``(iteration, best cost)`` from iteration 0 (the initial population) on;
     ``info["mean_cost"]`` the population's mean cost at the same iterations. The time limit is
@@ -116,17 +109,12 @@ def solve_genetic(problem: CoverageProblem, *, time_limit: float, rng: np.random
     >>> r.cost >= 25 and r.history[0][0] == 0
     True
     """
-    known = {f.name for f in fields(GeneticParams)}
-    unknown = sorted(set(options) - known)
-    if unknown:
-        raise InvalidParameterError(f"method 'genetic' has no options {unknown}; "
-                                    f"it takes {sorted(known)}")
-    params = GeneticParams(**options)
     deadline = time.perf_counter() + time_limit
     graph = problem.graph
     g = problem.goal_index
     bound = lower_bound(problem)
-    dist = ops.all_pairs_distances(graph.neighbor) if params.local_search else _NO_DISTANCES
+    dist = (distance_rows(graph.neighbor, np.arange(graph.n)) if params.local_search
+            else _NO_DISTANCES)
     pop, lens = _initial(problem, params, dist, rng)
     history = [(0.0, int(lens.min()))]
     means = [float(lens.mean())]
@@ -159,7 +147,8 @@ def _initial(problem: CoverageProblem, params: GeneticParams, dist: np.ndarray,
                                            4 * n * n + 8, int(rng.integers(_SEED_SPAN)))
     walks = [flat[offsets[i]:offsets[i + 1]] for i in range(params.population)]
     if params.local_search:
-        heuristic = np.asarray(solve_heuristic(problem, time_limit=1.0, rng=rng).path)
+        heuristic = np.asarray(solve_heuristic(problem, HeuristicParams(), time_limit=1.0,
+                                               rng=rng).path)
         walks = [heuristic] + walks[1:]
         walks = [ops.local_search(w, len(w), graph.neighbor, dist, g) for w in walks]
     lens = np.array([len(w) for w in walks], dtype=np.int64)

@@ -15,6 +15,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from covplan.graph import walk_through
+
 
 @njit(cache=True)
 def reseed(seed: int) -> None:
@@ -232,52 +234,6 @@ def mutant(a: np.ndarray, la: int, neighbor: np.ndarray, lmax: int, out: np.ndar
 
 
 @njit(cache=True)
-def all_pairs_distances(neighbor: np.ndarray) -> np.ndarray:
-    """Steps of a shortest 4-connected walk between every pair of cells (one BFS per cell)."""
-    n = neighbor.shape[0]
-    dist = np.full((n, n), -1, dtype=np.int64)
-    queue = np.empty(n, dtype=np.int64)
-    for s in range(n):
-        dist[s, s] = 0
-        queue[0] = s
-        head, tail = 0, 1
-        while head < tail:
-            u = queue[head]
-            head += 1
-            for d in range(4):
-                v = neighbor[u, d]
-                if v >= 0 and dist[s, v] < 0:
-                    dist[s, v] = dist[s, u] + 1
-                    queue[tail] = v
-                    tail += 1
-    return dist
-
-
-@njit(cache=True)
-def expand_order(order: np.ndarray, neighbor: np.ndarray, dist: np.ndarray) -> np.ndarray:
-    """The walk through the cells of ``order`` joined by shortest paths (a repeated cell in a row
-    adds nothing)."""
-    total = 1
-    for i in range(len(order) - 1):
-        total += dist[order[i], order[i + 1]]
-    walk = np.empty(total, dtype=np.int64)
-    walk[0] = order[0]
-    k = 1
-    for i in range(1, len(order)):
-        target = order[i]
-        u = walk[k - 1]
-        while u != target:
-            for d in range(4):
-                v = neighbor[u, d]
-                if v >= 0 and dist[v, target] == dist[u, target] - 1:
-                    u = v
-                    break
-            walk[k] = u
-            k += 1
-    return walk
-
-
-@njit(cache=True)
 def first_visit_order(walk: np.ndarray, length: int, n: int, goal: int) -> np.ndarray:
     """The cells in order of first visit with ``goal`` moved to the end (kept first as well when it
     is the start): the order a shortest-path expansion must keep."""
@@ -352,12 +308,13 @@ def local_search(walk: np.ndarray, length: int, neighbor: np.ndarray, dist: np.n
     and each move only shortens the expansion).
     """
     n = neighbor.shape[0]
+    no_preference = np.zeros(n, dtype=np.bool_)
     best = walk[:length].copy()
     while True:
         order = first_visit_order(best, len(best), n, goal)
         while _two_opt(order, dist) or _or_opt(order, dist):
             pass
-        candidate = expand_order(order, neighbor, dist)
+        candidate = walk_through(order, dist, order, neighbor, no_preference, False)
         if len(candidate) >= len(best):
             return best
         best = candidate

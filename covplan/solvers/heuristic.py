@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
-from covplan.errors import CovplanError
+from covplan.errors import CovplanError, InvalidOptionError
 from covplan.graph import GridGraph, push
 from covplan.problem import CoverageProblem
 from covplan.solvers.registry import SolverOutput, register
@@ -24,23 +25,29 @@ PRIORITIES: tuple[tuple[int, int, int, int], ...] = (
 )
 
 
-def least_visited_walk(graph: GridGraph, start: int, goal: int,
-                       priority: tuple[int, ...]) -> NDArray[np.int64]:
-    """One run of the thesis rule with one direction priority.
+def least_visited(graph: GridGraph, start: int, goal: int, visits: NDArray[np.int64],
+                  priorities: tuple[tuple[int, ...], ...] = PRIORITIES,
+                  ) -> tuple[NDArray[np.int64], dict[str, Any]]:
+    """The thesis rule from the visit counts ``visits`` (the start's visit included), once per
+    direction priority: the shortest walk, and ``{"costs": each priority's, "priority": the
+    best}``.
 
     From the current cell step to the 4-neighbour visited least often so far; among equally visited
-    neighbours the first in ``priority`` wins. The walk ends on reaching ``goal`` once every cell
+    neighbours the first in the priority wins. The walk ends on reaching ``goal`` once every cell
     has been visited. This is the vertex ant walk of Wagner, Lindenbaum and Bruckstein (1996),
-    which covers a connected graph, and keeps covering it, in at most n * diameter steps; the step
-    cap only guards that theorem.
+    which covers a connected graph, and keeps covering it, in at most n * diameter steps (a cell
+    visited finitely often next to one visited infinitely often would become the least visited);
+    the step cap only guards that theorem. Re-planning (the thesis's rule after an obstacle)
+    resumes it from the visits so far.
     """
-    visits = np.zeros(graph.n, dtype=np.int64)
-    visits[start] = 1
-    walk = least_visited_kernel(graph.neighbor, start, goal, np.asarray(priority, dtype=np.int64),
-                                visits, 4 * graph.n * graph.n + 8)
-    if walk[-1] != goal:
-        raise CovplanError(f"the least-visited walk passed {len(walk)} steps without finishing")
-    return walk
+    cap = 4 * graph.n * (graph.n + int(visits.max())) + 8
+    walks = [least_visited_kernel(graph.neighbor, start, goal, np.asarray(p, dtype=np.int64),
+                                  visits, cap) for p in priorities]
+    costs = [len(w) for w in walks]
+    best = int(np.argmin(costs))
+    if walks[best][-1] != goal:
+        raise CovplanError(f"the least-visited walk passed {cap} steps without finishing")
+    return walks[best], {"costs": costs, "priority": list(priorities[best])}
 
 
 @njit(cache=True)
@@ -76,22 +83,30 @@ def least_visited_kernel(neighbor: NDArray[np.int64], start: int, goal: int,
     return walk[:length].copy()
 
 
-@register("heuristic")
-def solve_heuristic(problem: CoverageProblem, *, time_limit: float, rng: np.random.Generator,
-                    priorities: tuple[tuple[int, ...], ...] = PRIORITIES,
-                    **options: Any) -> SolverOutput:
+@dataclass(frozen=True)
+class HeuristicParams:
+    """Options of ``"heuristic"``: ``priorities``, the direction priorities to run (each an order
+    of the directions 0..3 of :data:`covplan.graph.MOVES`; default the eight of
+    :data:`PRIORITIES`)."""
+
+    priorities: tuple[tuple[int, ...], ...] = PRIORITIES
+
+    def __post_init__(self) -> None:
+        for p in self.priorities:
+            if sorted(p) != [0, 1, 2, 3]:
+                raise InvalidOptionError(f"each priority must order the directions 0..3, got {p}")
+
+
+@register("heuristic", params=HeuristicParams)
+def solve_heuristic(problem: CoverageProblem, params: HeuristicParams, *, time_limit: float,
+                    rng: np.random.Generator) -> SolverOutput:
     """Run the least-visited rule once per direction priority and keep the shortest walk.
 
     Deterministic: ``rng`` and ``time_limit`` are not used (eight runs take milliseconds).
     ``info["costs"]`` lists the cost of each priority's walk.
     """
-    if options:
-        raise CovplanError(f"method 'heuristic' takes no options {sorted(options)}")
-    for p in priorities:
-        if sorted(p) != [0, 1, 2, 3]:
-            raise CovplanError(f"each priority must order the directions 0..3, got {p}")
-    walks = [least_visited_walk(problem.graph, problem.start_index, problem.goal_index, p)
-             for p in priorities]
-    costs = [len(w) for w in walks]
-    best = int(np.argmin(costs))
-    return SolverOutput(path=walks[best], info={"costs": costs, "priority": list(priorities[best])})
+    visits = np.zeros(problem.n_cells, dtype=np.int64)
+    visits[problem.start_index] = 1
+    walk, info = least_visited(problem.graph, problem.start_index, problem.goal_index, visits,
+                               params.priorities)
+    return SolverOutput(path=walk, info=info)

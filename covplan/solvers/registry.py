@@ -1,7 +1,14 @@
-"""The registry of solver methods and the one front door, :func:`solve`."""
+"""The registry of solver methods, their parameters, and the one front door, :func:`solve`.
+
+A method is a function ``fn(problem, params, *, time_limit, rng) -> SolverOutput`` registered
+with a frozen dataclass of its parameters (PyVRP's ``SolveParams`` is the model): ``solve`` builds
+the parameters from its keyword options once, so a bad option fails there with
+:class:`covplan.InvalidOptionError` naming it, before any search starts.
+"""
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 import time
@@ -13,12 +20,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from covplan.bounds import lower_bound
-from covplan.errors import CovplanError, UnknownMethodError
-from covplan.problem import CoverageProblem, CoverageResult, Status, validate_path
+from covplan.errors import CovplanError, InvalidOptionError, UnknownMethodError
+from covplan.problem import CoverageProblem, validate_path
+from covplan.result import CoverageResult
+from covplan.types import Seed, Status
 
 log = logging.getLogger(__name__)
-
-Seed = int | np.random.Generator | None
 
 
 @dataclass
@@ -32,23 +39,39 @@ class SolverOutput:
 
     path: NDArray[np.int64] | list[int]
     lower_bound: int = 0
-    proven_optimal: bool = False
     timed_out: bool = False
     history: list[tuple[float, int]] = field(default_factory=list)
     info: dict[str, Any] = field(default_factory=dict)
 
 
+@dataclass(frozen=True)
+class NoParams:
+    """The parameters of a method that takes no options."""
+
+
 Solver = Callable[..., SolverOutput]
-_REGISTRY: dict[str, Solver] = {}
 
 
-def register(name: str) -> Callable[[Solver], Solver]:
-    """Decorator: make ``fn(problem, *, time_limit, rng, **options)`` a method ``name``."""
+@dataclass(frozen=True)
+class _Method:
+    solver: Solver
+    params: type
+
+
+_REGISTRY: dict[str, _Method] = {}
+
+
+def register(name: str, params: type = NoParams) -> Callable[[Solver], Solver]:
+    """Decorator: make ``fn(problem, params, *, time_limit, rng)`` the method ``name``, whose
+    options are the fields of the frozen dataclass ``params`` (checked in its ``__post_init__``).
+    """
+    if not dataclasses.is_dataclass(params):
+        raise CovplanError(f"params of method {name!r} must be a dataclass, got {params!r}")
 
     def add(fn: Solver) -> Solver:
         if name in _REGISTRY:
             raise CovplanError(f"method {name!r} is already registered")
-        _REGISTRY[name] = fn
+        _REGISTRY[name] = _Method(fn, params)
         return fn
 
     return add
@@ -64,6 +87,21 @@ def methods() -> list[str]:
     True
     """
     return sorted(_REGISTRY)
+
+
+def method_options(method: str) -> dict[str, Any]:
+    """The options of ``method`` (keyword arguments of :func:`solve`) with their defaults.
+
+    Examples
+    --------
+    >>> import covplan
+    >>> covplan.method_options("genetic")["population"]
+    50
+    >>> covplan.method_options("auto")
+    {}
+    """
+    spec = _spec(method)
+    return {f.name: f.default for f in dataclasses.fields(spec.params)}
 
 
 def solve(problem: CoverageProblem, method: str = "auto", time_limit: float = 10.0,
@@ -82,12 +120,18 @@ def solve(problem: CoverageProblem, method: str = "auto", time_limit: float = 10
     seed : int, numpy Generator or None
         Randomness of stochastic methods; the same seed gives the same walk.
     **options
-        Method-specific options.
+        Method-specific options: the fields of the method's parameters, listed with their
+        defaults by :func:`method_options`.
 
     Returns
     -------
     CoverageResult
         Always a validated walk, with a proven lower bound.
+
+    Raises
+    ------
+    UnknownMethodError, InvalidOptionError
+        An unregistered method; an unknown option or a bad value.
 
     Examples
     --------
@@ -96,22 +140,61 @@ def solve(problem: CoverageProblem, method: str = "auto", time_limit: float = 10
     >>> r.cost, r.optimal
     (65, True)
     """
-    if method not in _REGISTRY:
-        raise UnknownMethodError(f"method must be one of {methods()}, got {method!r}")
+    spec = _spec(method)
     if not (isinstance(time_limit, (int, float)) and time_limit > 0 and not math.isnan(time_limit)):
         raise CovplanError(f"time_limit must be a positive number of seconds, got {time_limit!r}")
+    params = _params(method, spec.params, options)
     rng = np.random.default_rng(seed)
     t0 = time.perf_counter()
-    out = _REGISTRY[method](problem, time_limit=float(time_limit), rng=rng, **options)
+    out = spec.solver(problem, params, time_limit=float(time_limit), rng=rng)
     runtime = time.perf_counter() - t0
     path = problem.graph.cells[np.asarray(out.path, dtype=np.int64)]
     validate_path(problem, path)
     bound = max(int(out.lower_bound), lower_bound(problem))
     if bound > len(path):
         raise CovplanError(f"method {method!r} claims bound {bound} above its cost {len(path)}")
-    optimal = bound == len(path)
-    status = Status.OPTIMAL if optimal else Status.TIME_LIMIT if out.timed_out else Status.FEASIBLE
+    status = (Status.OPTIMAL if bound == len(path) else
+              Status.TIME_LIMIT if out.timed_out else Status.FEASIBLE)
     log.debug("%s: cost %d bound %d in %.4f s", method, len(path), bound, runtime)
-    return CoverageResult(problem=problem, path=path, lower_bound=bound, optimal=optimal,
-                          status=status, runtime_s=runtime, method=method, history=out.history,
-                          info=out.info)
+    return CoverageResult(problem=problem, path=path, lower_bound=bound, status=status,
+                          runtime_s=runtime, method=method, history=out.history, info=out.info)
+
+
+def _spec(method: str) -> _Method:
+    if method not in _REGISTRY:
+        raise UnknownMethodError(f"method must be one of {methods()}, got {method!r}")
+    return _REGISTRY[method]
+
+
+def _params(method: str, params: type, options: dict[str, Any]) -> Any:
+    known = [f.name for f in dataclasses.fields(params)]
+    unknown = sorted(set(options) - set(known))
+    if unknown:
+        takes = f"it takes {sorted(known)}" if known else "it takes none"
+        raise InvalidOptionError(f"method {method!r} has no options {unknown}; {takes}")
+    return params(**options)
+
+
+# --- checks for the __post_init__ of parameter classes ------------------------------------------
+
+def check_int(name: str, value: Any, least: int, none_ok: bool = False) -> None:
+    """Raise :class:`InvalidOptionError` unless ``value`` is an integer >= ``least`` (or None
+    where ``none_ok``)."""
+    if none_ok and value is None:
+        return
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < least:
+        raise InvalidOptionError(f"{name} must be an integer >= {least}"
+                                 f"{' or None' if none_ok else ''}, got {value!r}")
+
+
+def check_fraction(name: str, value: Any) -> None:
+    """Raise :class:`InvalidOptionError` unless ``value`` is a number in [0, 1]."""
+    if (isinstance(value, bool) or not isinstance(value, (int, float)) or math.isnan(value)
+            or not 0.0 <= value <= 1.0):
+        raise InvalidOptionError(f"{name} must lie in [0, 1], got {value!r}")
+
+
+def check_bool(name: str, value: Any) -> None:
+    """Raise :class:`InvalidOptionError` unless ``value`` is True or False."""
+    if not isinstance(value, bool):
+        raise InvalidOptionError(f"{name} must be True or False, got {value!r}")

@@ -8,8 +8,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import covplan
+from covplan.errors import InvalidOptionError
+from covplan.graph import distance_rows
 from covplan.solvers import genetic_ops as ops
-from covplan.solvers.genetic import GeneticParams, InvalidParameterError
+from covplan.solvers.genetic import GeneticParams
 from tests.covplan.conftest import problems
 
 SMALL = problems(max_side=6)
@@ -112,19 +114,21 @@ def test_best_is_above_the_bound_and_never_worse_than_the_initial_best(
 def test_local_search_keeps_walks_valid_and_never_longer(problem: covplan.CoverageProblem,
                                                          seed: int) -> None:
     graph = problem.graph
-    dist = ops.all_pairs_distances(graph.neighbor)
+    dist = distance_rows(graph.neighbor, np.arange(graph.n))
     for walk in _population(problem, 3, seed):
         better = ops.local_search(walk, len(walk), graph.neighbor, dist, problem.goal_index)
         _assert_cover_walk(problem, better)
         assert len(better) <= len(walk)
 
 
-def test_all_pairs_distances_match_bfs() -> None:
+def test_distance_rows_match_scipy() -> None:
+    from scipy.sparse.csgraph import shortest_path
+
     problem = covplan.load_instance("thesis-8x8C")
     graph = problem.graph
-    dist = ops.all_pairs_distances(graph.neighbor)
-    for source in (0, 17, graph.n - 1):
-        assert dist[source].tolist() == graph.bfs_distances(source).tolist()
+    dist = distance_rows(graph.neighbor, np.arange(graph.n))
+    expected = shortest_path(graph.incidence() @ graph.incidence().T, unweighted=True)
+    assert (dist == expected.astype(np.int64)).all()
 
 
 @pytest.mark.parametrize("name", covplan.instances())
@@ -161,9 +165,9 @@ def test_time_limit_stops_between_generations() -> None:
     ({"popsize": 10}, r"method 'genetic' has no options \['popsize'\]"),
 ])
 def test_bad_options_are_refused(options: dict[str, object], message: str) -> None:
-    with pytest.raises(InvalidParameterError, match=message):
+    with pytest.raises(InvalidOptionError, match=message):
         covplan.solve(covplan.load_instance("thesis-5x5"), method="genetic", **options)
-    assert issubclass(InvalidParameterError, ValueError)
+    assert issubclass(InvalidOptionError, ValueError)
 
 
 def test_params_defaults_are_table_5_1() -> None:

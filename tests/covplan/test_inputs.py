@@ -144,8 +144,44 @@ def test_bad_time_limit(limit: object) -> None:
 
 
 def test_unknown_option() -> None:
-    with pytest.raises(covplan.CovplanError, match=r"takes (no options|only initial_path)"):
+    with pytest.raises(covplan.InvalidOptionError,
+                       match=r"method 'exact' has no options \['colour'\]; it takes "
+                             r"\['initial_path'\]"):
         covplan.solve(PROBLEM, method="exact", colour="red")
+    with pytest.raises(covplan.InvalidOptionError, match=r"method 'auto' has no options "
+                                                         r"\['window'\]; it takes none"):
+        covplan.solve(PROBLEM, window=4)
+
+
+@pytest.mark.parametrize("bound", [66, 71, 1000])
+def test_exact_takes_no_bound_it_cannot_prove(bound: int) -> None:
+    # issue 18: a caller's known_bound above the optimum (65) came back as an OPTIMAL 71; the
+    # option is gone, so only bounds the method proves itself reach the result
+    problem = covplan.load_instance("thesis-8x8A")
+    with pytest.raises(covplan.InvalidOptionError, match=r"has no options \['known_bound'\]"):
+        covplan.solve(problem, method="exact", known_bound=bound)
+    result = covplan.solve(problem, method="exact")
+    assert (result.cost, result.lower_bound, result.optimal) == (65, 65, True)
+
+
+@pytest.mark.parametrize("method", ["auto", "exact", "genetic", "heuristic", "lns"])
+def test_each_method_lists_its_options_with_defaults(method: str) -> None:
+    options = covplan.method_options(method)
+    # the defaults are accepted as given, and each option is a keyword of solve
+    result = covplan.solve(covplan.load_instance("thesis-5x5"), method=method, seed=0,
+                           **options)
+    assert result.cost >= result.lower_bound
+    assert isinstance(covplan.InvalidOptionError("x"), ValueError)
+
+
+def test_option_lists() -> None:
+    assert covplan.method_options("auto") == {}
+    assert covplan.method_options("exact") == {"initial_path": None}
+    assert covplan.method_options("lns") == {"window": 6, "max_window": 8, "wide_window": 20,
+                                             "kicks": 50, "workers": None}
+    assert covplan.method_options("genetic")["population"] == 50
+    with pytest.raises(covplan.UnknownMethodError, match=r"got 'magic'"):
+        covplan.method_options("magic")
 
 
 def test_unknown_instance() -> None:

@@ -10,12 +10,12 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import covplan
-from covplan.bounds import parity_ceil
+from covplan.bounds import parity_ceil, relaxation
 from covplan.generators import random_problem, room_problem
 from covplan.solvers.auto import EXACT_UP_TO_CELLS
 from covplan.solvers.exact import ONE_SEARCH_CELLS
-from covplan.solvers.lns import KICKS_IN_VAIN, _random_box, greedy_walk, rounded_relaxation, spliced
-from covplan.solvers.relaxation import relaxation
+from covplan.solvers.lns import KICKS_IN_VAIN, random_box
+from covplan.walks import greedy_walk, rounded_relaxation, spliced
 from tests.covplan.conftest import problems
 
 
@@ -141,7 +141,7 @@ def test_wide_windows_searched_side_by_side_give_valid_walks(
 @given(large_problems(), st.one_of(st.none(), st.integers(1, 20)), st.integers(0, 99))
 def test_kick_boxes_are_never_empty(problem: covplan.CoverageProblem, side: int | None,
                                     seed: int) -> None:
-    box = _random_box(problem, side, np.random.default_rng(seed))
+    box = random_box(problem, side, np.random.default_rng(seed))
     rows = problem.graph.cells[box, 0]
     assert box.any() and (side is None or rows.max() - rows.min() < side)
 
@@ -189,14 +189,14 @@ def test_auto_is_the_default_and_proves_small_optima() -> None:
 
 @pytest.mark.parametrize(("kwargs", "message"), [
     ({"window": 1}, r"window must be an integer >= 2, got 1"),
-    ({"radius": 3}, r"method 'lns' takes only the options 'window', 'max_window', "
-     r"'wide_window', 'kicks' and 'workers'"),
-    ({"workers": 0}, r"workers must be an integer >= 1, got 0"),
+    ({"radius": 3}, r"method 'lns' has no options \['radius'\]; it takes \['kicks', "
+     r"'max_window', 'wide_window', 'window', 'workers'\]"),
+    ({"workers": 0}, r"workers must be an integer >= 1 or None, got 0"),
     ({"wide_window": -1}, r"wide_window must be an integer >= 0, got -1"),
     ({"kicks": -1}, r"kicks must be an integer >= 0"),
 ])
 def test_lns_bad_options(kwargs: dict, message: str) -> None:
-    with pytest.raises(covplan.CovplanError, match=message):
+    with pytest.raises(covplan.InvalidOptionError, match=message):
         covplan.solve(covplan.load_instance("thesis-5x5"), method="lns", **kwargs)
 
 

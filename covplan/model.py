@@ -1,4 +1,5 @@
-"""The integer program over edge multiplicities that the exact and window solvers share (HiGHS).
+"""The integer program over edge multiplicities and its cuts, shared by the LP bound, the exact
+method and the large-grid windows (HiGHS).
 
 An integer ``x_e`` in {0, 1, 2} per edge of a (sub)graph and an integer ``z_v`` per cell with
 ``sum_{e at v} x_e = 2 z_v + parity_v`` and ``sum_{e at v} x_e >= min_degree_v``; minimise
@@ -20,6 +21,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from covplan.graph import GridGraph
+from covplan.multigraph import components
 
 SUPPORT_EPS = 1e-6
 MIP_TIME_SHARE = 0.8
@@ -117,8 +119,6 @@ class CoverMIP:
         """Solve the relaxation in rounds, each adding the cut of every component of the
         fractional support, until the support is connected or time runs out. Returns the best
         proven bound on ``sum x`` (0 if no round finished) and the last fractional solution."""
-        from covplan.multigraph import components
-
         self.set_integer(False)
         bound, last = 0.0, None
         while (remaining := deadline - time.perf_counter()) > 0:
