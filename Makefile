@@ -14,15 +14,18 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install --quiet -e '.[dev]'
 	touch $(STAMP)
 
-test: setup firmware-deps
+test: setup firmware-deps lint
 	$(PY) -m pytest
 
 bench: setup
 	$(PY) -m benchmarks thesis
 
+# every package of the project that exists (radmap and radscan join when they do)
+PACKAGES := $(wildcard covplan trajopt localize hwio radmap radscan benchmarks)
+
 lint: setup
 	$(VENV)/bin/ruff check .
-	$(VENV)/bin/mypy covplan trajopt localize hwio benchmarks
+	$(VENV)/bin/mypy $(PACKAGES)
 
 # the motor-board firmware for the Arduino Uno and its simulator harness (firmware/avr/Makefile)
 firmware: firmware-deps
