@@ -89,9 +89,9 @@ class GridGraph:
 def reachable_mask(free: NDArray[np.bool_], start: tuple[int, int]) -> NDArray[np.bool_]:
     """Free cells 4-connected to ``start``.
 
-    scipy's connected-component labelling (C, 4-connectivity): 0.28 ms on the 200x200 benchmark
-    grid where the breadth-first search in Python it replaced took 128 ms
-    (``python -m benchmarks graph``).
+    scipy's connected-component labelling (C, 4-connectivity): 0.27 ms on the 200x200 benchmark
+    grid, where scipy's csgraph search (the graph built) took 29 ms and the breadth-first search
+    in Python that this replaced 371 ms (``python -m benchmarks graph``).
     """
     from scipy.ndimage import label
 
@@ -110,9 +110,11 @@ def bfs(neighbor: NDArray[np.int64], source: int, stop: NDArray[np.bool_], dist:
     ``order``. Stops as soon as it reaches a cell where ``stop`` is True, the last of ``order``.
     Returns the number of cells reached.
 
-    Compiled: the large-grid walks and the re-planner call it thousands of times per plan, where
-    scipy's ``csgraph.breadth_first_order`` (no early stop, a new array per call) measured
-    slower; see ``benchmarks/graph``.
+    Compiled (numba) rather than scipy's: the large-grid walks and the re-planner call it
+    thousands of times per plan, and ``python -m benchmarks graph`` measured scipy slower at
+    both jobs on the 200x200 grid: 1029 distance rows 5.5 s by ``csgraph.shortest_path`` against
+    1.2 s, and 200 searches for the nearest of a few targets 358 ms by
+    ``csgraph.breadth_first_order`` (it has no early stop) against 0.47 ms.
     """
     dist[source] = 0
     parent[source] = -1

@@ -29,6 +29,14 @@ def test_every_suite_is_listed() -> None:
             "firmware"} <= set(cli.suite_names())
 
 
+def test_graph_suite_checks_its_pairs(tmp_path: Path) -> None:
+    report, printed = run_suite(tmp_path, "graph", "--sizes", "8", "--repeats", "1",
+                                "--searches", "3")
+    assert "scipy.ndimage.label (used)" in printed
+    (case,) = report["cases"]
+    assert case["distance_rows"]["sources"] == case["cells"]
+
+
 def test_thesis_suite_on_the_5x5_room(tmp_path: Path) -> None:
     report, printed = run_suite(tmp_path, "thesis", "--instances", "thesis-5x5", "--seeds", "2",
                                 "--repeats", "1", "--no-peers")
