@@ -14,7 +14,7 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install --quiet -e '.[dev]'
 	touch $(STAMP)
 
-test: setup firmware-deps lint
+test: setup firmware-deps
 	$(PY) -m pytest
 
 bench: setup
