@@ -20,6 +20,7 @@ from covplan.bounds import lower_bound
 from covplan.errors import (
     CovplanError,
     InvalidGridError,
+    InvalidOptionError,
     InvalidPathError,
     InvalidProblemError,
     InvalidSeedError,
@@ -27,10 +28,12 @@ from covplan.errors import (
 )
 from covplan.grid import Grid
 from covplan.instances import instance_info, instances, load_instance
-from covplan.problem import CoverageProblem, CoverageResult, Status, validate_path
+from covplan.problem import CoverageProblem, validate_path
 from covplan.replan import Drive, ReplanResult, replan, simulate
+from covplan.result import CoverageResult, PlanResult
 from covplan.solvers import auto, exact, genetic, heuristic, lns  # noqa: F401 - importing registers the methods
-from covplan.solvers.registry import methods, register, solve
+from covplan.solvers.registry import method_options, methods, register, solve
+from covplan.types import Status
 
 logging.getLogger(__name__).addHandler(logging.NullHandler())
 
@@ -44,7 +47,8 @@ def plot(result, ax=None, **kwargs):  # type: ignore[no-untyped-def]
 
 __all__ = [
     "CoverageProblem", "CoverageResult", "CovplanError", "Drive", "Grid", "InvalidGridError",
-    "InvalidPathError", "InvalidProblemError", "InvalidSeedError", "Status", "UnknownMethodError",
-    "instance_info", "instances", "load_instance", "lower_bound", "methods", "plot", "register",
-    "replan", "ReplanResult", "simulate", "solve", "validate_path",
+    "InvalidOptionError", "InvalidPathError", "InvalidProblemError", "InvalidSeedError",
+    "PlanResult", "ReplanResult", "Status", "UnknownMethodError", "instance_info", "instances",
+    "load_instance", "lower_bound", "method_options", "methods", "plot", "register", "replan",
+    "simulate", "solve", "validate_path",
 ]
