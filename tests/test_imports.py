@@ -24,6 +24,7 @@ PACKAGES = [p for p in ALLOWED if (ROOT / p / "__init__.py").exists()]
 # in this list (same-layer imports are allowed only where listed in the same tuple).
 COVPLAN_LAYERS: list[tuple[str, ...]] = [
     ("covplan.errors", "covplan.types"),
+    ("covplan.seeds",),
     ("covplan.maps",),
     ("covplan.grid",),
     ("covplan.graph",),
