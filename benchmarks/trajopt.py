@@ -192,7 +192,7 @@ def _save_plot(folder: str, case: str, method: str, traj, grid, waypoints) -> No
     plt = pyplot()
 
     Path(folder).mkdir(parents=True, exist_ok=True)
-    ax = plot_trajectory(traj, grid=grid, waypoints=waypoints)
-    ax.set_title(f"{case} {method}: {traj.duration:.1f} s")
+    ax = plot_trajectory(traj, grid=grid, waypoints=waypoints,
+                         title=f"{case} {method}: {traj.duration:.1f} s")
     ax.figure.savefig(Path(folder) / f"{case}_{method}.png", dpi=120)
     plt.close(ax.figure)

@@ -16,7 +16,9 @@ Examples
 
 import logging
 
+from covplan import generators
 from covplan.bounds import lower_bound
+from covplan.catalog import instance_info, instances, load_instance
 from covplan.errors import (
     CovplanError,
     InvalidGridError,
@@ -25,7 +27,6 @@ from covplan.errors import (
     UnknownMethodError,
 )
 from covplan.grid import Grid
-from covplan.instances import instance_info, instances, load_instance
 from covplan.problem import CoverageProblem, CoverageResult, Status, validate_path
 from covplan.replan import Drive, ReplanResult, replan, simulate
 from covplan.solvers import auto, exact, genetic, heuristic, lns  # noqa: F401 - importing registers the methods
@@ -45,5 +46,5 @@ __all__ = [
     "CoverageProblem", "CoverageResult", "CovplanError", "Drive", "Grid", "InvalidGridError",
     "InvalidPathError", "InvalidProblemError", "Status", "UnknownMethodError", "instance_info",
     "instances", "load_instance", "lower_bound", "methods", "plot", "register", "replan",
-    "ReplanResult", "simulate", "solve", "validate_path",
+    "ReplanResult", "generators", "simulate", "solve", "validate_path",
 ]

@@ -14,7 +14,9 @@ def plot_result(result: CoverageResult, ax: Any = None, annotate: bool = True) -
     """Draw the grid, its obstacles, start and goal, and the walk with its visit order.
 
     Cells visited more than once are ringed in red; with ``annotate`` each cell shows the step
-    numbers at which the walk passes it. Coordinates are world metres. Returns the matplotlib Axes.
+    numbers at which the walk passes it. Coordinates are world metres. The legend sits beside the
+    grid; a figure made here uses matplotlib's constrained layout so that a plain ``savefig``
+    keeps it whole. Returns the matplotlib Axes.
 
     Examples
     --------
@@ -28,7 +30,8 @@ def plot_result(result: CoverageResult, ax: Any = None, annotate: bool = True) -
     problem = result.problem
     grid = problem.grid
     if ax is None:
-        _, ax = plt.subplots(figsize=(1.0 + 0.7 * grid.shape[1], 1.0 + 0.7 * grid.shape[0]))
+        _, ax = plt.subplots(figsize=(2.5 + 0.7 * grid.shape[1], 1.0 + 0.7 * grid.shape[0]),
+                             layout="constrained")
     every = np.argwhere(np.ones(grid.shape, dtype=bool))
     xy = grid.to_world(every)
     blocked = ~grid.free[every[:, 0], every[:, 1]]

@@ -17,10 +17,14 @@ def plot_trajectory(
     waypoints: ArrayLike | None = None,
     ax: Any = None,
     rate_hz: float = 20.0,
+    title: str | None = None,
 ) -> Any:
     """Draw the grid's cells (blocked ones dark), the waypoints and the trajectory coloured by |v|.
 
-    Turns in place are marked with circles. Returns the matplotlib Axes.
+    The start is marked with a green triangle, the end with a red square, turns in place with
+    circles; ``title`` defaults to the duration and length driven. A figure made here uses
+    matplotlib's constrained layout, so a plain ``savefig`` keeps the legend and colour bar whole.
+    Returns the matplotlib Axes.
 
     Examples
     --------
@@ -28,15 +32,15 @@ def plot_trajectory(
     >>> matplotlib.use("Agg")
     >>> traj = Trajectory([0, 1], [0, 0.1], [0, 0], [0, 0], [0.1, 0.1], [0, 0])
     >>> ax = plot_trajectory(traj)
-    >>> len(ax.collections) >= 1
-    True
+    >>> len(ax.collections) >= 1, ax.get_title()
+    (True, 'trajectory: 1.0 s, 0.10 m')
     """
     import matplotlib.pyplot as plt
     from matplotlib.collections import LineCollection
     from matplotlib.patches import Rectangle
 
     if ax is None:
-        _, ax = plt.subplots(figsize=(6, 6))
+        _, ax = plt.subplots(figsize=(6.5, 6), layout="constrained")
     if grid is not None:
         free = np.asarray(grid.free, dtype=bool)
         x0, y0 = (float(v) for v in grid.origin)
@@ -57,6 +61,12 @@ def plot_trajectory(
     if trajectory.spins:
         ax.plot([sp.x for sp in trajectory.spins], [sp.y for sp in trajectory.spins], "o",
                 markerfacecolor="none", markeredgecolor="red", label="turn in place")
+    ax.plot(s.x[:1], s.y[:1], "^", color="tab:green", markersize=10, label="start", zorder=4)
+    ax.plot(s.x[-1:], s.y[-1:], "s", color="tab:red", markersize=9, label="end", zorder=4)
+    length = float(trajectory.arc_length(trajectory.duration))
+    ax.set_title(title if title is not None
+                 else f"trajectory: {trajectory.duration:.1f} s, {length:.2f} m")
+    ax.legend(loc="best", fontsize=8)
     ax.set_aspect("equal")
     ax.autoscale_view()
     ax.set_xlabel("x (m)")

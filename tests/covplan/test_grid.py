@@ -76,3 +76,27 @@ def test_plot_draws_the_walk() -> None:
     walk_line = ax.get_lines()[0]
     assert len(walk_line.get_xdata()) == result.cost
     assert "optimal" in ax.get_title()
+
+
+def test_plot_legend_is_whole_in_a_plain_savefig(tmp_path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    for name in ("thesis-5x5", "thesis-8x8C"):
+        ax = covplan.plot(covplan.solve(covplan.load_instance(name), method="heuristic"))
+        ax.figure.savefig(tmp_path / f"{name}.png")  # no bbox_inches="tight"
+        box, page = ax.get_legend().get_window_extent(), ax.figure.bbox
+        assert page.x0 <= box.x0 and box.x1 <= page.x1 and page.y0 <= box.y0 and box.y1 <= page.y1
+        plt.close(ax.figure)
+
+
+def test_import_covplan_brings_generators_and_instances_is_the_function() -> None:
+    import subprocess
+    import sys
+
+    code = ("import covplan; p = covplan.generators.random_problem(5, 5, seed=0); "
+            "print(callable(covplan.instances), covplan.instances()[0])")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.split() == ["True", "thesis-5x5"]

@@ -1,4 +1,8 @@
-"""The benchmark instances shipped with covplan (the thesis grids of Tables 5.2-5.5)."""
+"""The catalogue of benchmark instances shipped with covplan (the thesis grids of Tables 5.2-5.5).
+
+Its functions are `covplan.instances`, `covplan.instance_info` and `covplan.load_instance`; the
+module is named apart from them so that `covplan.instances` is the function, not a module.
+"""
 
 from __future__ import annotations
 
