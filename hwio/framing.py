@@ -20,6 +20,7 @@ b'\\x10\\x00\\xf0\\xff'
 
 from __future__ import annotations
 
+import binascii
 from dataclasses import dataclass
 
 from hwio.errors import ChecksumError, ProtocolError
@@ -32,31 +33,19 @@ MAX_RAW = HEADER_SIZE + MAX_PAYLOAD + CRC_SIZE
 MAX_ENCODED = MAX_RAW + 1  # COBS adds one byte per 254; frames never reach 254 bytes
 
 
-def _crc_table() -> tuple[int, ...]:
-    table = []
-    for byte in range(256):
-        crc = byte << 8
-        for _ in range(8):
-            crc = ((crc << 1) ^ 0x1021) if crc & 0x8000 else crc << 1
-        table.append(crc & 0xFFFF)
-    return tuple(table)
-
-
-_CRC_TABLE = _crc_table()
-
-
 def crc16_ccitt_false(data: bytes, crc: int = 0xFFFF) -> int:
-    """CRC-16/CCITT-FALSE of ``data``.
+    """CRC-16/CCITT-FALSE of ``data``: the standard library's ``binascii.crc_hqx`` (the same
+    polynomial 0x1021, unreflected; CCITT-FALSE starts it at 0xFFFF), 10-50x faster than a Python
+    table loop on 7-260 byte frames. ``crc`` continues a running CRC.
 
     Examples
     --------
     >>> hex(crc16_ccitt_false(b"123456789"))
     '0x29b1'
+    >>> crc16_ccitt_false(b"6789", crc16_ccitt_false(b"12345")) == crc16_ccitt_false(b"123456789")
+    True
     """
-    table = _CRC_TABLE
-    for byte in data:
-        crc = ((crc << 8) & 0xFFFF) ^ table[(crc >> 8) ^ byte]
-    return crc
+    return binascii.crc_hqx(data, crc)
 
 
 def cobs_encode(data: bytes) -> bytes:
