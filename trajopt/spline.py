@@ -17,9 +17,11 @@ ends. The waypoint's ``spin`` is non-zero exactly where the robot turns in place
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+from scipy.interpolate import CubicHermiteSpline, PPoly
 
 from trajopt._checks import as_waypoints, positive
 from trajopt.corridor import GridLike, on_free_cells
@@ -64,8 +66,11 @@ class ThesisSpline:
         The route in metres.
     heading_in, heading_out : ndarray, shape (k,)
         Heading on arrival at and departure from each waypoint (equal unless the robot spins there).
-    coefficients : ndarray, shape (k - 1, 4, 2)
-        ``P(u) = c0 + c1 u + c2 u^2 + c3 u^3`` for ``u`` in [0, 1] on each segment.
+    curve : scipy.interpolate.CubicHermiteSpline
+        Every segment ``P(u)``, ``u`` in [0, 1], as one interpolant with a channel per segment
+        (values of shape (k - 1, 2)): end points ``P_n``, ``P_{n+1}``, end tangents ``D_n``
+        times the unit headings. Channels rather than one curve through all waypoints because a
+        turn in place gives a waypoint two tangents.
     samples_per_segment : ndarray of int, shape (k - 1,)
         ``k_s`` of each segment.
     samples : ndarray, shape (sum k_s, 2)
@@ -76,7 +81,7 @@ class ThesisSpline:
     waypoints: FloatArray
     heading_in: FloatArray
     heading_out: FloatArray
-    coefficients: FloatArray
+    curve: CubicHermiteSpline
     samples_per_segment: NDArray[np.int64]
     samples: FloatArray
 
@@ -88,7 +93,7 @@ class ThesisSpline:
     @property
     def n_segments(self) -> int:
         """Number of cubic segments, one less than the number of waypoints."""
-        return len(self.coefficients)
+        return len(self.waypoints) - 1
 
     @property
     def chord_lengths(self) -> FloatArray:
@@ -114,30 +119,28 @@ class ThesisSpline:
         >>> sp.evaluate(0, 1.0).round(6).tolist(), sp.evaluate(1, 0.0).round(6).tolist()
         ([1.0, 0.0], [1.0, 0.0])
         """
-        c = self.coefficients[segment]
-        uu = np.asarray(u, dtype=float)[..., None]
-        scale = self.chord_lengths[segment] ** order
-        if order == 0:
-            return c[0] + uu * (c[1] + uu * (c[2] + uu * c[3]))
-        if order == 1:
-            return (c[1] + uu * (2.0 * c[2] + 3.0 * uu * c[3])) / scale
-        if order == 2:
-            return (2.0 * c[2] + 6.0 * uu * c[3]) / scale
-        raise ValueError(f"order must be 0, 1 or 2, got {order}")
+        if order not in (0, 1, 2):
+            raise ValueError(f"order must be 0, 1 or 2, got {order}")
+        # the one channel as a piecewise polynomial of its own (no copy, no re-solve)
+        one = PPoly.construct_fast(self.curve.c[:, :, segment], self.curve.x)
+        return np.asarray(one(np.asarray(u, dtype=float), nu=order)
+                          / self.chord_lengths[segment] ** order)
 
     def arc_length(self, segment: int) -> float:
         """Arc length of a segment in metres."""
-        return float(self._arc_table(segment)[1][-1])
+        return float(self._arc_tables[1][-1, segment])
 
     def arc_parameters(self, segment: int, fractions: ArrayLike) -> FloatArray:
         """Parameters ``u`` at the given fractions of the segment's arc length."""
-        u, s = self._arc_table(segment)
-        return np.interp(np.asarray(fractions, dtype=float) * s[-1], s, u)
+        u, s = self._arc_tables
+        return np.interp(np.asarray(fractions, dtype=float) * s[-1, segment], s[:, segment], u)
 
-    def _arc_table(self, segment: int) -> tuple[FloatArray, FloatArray]:
+    @cached_property
+    def _arc_tables(self) -> tuple[FloatArray, FloatArray]:
+        """Parameters ``u`` and the arc length at each, of every segment (one column each)."""
         u = np.linspace(0.0, 1.0, _ARC_TABLE)
-        pts = self.evaluate(segment, u)
-        return u, np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(pts, axis=0).T))])
+        steps = np.hypot(*np.moveaxis(np.diff(self.curve(u), axis=0), -1, 0))
+        return u, np.vstack([np.zeros(self.n_segments), np.cumsum(steps, axis=0)])
 
     def path(self, ds: float = 0.01) -> Path:
         """The spline as a dense :class:`Path`, each segment cut into pieces of at most ``ds``.
@@ -183,15 +186,12 @@ class ThesisSpline:
         return Path(x, y, np.concatenate(th), np.concatenate(ka), s, spins, waypoint_index)
 
 
-def _hermite(p: FloatArray, h_out: FloatArray, h_in: FloatArray) -> FloatArray:
-    """Cubic Hermite coefficients of every segment, tangent length = chord length."""
-    p0, p1 = p[:-1], p[1:]
-    chord = np.hypot(*(p1 - p0).T)[:, None]
+def _hermite(p: FloatArray, h_out: FloatArray, h_in: FloatArray) -> CubicHermiteSpline:
+    """The cubic Hermite segments in ``u`` in [0, 1], one channel each, tangent length = chord."""
+    chord = np.hypot(*np.diff(p, axis=0).T)[:, None]
     t0 = chord * np.column_stack([np.cos(h_out[:-1]), np.sin(h_out[:-1])])
     t1 = chord * np.column_stack([np.cos(h_in[1:]), np.sin(h_in[1:])])
-    return np.stack(
-        [p0, t0, 3.0 * (p1 - p0) - 2.0 * t0 - t1, 2.0 * (p0 - p1) + t0 + t1], axis=1
-    )
+    return CubicHermiteSpline([0.0, 1.0], np.stack([p[:-1], p[1:]]), np.stack([t0, t1]))
 
 
 def _straighten(p: FloatArray, h_in: FloatArray, h_out: FloatArray, segments: NDArray[np.bool_]):
@@ -248,12 +248,12 @@ def thesis_spline(
 
 def _build(p: FloatArray, h_in: FloatArray, h_out: FloatArray, spacing: float) -> ThesisSpline:
     """Hermite segments through ``p`` with the given headings, and their k_s samples."""
-    coefficients = _hermite(p, h_out, h_in)
+    curve = _hermite(p, h_out, h_in)
     chord = np.hypot(*np.diff(p, axis=0).T)
     k_s = np.maximum(1, np.round(chord / spacing)).astype(np.int64)
-    draft = ThesisSpline(p, h_in, h_out, coefficients, k_s, np.empty((0, 2)))
+    draft = ThesisSpline(p, h_in, h_out, curve, k_s, np.empty((0, 2)))
     samples = np.concatenate(
         [draft.evaluate(n, draft.arc_parameters(n, np.arange(1, k + 1) / k))
          for n, k in enumerate(k_s)]
     )
-    return ThesisSpline(p, h_in, h_out, coefficients, k_s, samples)
+    return ThesisSpline(p, h_in, h_out, curve, k_s, samples)
