@@ -10,8 +10,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from covplan.errors import InvalidGridError
-
-Cell = tuple[int, int]
+from covplan.types import Cell
 
 FREE_SYMBOL = "."
 BLOCKED_SYMBOL = "#"
@@ -134,9 +133,10 @@ class Grid:
         >>> grid.shape, grid.origin
         ((18, 22), (-0.25, -0.25))
         """
-        from covplan.maps import grid_from_ros_map
+        from covplan.maps import cells_from_ros_map
 
-        return grid_from_ros_map(yaml_path, cell_m, robot_radius_m)
+        free, origin = cells_from_ros_map(yaml_path, cell_m, robot_radius_m)
+        return cls(free, dx=cell_m, dy=cell_m, origin=origin)
 
     @classmethod
     def from_image(cls, path: str | Path, resolution: float, cell_m: float,
@@ -155,11 +155,12 @@ class Grid:
         >>> Grid.from_image(plan, resolution=0.05, cell_m=1.0, robot_radius_m=0.2).shape
         (9, 11)
         """
-        from covplan.maps import grid_from_image
+        from covplan.maps import cells_from_image
 
-        return grid_from_image(path, resolution, cell_m, robot_radius_m, origin=origin,
-                               negate=negate, occupied_thresh=occupied_thresh,
-                               free_thresh=free_thresh)
+        free, first = cells_from_image(path, resolution, cell_m, robot_radius_m, origin=origin,
+                                       negate=negate, occupied_thresh=occupied_thresh,
+                                       free_thresh=free_thresh)
+        return cls(free, dx=cell_m, dy=cell_m, origin=first)
 
     def to_ros_map(self, yaml_path: str | Path, path: ArrayLike | None = None,
                    resolution: float | None = None) -> Path:
@@ -180,7 +181,8 @@ class Grid:
         """
         from covplan.maps import write_ros_map
 
-        return write_ros_map(self, yaml_path, path=path, resolution=resolution)
+        return write_ros_map(self.free, (self.dx, self.dy), self.origin, yaml_path,
+                             None if path is None else self.to_world(path), resolution)
 
     @property
     def shape(self) -> tuple[int, int]:
