@@ -16,7 +16,9 @@ Examples
 
 import logging
 
+from covplan import generators
 from covplan.bounds import lower_bound
+from covplan.catalog import instance_info, instances, load_instance
 from covplan.errors import (
     CovplanError,
     InvalidGridError,
@@ -27,7 +29,6 @@ from covplan.errors import (
     UnknownMethodError,
 )
 from covplan.grid import Grid
-from covplan.instances import instance_info, instances, load_instance
 from covplan.problem import CoverageProblem, validate_path
 from covplan.replan import Drive, ReplanResult, replan, simulate
 from covplan.result import CoverageResult, PlanResult
@@ -49,6 +50,6 @@ __all__ = [
     "CoverageProblem", "CoverageResult", "CovplanError", "Drive", "Grid", "InvalidGridError",
     "InvalidOptionError", "InvalidPathError", "InvalidProblemError", "InvalidSeedError",
     "PlanResult", "ReplanResult", "Status", "UnknownMethodError", "instance_info", "instances",
-    "load_instance", "lower_bound", "method_options", "methods", "plot", "register", "replan",
-    "simulate", "solve", "validate_path",
+    "load_instance", "lower_bound", "generators", "method_options", "methods", "plot", "register",
+    "replan", "simulate", "solve", "validate_path",
 ]
