@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from hwio.errors import DeviceTimeoutError, HwioError, ProtocolError
+from hwio.errors import ConfigError, DeviceTimeoutError, HwioError, ProtocolError
 from hwio.scip import (
     decode_block,
     decode_value,
@@ -232,7 +232,7 @@ class URG:
         self, port: str | SerialLike, *, baudrate: int = 19200, timeout_s: float = 1.0
     ) -> None:
         if timeout_s <= 0:
-            raise ValueError(f"timeout_s must be > 0, got {timeout_s}")
+            raise ConfigError(f"timeout_s must be > 0, got {timeout_s}")
         self._port = open_port(port, baudrate=baudrate, timeout=0.01)
         self._timeout_s = timeout_s
         self._buf = bytearray()
@@ -290,7 +290,7 @@ class URG:
         """SS: change the serial bit rate (RS-232 models; USB ignores it). Reopen the port at the
         new rate afterwards."""
         if bps not in BIT_RATES:
-            raise ValueError(f"bps must be one of {BIT_RATES}, got {bps}")
+            raise ConfigError(f"bps must be one of {BIT_RATES}, got {bps}")
         self._simple(f"SS{bps:06d}", ok=("00", "03"))  # 03: already at that rate
 
     # --- scans -----------------------------------------------------------------------------------
@@ -340,9 +340,9 @@ class URG:
         """
         start, end, chars = self._check_range(start, end, cluster, encoding)
         if not 0 <= interval <= 9:
-            raise ValueError(f"interval must be in 0..9, got {interval}")
+            raise ConfigError(f"interval must be in 0..9, got {interval}")
         if not 0 <= count <= 99:
-            raise ValueError(f"count must be in 0..99 (0 = until stopped), got {count}")
+            raise ConfigError(f"count must be in 0..99 (0 = until stopped), got {count}")
         command = f"M{encoding}{start:04d}{end:04d}{cluster:02d}{interval}{count:02d}"
         status, _ = split_reply(self._ask(command), command)
         raise_for_status(command, status)
@@ -361,12 +361,7 @@ class URG:
     # --- internals -------------------------------------------------------------------------------
     def _stop_stream(self) -> None:
         self._port.write(b"QT\n")
-        deadline = time.monotonic() + self._timeout_s
-        while time.monotonic() < deadline:  # a scan may still arrive before the QT echo
-            reply = self._read_reply()
-            if reply.startswith(b"QT\n"):
-                return
-        raise DeviceTimeoutError(f"URG did not answer QT within {self._timeout_s} s")
+        self._await(b"QT\n")  # a scan may still arrive before the QT echo
 
     def _check_range(
         self, start: int | None, end: int | None, cluster: int, encoding: str
@@ -375,13 +370,13 @@ class URG:
         start = p.amin if start is None else start
         end = p.amax if end is None else end
         if encoding not in ENCODINGS:
-            raise ValueError(f"encoding must be one of {sorted(ENCODINGS)}, got {encoding!r}")
+            raise ConfigError(f"encoding must be one of {sorted(ENCODINGS)}, got {encoding!r}")
         if not p.amin <= start <= end <= p.amax:
-            raise ValueError(
+            raise ConfigError(
                 f"steps must satisfy {p.amin} <= start <= end <= {p.amax}, got {start}..{end}"
             )
         if not 1 <= cluster <= 99:
-            raise ValueError(f"cluster must be in 1..99, got {cluster}")
+            raise ConfigError(f"cluster must be in 1..99, got {cluster}")
         return start, end, ENCODINGS[encoding]
 
     def _info(self, command: str) -> dict[str, str]:
@@ -404,16 +399,22 @@ class URG:
     def _ask(self, command: str) -> bytes:
         self._buf.clear()
         self._port.write(command.encode("ascii") + b"\n")
-        echo = command.encode("ascii") + b"\n"
+        return self._await(command.encode("ascii") + b"\n")
+
+    def _await(self, echo: bytes) -> bytes:
+        """The reply that starts with ``echo``, within one timeout from now in all: replies to
+        other commands (the SCIP2.0 switch, scans before QT) are skipped, but a stream of them
+        must not hold the call open (each used to restart the deadline)."""
+        deadline = time.monotonic() + self._timeout_s
         while True:
-            reply = self._read_reply()
+            reply = self._read_reply(deadline)
             if reply.startswith(echo):
                 return reply
-            # a late reply to an earlier command (the SCIP2.0 switch, a scan before QT): skip it
             log.debug("skipping a reply to another command: %r", reply[:20])
 
-    def _read_reply(self) -> bytes:
-        deadline = time.monotonic() + self._timeout_s
+    def _read_reply(self, deadline: float | None = None) -> bytes:
+        if deadline is None:
+            deadline = time.monotonic() + self._timeout_s
         while True:
             end = self._buf.find(b"\n\n")
             if end >= 0:

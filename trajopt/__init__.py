@@ -28,7 +28,13 @@ Examples
 import logging
 
 from trajopt.corridor import cells_of, in_boxes, on_free_cells, segment_boxes
-from trajopt.errors import InfeasibleError, InvalidLimitsError, InvalidWaypointsError, TrajoptError
+from trajopt.errors import (
+    InfeasibleError,
+    InvalidLimitsError,
+    InvalidTimeError,
+    InvalidWaypointsError,
+    TrajoptError,
+)
 from trajopt.optimal import OptimalResult, integrate_controls, optimal_trajectory
 from trajopt.path import Path, wrap_angle
 from trajopt.qp import (
@@ -54,16 +60,18 @@ from trajopt.robot_model import (
 )
 from trajopt.spline import THESIS_SPACING_M, ThesisSpline, thesis_headings, thesis_spline
 from trajopt.timing import Dwell, time_parametrize
-from trajopt.trajectory import Spin, Trajectory, TrajectoryPoint
+from trajopt.trajectory import Drift, Spin, Trajectory, TrajectoryPoint
 
 logging.getLogger(__name__).addHandler(logging.NullHandler())
 
 __all__ = [
     "CorridorProblem",
     "CorridorSmoother",
+    "Drift",
     "Dwell",
     "InfeasibleError",
     "InvalidLimitsError",
+    "InvalidTimeError",
     "InvalidWaypointsError",
     "Limits",
     "OptimalResult",

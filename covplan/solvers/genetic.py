@@ -16,28 +16,28 @@ first visits (:func:`covplan.solvers.genetic_ops.local_search`).
 from __future__ import annotations
 
 import logging
-import math
 import time
-from dataclasses import dataclass, fields
-from typing import Any
+from dataclasses import dataclass
 
 import numpy as np
 
 from covplan.bounds import lower_bound
-from covplan.errors import CovplanError
+from covplan.graph import distance_rows
 from covplan.problem import CoverageProblem
 from covplan.solvers import genetic_ops as ops
-from covplan.solvers.heuristic import solve_heuristic
-from covplan.solvers.registry import SolverOutput, register
+from covplan.solvers.heuristic import HeuristicParams, solve_heuristic
+from covplan.solvers.registry import (
+    SolverOutput,
+    check_bool,
+    check_fraction,
+    check_int,
+    register,
+)
 
 log = logging.getLogger(__name__)
 
 _SEED_SPAN = 2**31 - 1
-_NO_DISTANCES = np.zeros((0, 0), dtype=np.int64)  # the faithful GA needs no distance matrix
-
-
-class InvalidParameterError(CovplanError, ValueError):
-    """A parameter of the genetic algorithm breaks its rule."""
+_NO_DISTANCES = np.zeros((0, 0), dtype=np.int32)  # the faithful GA needs no distance matrix
 
 
 @dataclass(frozen=True)
@@ -68,7 +68,7 @@ class GeneticParams:
     >>> GeneticParams(mutation=1.5)
     Traceback (most recent call last):
     ...
-    covplan.solvers.genetic.InvalidParameterError: mutation must lie in [0, 1], got 1.5
+    covplan.errors.InvalidOptionError: mutation must lie in [0, 1], got 1.5
     """
 
     population: int = 50
@@ -80,19 +80,12 @@ class GeneticParams:
     stop_at_bound: bool = True
 
     def __post_init__(self) -> None:
-        for name, low in (("population", 2), ("iterations", 0)):
-            value = getattr(self, name)
-            if not isinstance(value, (int, np.integer)) or isinstance(value, bool) or value < low:
-                raise InvalidParameterError(f"{name} must be an integer >= {low}, got {value!r}")
+        check_int("population", self.population, 2)
+        check_int("iterations", self.iterations, 0)
         for name in ("crossover", "mutation", "elite"):
-            value = getattr(self, name)
-            if (not isinstance(value, (int, float)) or isinstance(value, bool) or math.isnan(value)
-                    or not 0.0 <= value <= 1.0):
-                raise InvalidParameterError(f"{name} must lie in [0, 1], got {value!r}")
+            check_fraction(name, getattr(self, name))
         for name in ("local_search", "stop_at_bound"):
-            if not isinstance(getattr(self, name), bool):
-                raise InvalidParameterError(
-                    f"{name} must be True or False, got {getattr(self, name)!r}")
+            check_bool(name, getattr(self, name))
 
     @property
     def n_elite(self) -> int:
@@ -100,39 +93,37 @@ class GeneticParams:
         return max(1, round(self.elite * self.population))
 
 
-@register("genetic")
-def solve_genetic(problem: CoverageProblem, *, time_limit: float, rng: np.random.Generator,
-                  **options: Any) -> SolverOutput:
-    """Run the genetic algorithm; ``options`` are the fields of :class:`GeneticParams`.
+@register("genetic", params=GeneticParams)
+def solve_genetic(problem: CoverageProblem, params: GeneticParams, *, time_limit: float,
+                  rng: np.random.Generator) -> SolverOutput:
+    """Run the genetic algorithm; its options are the fields of :class:`GeneticParams`.
 
-    ``history`` holds ``(iteration, best cost)`` from iteration 0 (the initial population) on;
-    ``info["mean_cost"]`` the population's mean cost at the same iterations. The time limit is
-    checked between generations.
+    ``history`` holds ``(seconds, best cost)`` as every method does: the time since the solve
+    started and the best cost so far, from iteration 0 (the initial population) on, one entry
+    per iteration. By iteration, ``info["best_cost"][k]`` and ``info["mean_cost"][k]`` are the
+    population's best and mean cost after iteration ``k``. The time limit is checked between
+    generations.
 
     Examples
     --------
     >>> import covplan
     >>> r = covplan.solve(covplan.load_instance("thesis-5x5"), method="genetic", seed=1)
-    >>> r.cost >= 25 and r.history[0][0] == 0
+    >>> r.cost >= 25 and r.info["best_cost"][-1] == r.cost == r.history[-1][1]
     True
     """
-    known = {f.name for f in fields(GeneticParams)}
-    unknown = sorted(set(options) - known)
-    if unknown:
-        raise InvalidParameterError(f"method 'genetic' has no options {unknown}; "
-                                    f"it takes {sorted(known)}")
-    params = GeneticParams(**options)
     deadline = time.perf_counter() + time_limit
     graph = problem.graph
     g = problem.goal_index
     bound = lower_bound(problem)
-    dist = ops.all_pairs_distances(graph.neighbor) if params.local_search else _NO_DISTANCES
+    dist = (distance_rows(graph.neighbor, np.arange(graph.n)) if params.local_search
+            else _NO_DISTANCES)
+    t0 = time.perf_counter()
     pop, lens = _initial(problem, params, dist, rng)
-    history = [(0.0, int(lens.min()))]
-    means = [float(lens.mean())]
+    bests, means = [int(lens.min())], [float(lens.mean())]
+    history = [(time.perf_counter() - t0, bests[0])]
     timed_out = False
-    for it in range(1, params.iterations + 1):
-        if params.stop_at_bound and history[-1][1] == bound:
+    for _ in range(params.iterations):
+        if params.stop_at_bound and bests[-1] == bound:
             break
         if time.perf_counter() >= deadline:
             timed_out = True
@@ -140,14 +131,15 @@ def solve_genetic(problem: CoverageProblem, *, time_limit: float, rng: np.random
         pop, lens = ops.generation(pop, lens, graph.neighbor, params.crossover, params.mutation,
                                    params.n_elite, params.local_search, dist, g,
                                    int(rng.integers(_SEED_SPAN)))
-        history.append((float(it), int(lens.min())))
+        bests.append(int(lens.min()))
         means.append(float(lens.mean()))
+        history.append((time.perf_counter() - t0, bests[-1]))
     best = int(np.argmin(lens))
     log.debug("genetic: best %d after %d iterations", lens[best], len(history) - 1)
     return SolverOutput(path=pop[best, : lens[best]].copy(), lower_bound=bound,
                         timed_out=timed_out, history=history,
-                        info={"mean_cost": means, "initial_best": history[0][1],
-                              "iterations_run": len(history) - 1})
+                        info={"best_cost": bests, "mean_cost": means, "initial_best": bests[0],
+                              "iterations_run": len(bests) - 1})
 
 
 def _initial(problem: CoverageProblem, params: GeneticParams, dist: np.ndarray,
@@ -159,7 +151,8 @@ def _initial(problem: CoverageProblem, params: GeneticParams, dist: np.ndarray,
                                            4 * n * n + 8, int(rng.integers(_SEED_SPAN)))
     walks = [flat[offsets[i]:offsets[i + 1]] for i in range(params.population)]
     if params.local_search:
-        heuristic = np.asarray(solve_heuristic(problem, time_limit=1.0, rng=rng).path)
+        heuristic = np.asarray(solve_heuristic(problem, HeuristicParams(), time_limit=1.0,
+                                               rng=rng).path)
         walks = [heuristic] + walks[1:]
         walks = [ops.local_search(w, len(w), graph.neighbor, dist, g) for w in walks]
     lens = np.array([len(w) for w in walks], dtype=np.int64)

@@ -8,8 +8,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import covplan
+from covplan.errors import InvalidOptionError
+from covplan.graph import distance_rows
 from covplan.solvers import genetic_ops as ops
-from covplan.solvers.genetic import GeneticParams, InvalidParameterError
+from covplan.solvers.genetic import GeneticParams
 from tests.covplan.conftest import problems
 
 SMALL = problems(max_side=6)
@@ -90,7 +92,8 @@ def test_same_seed_same_run(problem: covplan.CoverageProblem, seed: int, memetic
     a = covplan.solve(problem, method="genetic", **kwargs)
     b = covplan.solve(problem, method="genetic", **kwargs)
     assert np.array_equal(a.path, b.path)
-    assert a.history == b.history and a.info["mean_cost"] == b.info["mean_cost"]
+    assert a.info["best_cost"] == b.info["best_cost"] and a.info["mean_cost"] == b.info["mean_cost"]
+    assert [c for _, c in a.history] == a.info["best_cost"]
 
 
 @settings(max_examples=30, deadline=None)
@@ -99,7 +102,10 @@ def test_best_is_above_the_bound_and_never_worse_than_the_initial_best(
         problem: covplan.CoverageProblem, seed: int, memetic: bool) -> None:
     result = covplan.solve(problem, method="genetic", seed=seed, iterations=20,
                            population=10, local_search=memetic)
-    bests = [cost for _, cost in result.history]
+    bests = result.info["best_cost"]
+    assert [cost for _, cost in result.history] == bests
+    seconds = [t for t, _ in result.history]
+    assert 0 <= seconds[0] and seconds == sorted(seconds) and seconds[-1] <= result.runtime_s
     assert result.cost >= covplan.lower_bound(problem)
     assert result.cost == bests[-1] <= result.info["initial_best"] == bests[0]
     assert all(x >= y for x, y in zip(bests, bests[1:], strict=False))  # elitism
@@ -112,19 +118,21 @@ def test_best_is_above_the_bound_and_never_worse_than_the_initial_best(
 def test_local_search_keeps_walks_valid_and_never_longer(problem: covplan.CoverageProblem,
                                                          seed: int) -> None:
     graph = problem.graph
-    dist = ops.all_pairs_distances(graph.neighbor)
+    dist = distance_rows(graph.neighbor, np.arange(graph.n))
     for walk in _population(problem, 3, seed):
         better = ops.local_search(walk, len(walk), graph.neighbor, dist, problem.goal_index)
         _assert_cover_walk(problem, better)
         assert len(better) <= len(walk)
 
 
-def test_all_pairs_distances_match_bfs() -> None:
+def test_distance_rows_match_scipy() -> None:
+    from scipy.sparse.csgraph import shortest_path
+
     problem = covplan.load_instance("thesis-8x8C")
     graph = problem.graph
-    dist = ops.all_pairs_distances(graph.neighbor)
-    for source in (0, 17, graph.n - 1):
-        assert dist[source].tolist() == graph.bfs_distances(source).tolist()
+    dist = distance_rows(graph.neighbor, np.arange(graph.n))
+    expected = shortest_path(graph.incidence() @ graph.incidence().T, unweighted=True)
+    assert (dist == expected.astype(np.int64)).all()
 
 
 @pytest.mark.parametrize("name", covplan.instances())
@@ -139,7 +147,7 @@ def test_memetic_reaches_the_proven_optimum_on_the_thesis_grids(name: str) -> No
 def test_faithful_run_records_every_iteration() -> None:
     result = covplan.solve(covplan.load_instance("thesis-8x8A"), method="genetic", seed=0,
                            iterations=30)
-    assert [it for it, _ in result.history] == list(range(31))  # 65 is not met in 30 iterations
+    assert len(result.history) == len(result.info["best_cost"]) == 31  # 65 is not met in 30
     assert result.status is covplan.Status.FEASIBLE
 
 
@@ -161,9 +169,9 @@ def test_time_limit_stops_between_generations() -> None:
     ({"popsize": 10}, r"method 'genetic' has no options \['popsize'\]"),
 ])
 def test_bad_options_are_refused(options: dict[str, object], message: str) -> None:
-    with pytest.raises(InvalidParameterError, match=message):
+    with pytest.raises(InvalidOptionError, match=message):
         covplan.solve(covplan.load_instance("thesis-5x5"), method="genetic", **options)
-    assert issubclass(InvalidParameterError, ValueError)
+    assert issubclass(InvalidOptionError, ValueError)
 
 
 def test_params_defaults_are_table_5_1() -> None:
