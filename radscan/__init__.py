@@ -1,14 +1,32 @@
 """radscan: the application that scans a room for radioactive contamination end to end.
 
-Scenarios, the mission runner (plan, drive, localise, count, map, report), the survey database
-and the ``radscan`` command line sit here, on top of :mod:`covplan`, :mod:`trajopt`,
-:mod:`localize`, :mod:`hwio` and :mod:`radmap`.
+Scenarios (:func:`load_scenario`), the mission runner (:class:`Mission`, :func:`run_scan`: plan,
+drive, localise, count, map, report), the survey database (:class:`SurveyDB`) and the ``radscan``
+command line sit here, on top of :mod:`covplan`, :mod:`trajopt`, :mod:`localize`, :mod:`hwio` and
+:mod:`radmap`.
+
+Examples
+--------
+>>> import tempfile, radscan
+>>> report = radscan.run_scan({"room": {"width_m": 1.5, "height_m": 1.0, "cell_m": 0.5},
+...                            "trigger": 0.15, "speed_mps": 0.2}, tempfile.mkdtemp(), db=False)
+>>> report["verdict"]["status"] in ("clean", "contaminated", "undetermined")
+True
 """
 
 import logging
 
 __version__ = "0.1.0"
 
+from radscan.db import DatabaseError, SurveyDB  # noqa: E402
+from radscan.errors import MissionError, RadscanError, ResumeError, ScenarioError  # noqa: E402
+from radscan.mission import Mission, MissionState, Phase, run_scan  # noqa: E402
+from radscan.scenario import Scenario, load_scenario, shipped_scenarios  # noqa: E402
+
 logging.getLogger(__name__).addHandler(logging.NullHandler())
 
-__all__ = ["__version__"]
+__all__ = [
+    "DatabaseError", "Mission", "MissionError", "MissionState", "Phase", "RadscanError",
+    "ResumeError", "Scenario", "ScenarioError", "SurveyDB", "__version__", "load_scenario",
+    "run_scan", "shipped_scenarios",
+]

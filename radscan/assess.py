@@ -1,0 +1,197 @@
+"""The radiation side of a mission, through :mod:`radmap`: timing, second pass, verdict, report.
+
+* :func:`survey_timing`: the time law of a pass along its route;
+* :func:`undetermined_cells`: the cells nearest the places the first pass left undetermined;
+* :func:`write_report`: the fit, the verdict with its per-place limits and the dose map from the
+  measurements on disk, written as ``report.json`` (the one source of truth) and rendered into
+  ``report.html``.
+"""
+
+from __future__ import annotations
+
+import logging
+from datetime import datetime, timezone
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from scipy import stats
+
+import radscan
+from radscan.files import read_json, read_measurements, write_atomic, write_json
+from radscan.motion import Timing, constant_speed
+from radscan.scenario import Cell, Scenario
+
+if TYPE_CHECKING:
+    import radmap
+
+    from radscan.mission import Mission, Phase
+
+log = logging.getLogger(__name__)
+
+#: p-value under background below which a counting interval raises the live alarm.
+ALARM_P = 1e-3
+#: The second pass drives this much slower than the first (longer counting per place).
+SECOND_PASS_SLOWDOWN = 3.0
+
+
+def detector(scenario: Scenario) -> radmap.Detector:
+    """The scenario's detector as a :class:`radmap.Detector`."""
+    import radmap
+
+    return radmap.Detector(**scenario.detector)
+
+
+def survey_timing(scenario: Scenario, pass_no: int) -> Timing:
+    """The time law of pass ``pass_no`` (1 or 2) of a scenario along a move's points."""
+    speed = scenario.speed_mps / (1.0 if pass_no == 1 else SECOND_PASS_SLOWDOWN)
+    return constant_speed(speed)
+
+
+def far_above(counts: int, expected: float) -> bool:
+    """Whether ``counts`` lie above a Poisson mean ``expected`` with p < :data:`ALARM_P`.
+
+    Examples
+    --------
+    >>> far_above(3, 1.0), far_above(12, 1.0)
+    (False, True)
+    """
+    return bool(stats.poisson.sf(counts - 1, max(expected, 1e-12)) < ALARM_P)
+
+
+def measurements(mission: Mission) -> radmap.Measurements:
+    """The mission's counting intervals, as written to ``measurements.csv``."""
+    import radmap
+
+    rows = read_measurements(mission.out_dir / "measurements.csv")
+    return radmap.Measurements(*rows[:, :6].T, counts=rows[:, 6].astype(np.int64))
+
+
+def clearance(mission: Mission) -> radmap.clearance.Verdict:
+    """The clearance verdict on the measurements so far (computed once per row count)."""
+    import radmap.clearance
+
+    cached = mission._verdict
+    if cached is not None and cached[0] == mission._p.rows:
+        return cached[1]
+    s = mission.scenario
+    # places tested every detector height: the width of the sharpest response (radmap's advice)
+    verdict = radmap.clearance.clearance(measurements(mission), detector(s), s.room.bounds,
+                                         s.trigger, lattice_m=s.detector["height_m"])
+    mission._verdict = (mission._p.rows, verdict)
+    return verdict
+
+
+def undetermined_cells(mission: Mission) -> list[Cell]:
+    """Reachable cells nearest the places the verdict leaves undetermined (none otherwise)."""
+    verdict = clearance(mission)
+    if verdict.status != "undetermined":
+        return []
+    grid = mission.scenario.room.grid
+    reachable = mission.scenario.room.problem.cover_mask.copy()
+    for cell in mission._p.blocked:
+        reachable[cell] = False
+    cells = np.argwhere(reachable)
+    centres = grid.to_world(cells)
+    places = np.column_stack([verdict.undetermined_x, verdict.undetermined_y])
+    nearest = np.argmin(((places[:, None, :] - centres[None, :, :]) ** 2).sum(axis=2), axis=1)
+    return sorted({(int(cells[i, 0]), int(cells[i, 1])) for i in nearest})
+
+
+def write_report(mission: Mission, outcome: Phase) -> dict[str, Any]:
+    """Decide, then write ``report.json`` and ``report.html``; return the report."""
+    from radscan.report import render_html
+
+    report = build_report(mission, outcome)
+    write_json(mission.out_dir / "report.json", report)
+    write_atomic(mission.out_dir / "report.html", render_html(report).encode())
+    return report
+
+
+def build_report(mission: Mission, outcome: Phase) -> dict[str, Any]:
+    """The report of a mission: what a technician signs (see :mod:`radscan.report`)."""
+    s, p = mission.scenario, mission._p
+    room, grid = s.room, s.room.grid
+    n_rows = p.rows
+    verdict = clearance(mission) if n_rows >= 2 else None
+    info = read_json(mission.out_dir / "mission.json")
+    legs = [mission._leg_file(i) for i in range(p.legs)]
+    report: dict[str, Any] = {
+        "title": "Radiological clearance survey",
+        "radscan_version": radscan.__version__,
+        "mission_id": mission.id,
+        "outcome": outcome.value,
+        "started_at": info["created_at"],
+        "finished_at": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+        "surveyor": s.surveyor,
+        "room": {"name": s.name, **s.data["room"], "grid_shape": list(grid.shape),
+                 "bounds": list(room.bounds)},
+        "instrument": {**s.instrument, **s.detector},
+        "isotope": s.isotope,
+        "trigger": s.trigger,
+        "duration_s": float(p.t_last - p.t_start),
+        "seed": mission.seed,
+        "coverage": {
+            "cells_required": mission.cells_required,
+            "cells_visited": mission.cells_covered,
+            "cells_blocked": [list(c) for c in p.blocked],
+            "cells_unreachable": [list(c) for c in p.unreachable],
+        },
+        "plan": p.plan,
+        "replans": p.replans,
+        "second_pass": p.second_pass,
+        "route": {"planned": [leg.waypoints.tolist() for leg in legs],
+                  "passes": [leg.pass_no for leg in legs],
+                  "driven": [list(xy) for xy in p.driven]},
+        "measurements": {"file": "measurements.csv", "rows": n_rows, "counts": p.counts},
+        "timing_s": dict(p.wall),
+        "collisions": p.collisions,
+        "simulation": {"sources": [vars(src) for src in s.sources], "driven_true": p.truth},
+    }
+    report.update(_verdict_part(verdict, s))
+    if verdict is not None:
+        report["dose_map"] = dose_map(verdict.fit, s)
+    return report
+
+
+def dose_map(fit: Any, s: Scenario, spacing_m: float = 0.1) -> dict[str, Any]:
+    """The fitted model's dose rate (uSv/h) at detector height on a lattice over the room."""
+    import radmap
+
+    det = detector(s)
+    rate = radmap.count_rate_function(fit.sources, det, fit.background_usv_h)
+    xmin, xmax, ymin, ymax = s.room.bounds
+    xs = np.arange(xmin + spacing_m / 2, xmax, spacing_m)
+    ys = np.arange(ymin + spacing_m / 2, ymax, spacing_m)
+    gx, gy = (a.ravel() for a in np.meshgrid(xs, ys))
+    dose = [rate(float(x), float(y)) / det.cps_per_usv_h for x, y in zip(gx, gy, strict=True)]
+    return {"x": _rounded(gx), "y": _rounded(gy), "dose_usv_h": _rounded(np.array(dose))}
+
+
+def _verdict_part(verdict: Any, s: Scenario) -> dict[str, Any]:
+    if verdict is None:
+        return {"verdict": {"status": "undetermined", "reason": "fewer than 2 counting intervals"},
+                "sources": [], "background": {"expected_usv_h": s.detector["background_usv_h"]},
+                "places": None}
+    fit = verdict.fit
+    sources = []
+    for src in fit.sources:
+        sd = np.sqrt(np.clip(np.diag(src.cov), 0.0, None))
+        sources.append({"x": src.x, "y": src.y, "strength": src.strength,
+                        "sigma_x": float(sd[0]), "sigma_y": float(sd[1]),
+                        "sigma_strength": float(sd[2]), "cov": src.cov.tolist()})
+    summary = verdict.to_dict()
+    summary.pop("fit")
+    return {
+        "verdict": summary,
+        "sources": sources,
+        "background": {"expected_usv_h": s.detector["background_usv_h"],
+                       "fitted_usv_h": fit.background_usv_h, "std_usv_h": fit.background_std},
+        "places": {"x": _rounded(verdict.x), "y": _rounded(verdict.y),
+                   "cleared": verdict.cleared.tolist(),
+                   "decision_threshold": _rounded(verdict.decision_threshold),
+                   "detection_limit": _rounded(verdict.detection_limit)},
+    }
+
+
+def _rounded(values: np.ndarray) -> list[float]:
+    return [round(float(v), 5) for v in values]

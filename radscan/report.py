@@ -1,0 +1,278 @@
+"""``report.html``: the report a technician signs, rendered from ``report.json`` alone.
+
+One self-contained page: the figures are inline SVG drawn here (no script, no font, no image
+loaded from anywhere), so it opens the same on a laptop, in a browser without network, or printed.
+It shows the room, date and time, the instrument and its calibration, background, trigger,
+isotope and decay reference time, the route and the dose-rate map, the sources found with their
+uncertainty, the decision threshold and detection limit per place, the verdict, and lines for the
+surveyor's name and signature.
+"""
+
+from __future__ import annotations
+
+import html
+import math
+from typing import Any
+
+import numpy as np
+
+#: Viridis colour stops (matplotlib's map, sampled at 0, .25, .5, .75, 1).
+_STOPS = np.array([[68, 1, 84], [59, 82, 139], [33, 145, 140], [94, 201, 98], [253, 231, 37]])
+_VERDICT_COLOURS = {"clean": "#1b7f3a", "contaminated": "#b3261e", "undetermined": "#a86b00"}
+_STATEMENTS = {
+    "clean": "With 95 % confidence no source of {trigger} uSv/h at 1 m or stronger lies in the "
+             "surveyed area.",
+    "contaminated": "A source of at least {trigger} uSv/h at 1 m was found (see the sources).",
+    "undetermined": "The measurements neither exclude nor show a source of {trigger} uSv/h at "
+                    "1 m everywhere: survey again where the detection limit exceeds the trigger.",
+}
+_SIZE = 460  # figure width, px
+
+
+def render_html(report: dict[str, Any]) -> str:
+    """The report as one HTML page.
+
+    Examples
+    --------
+    >>> page = render_html({"title": "t", "room": {"name": "r", "bounds": [0, 1, 0, 1]},
+    ...                     "verdict": {"status": "clean"}, "trigger": 0.1, "sources": []})
+    >>> "clean" in page and "<svg" in page
+    True
+    """
+    status = report["verdict"]["status"]
+    colour = _VERDICT_COLOURS.get(status, "#444")
+    statement = _STATEMENTS.get(status, "").format(trigger=report.get("trigger"))
+    parts = [
+        "<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'>",
+        f"<title>{_e(report.get('title', 'report'))}: {_e(report['room'].get('name', ''))}</title>",
+        f"<style>{_CSS}</style></head><body>",
+        f"<h1>{_e(report.get('title', 'Survey report'))}</h1>",
+        f"<p class='sub'>{_e(report['room'].get('name', ''))} &middot; mission "
+        f"{_e(report.get('mission_id', ''))} &middot; {_e(report.get('outcome', ''))}</p>",
+        f"<div class='verdict' style='border-color:{colour}'><span style='background:{colour}'>"
+        f"{_e(status.upper())}</span><p>{_e(statement)}</p></div>",
+        "<div class='cols'>",
+        _table("Survey", _survey_rows(report)),
+        _table("Instrument and calibration", _instrument_rows(report)),
+        "</div>",
+        "<h2>Route and dose rate</h2><div class='figs'>",
+        _figure(report, "dose"),
+        _figure(report, "limit"),
+        "</div>",
+        _sources_table(report),
+        _table("Coverage", _coverage_rows(report)),
+        _signature(report),
+        "</body></html>",
+    ]
+    return "\n".join(parts)
+
+
+def _e(value: Any) -> str:
+    return html.escape(str(value))
+
+
+def _fmt(value: Any, digits: int = 3) -> str:
+    if isinstance(value, float):
+        return f"{value:.{digits}g}"
+    return _e(value)
+
+
+def _table(title: str, rows: list[tuple[str, Any]]) -> str:
+    body = "".join(f"<tr><th>{_e(k)}</th><td>{_fmt(v)}</td></tr>" for k, v in rows)
+    return f"<section><h2>{_e(title)}</h2><table>{body}</table></section>"
+
+
+def _survey_rows(r: dict[str, Any]) -> list[tuple[str, Any]]:
+    bg = r.get("background", {})
+    rows = [("Room", r["room"].get("name", "")), ("Started (UTC)", r.get("started_at", "")),
+            ("Finished (UTC)", r.get("finished_at", "")),
+            ("Trigger (uSv/h at 1 m)", r.get("trigger")),
+            ("Isotope", r.get("isotope", "")),
+            ("Decay reference time", r.get("decay_reference", "start of the survey")),
+            ("Background expected (uSv/h)", bg.get("expected_usv_h", "")),
+            ("Background fitted (uSv/h)", _pm(bg.get("fitted_usv_h"), bg.get("std_usv_h"))),
+            ("Survey duration (s)", r.get("duration_s", "")),
+            ("Counting intervals", r.get("measurements", {}).get("rows", "")),
+            ("Counts", r.get("measurements", {}).get("counts", ""))]
+    return rows
+
+
+def _instrument_rows(r: dict[str, Any]) -> list[tuple[str, Any]]:
+    inst = r.get("instrument", {})
+    names = {"model": "Model", "serial": "Serial number", "calibrated": "Calibrated on",
+             "calibration_factor": "Calibration factor", "cps_per_usv_h": "Sensitivity (cps per uSv/h)",
+             "dead_time_s": "Dead time (s)", "background_usv_h": "Nominal background (uSv/h)",
+             "height_m": "Height above floor (m)"}
+    return [(names.get(k, k), v) for k, v in inst.items()]
+
+
+def _coverage_rows(r: dict[str, Any]) -> list[tuple[str, Any]]:
+    cov = r.get("coverage", {})
+    plan = r.get("plan", {})
+    return [("Cells to visit", cov.get("cells_required", "")),
+            ("Cells visited", cov.get("cells_visited", "")),
+            ("Cells found blocked", ", ".join(map(str, cov.get("cells_blocked", []))) or "none"),
+            ("Cells cut off by obstacles",
+             ", ".join(map(str, cov.get("cells_unreachable", []))) or "none"),
+            ("Plan (waypoints, proven bound)",
+             f"{plan.get('cost', '')} ({plan.get('lower_bound', '')}, {plan.get('status', '')})"),
+            ("Re-plans", len(r.get("replans", []))),
+            ("Second pass cells", len(r.get("second_pass", {}).get("cells", [])))]
+
+
+def _pm(value: Any, sd: Any) -> str:
+    if value is None:
+        return ""
+    return f"{value:.3g} &plusmn; {sd:.2g}" if sd is not None else f"{value:.3g}"
+
+
+def _sources_table(r: dict[str, Any]) -> str:
+    sources = r.get("sources", [])
+    if not sources:
+        return "<section><h2>Sources found</h2><p>None.</p></section>"
+    head = ("<tr><th>#</th><th>x (m)</th><th>y (m)</th><th>strength (uSv/h at 1 m)</th>"
+            "<th>activity equivalent</th></tr>")
+    rows = "".join(
+        f"<tr><td>{i + 1}</td><td>{_pm(s['x'], s.get('sigma_x'))}</td>"
+        f"<td>{_pm(s['y'], s.get('sigma_y'))}</td>"
+        f"<td>{_pm(s['strength'], s.get('sigma_strength'))}</td>"
+        f"<td>{_e(s.get('activity', ''))}</td></tr>" for i, s in enumerate(sources))
+    return (f"<section><h2>Sources found</h2><table class='wide'>{head}{rows}</table>"
+            "<p class='note'>&plusmn; one standard deviation (inverse observed information).</p>"
+            "</section>")
+
+
+def _signature(r: dict[str, Any]) -> str:
+    name = _e(r.get("surveyor", "")) or "&nbsp;"
+    return ("<section class='sign'><h2>Sign-off</h2>"
+            f"<p>Surveyor: <span class='line'>{name}</span></p>"
+            "<p>Signature: <span class='line'>&nbsp;</span> Date: <span class='line short'>"
+            "&nbsp;</span></p></section>")
+
+
+# --- figures --------------------------------------------------------------------------------------
+def _figure(r: dict[str, Any], kind: str) -> str:
+    xmin, xmax, ymin, ymax = r["room"]["bounds"]
+    scale = _SIZE / max(xmax - xmin, 1e-9)
+    height = (ymax - ymin) * scale
+
+    def px(x: float, y: float) -> tuple[float, float]:
+        return ((x - xmin) * scale, (ymax - y) * scale)
+
+    layer, legend, caption = _field_layer(r, kind, px, scale)
+    items = [f"<svg xmlns='http://www.w3.org/2000/svg' width='{_SIZE}' height='{height:.0f}' "
+             f"viewBox='0 0 {_SIZE} {height:.0f}' role='img'>",
+             f"<rect width='{_SIZE}' height='{height:.0f}' fill='#f4f4f4' stroke='#222'/>", layer]
+    if kind == "dose":
+        items += _route_layer(r, px)
+    items += _source_layer(r, px, scale)
+    items.append("</svg>")
+    return f"<figure>{''.join(items)}{legend}<figcaption>{_e(caption)}</figcaption></figure>"
+
+
+def _colour(u: float) -> str:
+    u = min(max(u, 0.0), 1.0) * (len(_STOPS) - 1)
+    i = min(int(u), len(_STOPS) - 2)
+    c = _STOPS[i] + (u - i) * (_STOPS[i + 1] - _STOPS[i])
+    return "#%02x%02x%02x" % tuple(int(round(v)) for v in c)
+
+
+def _field_layer(r: dict[str, Any], kind: str, px: Any, scale: float) -> tuple[str, str, str]:
+    """Cells of a scalar field coloured on a log scale, with their legend and caption."""
+    if kind == "dose":
+        field = r.get("dose_map")
+        caption = ("Fig. 1: dose rate at detector height (uSv/h, log colour), planned route "
+                   "(dashed), driven path (white), sources found (red, 2-sigma ellipse).")
+        if not field:
+            return "", "", caption
+        xs, ys, values = field["x"], field["y"], np.asarray(field["dose_usv_h"], dtype=float)
+    else:
+        places = r.get("places")
+        caption = ("Fig. 2: detection limit per place (uSv/h at 1 m, log colour); hatched: above "
+                   "the trigger.")
+        if not places:
+            return "", "", caption
+        xs, ys = places["x"], places["y"]
+        values = np.asarray(places["detection_limit"], dtype=float)
+    xs, ys = np.asarray(xs, dtype=float), np.asarray(ys, dtype=float)
+    step_x = _step(xs) * scale
+    step_y = _step(ys) * scale
+    positive = values[values > 0]
+    lo = float(positive.min()) if positive.size else 1e-3
+    hi = float(values.max()) if values.size else 1.0
+    span = math.log(hi / lo) if hi > lo else 1.0
+    cells = []
+    trigger = float(r.get("trigger", math.inf))
+    for x, y, v in zip(xs, ys, values, strict=True):
+        cx, cy = px(float(x), float(y))
+        u = math.log(max(v, lo) / lo) / span
+        cells.append(f"<rect x='{cx - step_x / 2:.1f}' y='{cy - step_y / 2:.1f}' "
+                     f"width='{step_x + 0.3:.1f}' height='{step_y + 0.3:.1f}' fill='{_colour(u)}'/>")
+        if kind == "limit" and v > trigger:
+            cells.append(f"<line x1='{cx - step_x / 2:.1f}' y1='{cy + step_y / 2:.1f}' "
+                         f"x2='{cx + step_x / 2:.1f}' y2='{cy - step_y / 2:.1f}' stroke='#fff' "
+                         "stroke-width='0.6'/>")
+    stops = "".join(f"<span style='background:{_colour(k / 8)}'></span>" for k in range(9))
+    legend = (f"<div class='legend'>{lo:.3g}<span class='bar'>{stops}</span>{hi:.3g} "
+              f"{'uSv/h' if kind == 'dose' else 'uSv/h at 1 m'}</div>")
+    return "".join(cells), legend, caption
+
+
+def _step(values: np.ndarray) -> float:
+    unique = np.unique(np.round(values, 9))
+    return float(np.min(np.diff(unique))) if unique.size > 1 else 1.0
+
+
+def _route_layer(r: dict[str, Any], px: Any) -> list[str]:
+    items = []
+    route = r.get("route", {})
+    for leg, pass_no in zip(route.get("planned", []), route.get("passes", []), strict=False):
+        if len(leg) > 1:
+            pts = " ".join("%.1f,%.1f" % px(x, y) for x, y in leg)
+            colour = "#ff9f1c" if pass_no == 2 else "#222"
+            items.append(f"<polyline points='{pts}' fill='none' stroke='{colour}' "
+                         "stroke-width='1.5' stroke-dasharray='5 3'/>")
+            items += [f"<circle cx='{px(x, y)[0]:.1f}' cy='{px(x, y)[1]:.1f}' r='2' "
+                      f"fill='{colour}'/>" for x, y in leg]
+    driven = route.get("driven", [])
+    if len(driven) > 1:
+        pts = " ".join("%.1f,%.1f" % px(x, y) for x, y in driven)
+        items.append(f"<polyline points='{pts}' fill='none' stroke='#fff' stroke-width='1.2'/>")
+    return items
+
+
+def _source_layer(r: dict[str, Any], px: Any, scale: float) -> list[str]:
+    items = []
+    for s in r.get("sources", []):
+        cx, cy = px(s["x"], s["y"])
+        cov = np.asarray(s.get("cov", np.zeros((3, 3))), dtype=float)[:2, :2]
+        vals, vecs = np.linalg.eigh(cov)
+        rx, ry = (2.0 * math.sqrt(max(v, 0.0)) * scale for v in vals)
+        angle = -math.degrees(math.atan2(vecs[1, 1], vecs[0, 1]))
+        items.append(f"<ellipse cx='{cx:.1f}' cy='{cy:.1f}' rx='{max(ry, 1.5):.1f}' "
+                     f"ry='{max(rx, 1.5):.1f}' transform='rotate({angle:.1f} {cx:.1f} {cy:.1f})' "
+                     "fill='none' stroke='#e00' stroke-width='1.5'/>")
+        items.append(f"<path d='M{cx - 6:.1f},{cy:.1f}h12M{cx:.1f},{cy - 6:.1f}v12' "
+                     "stroke='#e00' stroke-width='2'/>")
+    return items
+
+
+_CSS = """
+body{font:14px/1.4 system-ui,sans-serif;margin:24px auto;max-width:1000px;color:#111}
+h1{margin:0;font-size:24px}h2{font-size:16px;margin:18px 0 6px}
+.sub{color:#555;margin:2px 0 14px}
+.verdict{border:3px solid;border-radius:6px;padding:10px 14px;display:flex;gap:16px;
+align-items:center}
+.verdict span{color:#fff;font-weight:700;font-size:20px;padding:6px 14px;border-radius:4px}
+.verdict p{margin:0;font-size:15px}
+.cols,.figs{display:flex;gap:24px;flex-wrap:wrap}.cols section{flex:1;min-width:300px}
+table{border-collapse:collapse;width:100%}th,td{text-align:left;padding:3px 8px;
+border-bottom:1px solid #ddd;vertical-align:top}th{font-weight:600;color:#333;width:48%}
+table.wide th{width:auto}
+figure{margin:0}figcaption{font-size:12px;color:#444;max-width:460px}
+.legend{font-size:12px;display:flex;align-items:center;gap:6px;margin:4px 0}
+.bar{display:inline-flex}.bar span{width:14px;height:10px;display:inline-block}
+.note{font-size:12px;color:#555}
+.sign .line{display:inline-block;min-width:260px;border-bottom:1px solid #111;margin:0 12px}
+.sign .short{min-width:120px}
+"""
