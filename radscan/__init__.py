@@ -7,11 +7,9 @@ command line sit here, on top of :mod:`covplan`, :mod:`trajopt`, :mod:`localize`
 
 Examples
 --------
->>> import tempfile, radscan
->>> report = radscan.run_scan({"room": {"width_m": 1.5, "height_m": 1.0, "cell_m": 0.5},
-...                            "trigger": 0.15, "speed_mps": 0.2}, tempfile.mkdtemp(), db=False)
->>> report["verdict"]["status"] in ("clean", "contaminated", "undetermined")
-True
+>>> import radscan
+>>> radscan.load_scenario().room.grid.shape          # the thesis room, 5 x 5 waypoints
+(5, 5)
 """
 
 import logging

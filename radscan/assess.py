@@ -9,6 +9,7 @@
 
 from __future__ import annotations
 
+import json
 import logging
 from datetime import datetime, timezone
 from typing import TYPE_CHECKING, Any
@@ -17,8 +18,9 @@ import numpy as np
 from scipy import stats
 
 import radscan
+import trajopt
 from radscan.files import read_json, read_measurements, write_atomic, write_json
-from radscan.motion import Timing, constant_speed
+from radscan.motion import TimeLaw
 from radscan.scenario import Cell, Scenario
 
 if TYPE_CHECKING:
@@ -30,21 +32,34 @@ log = logging.getLogger(__name__)
 
 #: p-value under background below which a counting interval raises the live alarm.
 ALARM_P = 1e-3
-#: The second pass drives this much slower than the first (longer counting per place).
+#: Later passes drive this much slower than the first (longer counting per place).
 SECOND_PASS_SLOWDOWN = 3.0
+#: Stop at each cell of the first later pass (s); each further pass stops twice as long.
+SECOND_PASS_STOP_S = 10.0
+#: Most passes after the first.
+MAX_EXTRA_PASSES = 3
 
 
 def detector(scenario: Scenario) -> radmap.Detector:
     """The scenario's detector as a :class:`radmap.Detector`."""
     import radmap
 
-    return radmap.Detector(**scenario.detector)
+    d = scenario.detector
+    return radmap.Detector(cps_per_usv_h=d["cps_per_usv_h"], dead_time_s=d["dead_time_s"],
+                           background_usv_h=d["background_usv_h"], height_m=d["height_m"])
 
 
-def survey_timing(scenario: Scenario, pass_no: int) -> Timing:
-    """The time law of pass ``pass_no`` (1 or 2) of a scenario along a move's points."""
-    speed = scenario.speed_mps / (1.0 if pass_no == 1 else SECOND_PASS_SLOWDOWN)
-    return constant_speed(speed)
+def survey_timing(scenario: Scenario, pass_no: int, track_width_m: float) -> TimeLaw:
+    """The time law of pass ``pass_no`` (1, 2, ...) for a robot of that track width.
+
+    The first pass drives at the scenario's speed; each later one over the places still
+    undetermined drives slower and stops at every cell, twice as long as the pass before.
+    """
+    if pass_no == 1:
+        return TimeLaw(scenario.speed_mps, track_width_m)
+    stop = SECOND_PASS_STOP_S * 2.0 ** (pass_no - 2)
+    return TimeLaw(scenario.speed_mps / SECOND_PASS_SLOWDOWN, track_width_m,
+                   dwell=trajopt.Dwell(stop_s=stop))
 
 
 def far_above(counts: int, expected: float) -> bool:
@@ -63,20 +78,21 @@ def measurements(mission: Mission) -> radmap.Measurements:
     import radmap
 
     rows = read_measurements(mission.out_dir / "measurements.csv")
-    return radmap.Measurements(*rows[:, :6].T, counts=rows[:, 6].astype(np.int64))
+    t0, t1, x0, y0, x1, y1 = rows[:, :6].T
+    return radmap.Measurements(t0, t1, x0, y0, x1, y1, rows[:, 6].astype(np.int64))
 
 
-def clearance(mission: Mission) -> radmap.clearance.Verdict:
+def clearance(mission: Mission) -> radmap.Verdict:
     """The clearance verdict on the measurements so far (computed once per row count)."""
-    import radmap.clearance
+    import radmap
 
     cached = mission._verdict
     if cached is not None and cached[0] == mission._p.rows:
         return cached[1]
     s = mission.scenario
     # places tested every detector height: the width of the sharpest response (radmap's advice)
-    verdict = radmap.clearance.clearance(measurements(mission), detector(s), s.room.bounds,
-                                         s.trigger, lattice_m=s.detector["height_m"])
+    verdict = radmap.clearance(measurements(mission), detector(s), s.room.bounds, s.trigger,
+                               lattice_m=s.detector["height_m"])
     mission._verdict = (mission._p.rows, verdict)
     return verdict
 
@@ -101,7 +117,7 @@ def write_report(mission: Mission, outcome: Phase) -> dict[str, Any]:
     """Decide, then write ``report.json`` and ``report.html``; return the report."""
     from radscan.report import render_html
 
-    report = build_report(mission, outcome)
+    report = json.loads(json.dumps(build_report(mission, outcome)))  # as report.json reads
     write_json(mission.out_dir / "report.json", report)
     write_atomic(mission.out_dir / "report.html", render_html(report).encode())
     return report
@@ -138,7 +154,7 @@ def build_report(mission: Mission, outcome: Phase) -> dict[str, Any]:
         },
         "plan": p.plan,
         "replans": p.replans,
-        "second_pass": p.second_pass,
+        "extra_passes": p.extra_passes,
         "route": {"planned": [leg.waypoints.tolist() for leg in legs],
                   "passes": [leg.pass_no for leg in legs],
                   "driven": [list(xy) for xy in p.driven]},

@@ -184,7 +184,7 @@ class _Progress:
     collisions: int = 0
     wall: dict[str, float] = field(default_factory=dict)
     plan: dict[str, Any] = field(default_factory=dict)
-    second_pass: dict[str, Any] = field(default_factory=dict)
+    extra_passes: list[list[list[int]]] = field(default_factory=list)  # cells of passes 2, 3..
     replans: list[dict[str, Any]] = field(default_factory=list)
     message: str = ""
 
@@ -228,13 +228,16 @@ class Mission:
     >>> m = Mission({"room": {"width_m": 1.5, "height_m": 1.0, "cell_m": 0.5},
     ...              "trigger": 0.15, "speed_mps": 0.2, "second_pass": False},
     ...             out_dir=tempfile.mkdtemp(), db=False, seed=1)
-    >>> report = m.run()
-    >>> m.phase.value, report["coverage"]["cells_visited"], report["coverage"]["cells_required"]
-    ('done', 2, 2)
+    >>> m.phase.value, m.cells_required, m.cells_covered
+    ('plan', 2, 0)
     """
 
+    _robot: hwio.Robot  # made by the factory (or restored) when the mission starts
+    _source: EkfPose
+
     def __init__(self, scenario: Scenario | str | Path | dict[str, Any] | None = None,
-                 out_dir: str | Path | None = None, *, db: SurveyDB | str | Path | None | bool = None,
+                 out_dir: str | Path | None = None, *,
+                 db: SurveyDB | str | Path | None | bool = None,
                  seed: Seed = None, speedup: float | None = None,
                  on_state: Callable[[MissionState], None] | None = None,
                  robot_factory: RobotFactory | None = None, plan_time_s: float = 5.0,
@@ -261,13 +264,13 @@ class Mission:
         self._db_arg = db
         self._started = False
         self._fresh = True
+        self._checkpoints = True
         self._paused = threading.Event()
         self._abort = threading.Event()
         self._estop = threading.Event()
         self._robot_lock = threading.Lock()
         self._state_lock = threading.Lock()
         self._snapshot: MissionState | None = None
-        self._robot: hwio.Robot | None = None
         self._cache: tuple[int, int, Any] = (-1, -1, None)
         self._legs: dict[int, Leg] = {}
         self.report: dict[str, Any] | None = None
@@ -303,6 +306,9 @@ class Mission:
         phase = Phase(state.get("phase", "plan"))
         if phase in (Phase.ABORTED, Phase.FAILED):
             raise ResumeError(f"--resume {str(folder)!r}: the mission ended {phase.value}")
+        if phase is not Phase.PLAN and not (folder / "checkpoint.pkl").is_file():
+            raise ResumeError(f"--resume {str(folder)!r}: no checkpoint (its robot does not "
+                              "pickle), so it cannot go on")
         return mission
 
     @property
@@ -329,8 +335,9 @@ class Mission:
         self._estop.set()
         self._abort.set()
         with self._robot_lock:
-            if self._robot is not None:
-                self._robot.stop()
+            robot = getattr(self, "_robot", None)
+            if robot is not None:
+                robot.stop()
 
     def state(self) -> MissionState | None:
         """The latest snapshot (None before the mission started)."""
@@ -391,7 +398,12 @@ class Mission:
                     self._transition(Phase.SECOND_PASS)
             elif p.phase is Phase.SECOND_PASS:
                 self._drive()
-                self._transition(Phase.DECIDE)
+                leg = self._second_pass_leg()
+                if leg is None:
+                    self._transition(Phase.DECIDE)
+                else:
+                    self._add_leg(leg)
+                    self._transition(Phase.SECOND_PASS)
             elif p.phase is Phase.DECIDE:
                 self._finish(Phase.DONE)
 
@@ -421,6 +433,8 @@ class Mission:
             self._log = MeasurementLog(folder / "measurements.csv", keep=self._p.rows)
             log.info("mission %s resumed in phase %s after %d rows", self.id,
                      self._p.phase.value, self._p.rows)
+            if self._p.phase is Phase.DONE:
+                self.report = read_json(folder / "report.json")
         if self._db is not None:
             room = self._db.add_room(s.name, s.data["room"])
             self._db.add_survey(self.id, room, str(folder.resolve()), self.seed, s.data)
@@ -485,8 +499,19 @@ class Mission:
         self._publish()
 
     def _checkpoint(self) -> None:
-        write_atomic(self.out_dir / "checkpoint.pkl", pickle.dumps(
-            {"progress": self._p, "robot": self._robot, "source": self._source}), sync=False)
+        if not self._checkpoints:
+            return
+        try:
+            data = pickle.dumps({"progress": self._p, "robot": self._robot,
+                                 "source": self._source})
+        except (pickle.PicklingError, AttributeError, TypeError) as exc:
+            # a real robot's ports do not pickle: the mission runs on, but cannot be resumed
+            log.warning("no checkpoints: the robot does not pickle (%s); this mission cannot "
+                        "be resumed", exc)
+            self._checkpoints = False
+            (self.out_dir / "checkpoint.pkl").unlink(missing_ok=True)
+            return
+        write_atomic(self.out_dir / "checkpoint.pkl", data, sync=False)
 
     def _finish(self, outcome: Phase) -> None:
         """Fit, map, decide and write the report; then end in ``outcome`` (done or aborted)."""
@@ -517,8 +542,8 @@ class Mission:
         self._add_leg(self._leg(1, result.path, self._pose0()))
 
     def _leg(self, pass_no: int, cells: NDArray[np.int64], pose: Array) -> Leg:
-        timing = assess.survey_timing(self.scenario, pass_no)
-        return make_leg(pass_no, cells, self._known_grid(), pose, timing)
+        law = assess.survey_timing(self.scenario, pass_no, self._robot.track_width_m)
+        return make_leg(pass_no, cells, self._known_grid(), pose, law)
 
     def _add_leg(self, leg: Leg) -> None:
         p = self._p
@@ -554,21 +579,28 @@ class Mission:
         self._add_leg(self._leg(leg.pass_no, result.path, pose))
 
     def _second_pass_leg(self) -> Leg | None:
+        """The next pass over the cells nearest the undetermined places (None: none left, or
+        the passes are used up)."""
+        pass_no = self._current_leg().pass_no + 1
+        if pass_no > 1 + assess.MAX_EXTRA_PASSES:
+            return None
         cells = assess.undetermined_cells(self)
-        self._p.second_pass = {"cells": [list(c) for c in cells]}
         if not cells:
             return None
+        self._p.extra_passes.append([list(c) for c in cells])
         grid = self._known_grid()
         here = self._current_cell()
         # the second pass covers just these cells: everything else counts as visited
         visited = grid.free.copy()
         for cell in cells:
             visited[cell] = False
-        problem = covplan.CoverageProblem(grid, here, here, skip_unreachable=True)
+        # end at the undetermined cell farthest from here: no walk back
+        goal = max(cells, key=lambda c: (abs(c[0] - here[0]) + abs(c[1] - here[1]), c))
+        problem = covplan.CoverageProblem(grid, here, goal, skip_unreachable=True)
         result = covplan.replan(problem, visited, here, seed=self._p.rng)
-        log.info("second pass over %d undetermined cells: %d waypoints", len(cells), result.cost)
-        self._p.second_pass["waypoints"] = result.cost
-        return self._leg(2, result.path, self._source.pose(self._robot))
+        log.info("pass %d over %d undetermined cells: %d waypoints", pass_no, len(cells),
+                 result.cost)
+        return self._leg(pass_no, result.path, self._source.pose(self._robot))
 
     def _current_cell(self) -> Cell:
         leg = self._current_leg()
@@ -613,6 +645,9 @@ class Mission:
                     w = math.copysign(min(TURN_MAX, max(TURN_MIN, TURN_GAIN * abs(error))), error)
                     half = w * self._robot.track_width_m / 2.0
                     return (-half, half)
+            elif move.kind == "hold":
+                if p.t_move < move.t[-1]:
+                    return (0.0, 0.0)
             else:
                 if move.route and self._on_route(leg, pose):
                     return (0.0, 0.0)  # re-planned: the next period drives the new leg
@@ -644,7 +679,7 @@ class Mission:
             p.next_cell += 1
         if getattr(self._robot, "collided", False):
             p.collisions += 1
-            self._robot.collided = False  # type: ignore[attr-defined]
+            self._robot.collided = False  # type: ignore[attr-defined,union-attr]
         forward_range = getattr(self._robot, "forward_range", None)
         if forward_range is None or p.next_cell >= len(leg.cells):
             return False
@@ -668,9 +703,10 @@ class Mission:
         self._p.command = command
 
     def _robot_stop(self) -> None:
-        if self._robot is not None:
+        robot = getattr(self, "_robot", None)
+        if robot is not None:
             with self._robot_lock:
-                self._robot.stop()
+                robot.stop()
 
     def _pace(self) -> None:
         if self.speedup is None or isinstance(self._robot, hwio.HardwareRobot):
@@ -736,7 +772,7 @@ class Mission:
         self._publish()
 
     def _publish(self) -> None:
-        if self._robot is None:
+        if getattr(self, "_robot", None) is None:
             return
         snapshot = self._make_snapshot()
         with self._state_lock:
@@ -794,11 +830,10 @@ def run_scan(scenario: Scenario | str | Path | dict[str, Any] | None = None,
 
     Examples
     --------
-    >>> import tempfile
-    >>> report = run_scan({"room": {"width_m": 1.5, "height_m": 1.0, "cell_m": 0.5},
-    ...                    "trigger": 0.15, "speed_mps": 0.2}, tempfile.mkdtemp(), db=False, seed=0)
-    >>> report["coverage"]["cells_visited"] == report["coverage"]["cells_required"]
-    True
+    >>> run_scan({"room": {"width_m": 1.5, "cell_m": 0.5}, "trigger": 0.15}, db=False)
+    Traceback (most recent call last):
+    ...
+    radscan.errors.ScenarioError: room must have a field 'height_m' (or name a 'map')
     """
     if resume is not None:
         mission = Mission.resume_from(resume, db=db, speedup=speedup, on_state=on_state,

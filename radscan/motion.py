@@ -11,8 +11,7 @@ place the spline keeps where it would otherwise leave the free cells or make a U
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from numpy.typing import NDArray
@@ -27,15 +26,44 @@ PATH_DS_M = 0.01
 #: A leg's start closer than this to the robot needs no straight approach, m.
 APPROACH_TOL_M = 0.02
 
-#: ``timing(points) -> (t, xy)``: a time law along a move's sample points (n, 2): strictly
-#: increasing times from 0 and the positions then (m, 2), the points in order, a point repeated
-#: where the robot stops to count.
-Timing = Callable[[Array], tuple[Array, Array]]
+#: Share of the wheel speed limit a time law may use: the rest is the tracker's to correct with.
+WHEEL_HEADROOM = 0.75
+#: Sampling step of a tracked reference, s.
+REFERENCE_DT_S = 0.02
+
+
+@dataclass(frozen=True)
+class TimeLaw:
+    """How fast a leg is driven: cruise ``speed_mps``, within the wheel limits, with ``dwell``.
+
+    The time law of a piece of path is :func:`trajopt.time_parametrize` under
+    ``Limits(v_max=speed_mps, wheel_speed=WHEEL_HEADROOM * wheel_speed_mps)``: slower in curves,
+    from rest to rest, stopping where ``dwell`` says.
+
+    Examples
+    --------
+    >>> law = TimeLaw(0.1, track_width_m=0.255)
+    >>> path = trajopt.Path.from_points(np.column_stack([np.linspace(0, 1, 101), np.zeros(101)]))
+    >>> round(law.reference(path).duration, 1)   # 1 m at 0.1 m/s, from rest to rest
+    10.2
+    """
+
+    speed_mps: float
+    track_width_m: float
+    wheel_speed_mps: float = trajopt.robot_model.WHEEL_SPEED_MAX_MPS
+    dwell: trajopt.Dwell | None = None
+
+    def reference(self, path: trajopt.Path) -> Reference:
+        limits = trajopt.Limits(wheel_speed=WHEEL_HEADROOM * self.wheel_speed_mps,
+                                v_max=self.speed_mps, track_width=self.track_width_m)
+        trajectory = trajopt.time_parametrize(path, limits, self.dwell)
+        return Reference.from_trajectory(trajectory, dt=REFERENCE_DT_S)
 
 
 @dataclass
 class Move:
-    """A turn in place to ``heading`` (``kind="rotate"``) or a tracked reference (``"track"``).
+    """A turn in place to ``heading`` (``kind="rotate"``), a tracked reference (``"track"``), or
+    standing still to count for ``t[-1]`` seconds (``"hold"``).
 
     ``route`` marks the tracked moves along the leg's cells: the runner checks progress over the
     cells and obstacles ahead only on those.
@@ -66,26 +94,12 @@ class Leg:
 
     @property
     def duration_s(self) -> float:
-        """Time of the tracked moves (turns in place not counted), s."""
-        return float(sum(m.t[-1] for m in self.moves if m.kind == "track"))
-
-
-def constant_speed(speed: float) -> Timing:
-    """The timing of a drive at constant ``speed`` (m/s) along the points.
-
-    Examples
-    --------
-    >>> constant_speed(0.5)(np.array([[0.0, 0.0], [1.0, 0.0]]))[0].tolist()
-    [0.0, 2.0]
-    """
-    def timing(points: Array) -> tuple[Array, Array]:
-        return _arc(points) / speed, points
-
-    return timing
+        """Time of the tracked moves and holds (turns in place not counted), s."""
+        return float(sum(m.t[-1] for m in self.moves if m.kind != "rotate"))
 
 
 def make_leg(pass_no: int, cells: NDArray[np.int64], grid: covplan.Grid, pose: Array,
-             timing: Timing) -> Leg:
+             law: TimeLaw) -> Leg:
     """The leg through ``cells`` (k, 2) for a robot standing at ``pose`` = [x, y, theta].
 
     ``grid`` holds every cell known to be blocked; spline segments that would cross one are
@@ -95,27 +109,32 @@ def make_leg(pass_no: int, cells: NDArray[np.int64], grid: covplan.Grid, pose: A
     --------
     >>> grid = covplan.Grid.from_room(2.0, 2.0, 0.5, 0.5)
     >>> cells = np.array([[0, 0], [0, 1], [1, 1]])
-    >>> leg = make_leg(1, cells, grid, np.array([0.5, 0.5, 0.0]), constant_speed(0.1))
+    >>> leg = make_leg(1, cells, grid, np.array([0.5, 0.5, 0.0]), TimeLaw(0.1, 0.255))
     >>> [m.kind for m in leg.moves]
     ['rotate', 'track']
     """
     cells = np.asarray(cells, dtype=np.int64)
     waypoints = grid.to_world(cells)
     if len(cells) < 2:
-        return Leg(pass_no, cells, waypoints, [])
+        stop = law.dwell.stop_s if law.dwell is not None else 0.0
+        moves = [Move("hold", t=np.array([0.0, stop]))] if stop > 0 else []
+        return Leg(pass_no, cells, waypoints, moves)
     path = trajopt.thesis_spline(waypoints, grid=grid).path(ds=PATH_DS_M)
-    moves = approach(pose, waypoints[0], float(path.theta[0] + path.spin[0]), timing)
+    moves = approach(pose, waypoints[0], float(path.theta[0] + path.spin[0]), law)
     cuts = [0, *np.flatnonzero(path.spin[1:-1] != 0.0) + 1, len(path.x) - 1]
     for a, b in zip(cuts[:-1], cuts[1:], strict=True):
         if a > 0:
             moves.append(Move("rotate", heading=float(path.theta[a] + path.spin[a])))
         theta = path.theta[a:b + 1].copy()
         theta[0] += path.spin[a]  # the heading on leaving the cut, after its turn in place
-        moves.append(_track(path.points[a:b + 1], theta, path.kappa[a:b + 1], timing, True))
+        index = path.waypoint_index[(path.waypoint_index >= a) & (path.waypoint_index <= b)] - a
+        piece = trajopt.Path(path.x[a:b + 1], path.y[a:b + 1], theta, path.kappa[a:b + 1],
+                             path.s[a:b + 1] - path.s[a], np.zeros(b + 1 - a), index)
+        moves.append(_track(law.reference(piece), route=True))
     return Leg(pass_no, cells, waypoints, moves)
 
 
-def approach(pose: Array, target: Array, heading: float, timing: Timing) -> list[Move]:
+def approach(pose: Array, target: Array, heading: float, law: TimeLaw) -> list[Move]:
     """Moves from ``pose`` to the point ``target`` facing ``heading``: turn, straight, turn."""
     moves = []
     offset = np.asarray(target, dtype=float) - pose[:2]
@@ -124,20 +143,12 @@ def approach(pose: Array, target: Array, heading: float, timing: Timing) -> list
         n = max(2, math.ceil(math.hypot(*offset) / PATH_DS_M) + 1)
         points = pose[:2] + np.linspace(0.0, 1.0, n)[:, None] * offset
         moves.append(Move("rotate", heading=direction))
-        moves.append(_track(points, np.full(n, direction), np.zeros(n), timing, False))
+        straight = replace(law, dwell=None).reference(trajopt.Path.from_points(points))
+        moves.append(_track(straight, route=False))
     moves.append(Move("rotate", heading=heading))
     return moves
 
 
-def _arc(points: Array) -> Array:
-    return np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(points, axis=0).T))])
-
-
-def _track(points: Array, theta: Array, kappa: Array, timing: Timing, route: bool) -> Move:
-    t, xy = (np.asarray(a, dtype=float) for a in timing(points))
-    # heading and curvature of the path where the time law puts the robot (stops repeat a point)
-    s_path, s = _arc(points), _arc(xy)
-    heading = np.interp(s, s_path, np.unwrap(theta))
-    speed = np.gradient(s, t)
-    return Move("track", t=t, xy=xy, theta=heading, speed=speed,
-                turn_rate=np.interp(s, s_path, kappa) * speed, route=route)
+def _track(ref: Reference, route: bool) -> Move:
+    return Move("track", t=ref.t, xy=ref.xy, theta=ref.heading, speed=ref.speed,
+                turn_rate=ref.turn_rate, route=route)

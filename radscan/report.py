@@ -36,7 +36,7 @@ def render_html(report: dict[str, Any]) -> str:
     --------
     >>> page = render_html({"title": "t", "room": {"name": "r", "bounds": [0, 1, 0, 1]},
     ...                     "verdict": {"status": "clean"}, "trigger": 0.1, "sources": []})
-    >>> "clean" in page and "<svg" in page
+    >>> "CLEAN" in page and "<svg" in page
     True
     """
     status = report["verdict"]["status"]
@@ -100,7 +100,8 @@ def _survey_rows(r: dict[str, Any]) -> list[tuple[str, Any]]:
 def _instrument_rows(r: dict[str, Any]) -> list[tuple[str, Any]]:
     inst = r.get("instrument", {})
     names = {"model": "Model", "serial": "Serial number", "calibrated": "Calibrated on",
-             "calibration_factor": "Calibration factor", "cps_per_usv_h": "Sensitivity (cps per uSv/h)",
+             "calibration_factor": "Calibration factor",
+             "cps_per_usv_h": "Sensitivity (cps per uSv/h)",
              "dead_time_s": "Dead time (s)", "background_usv_h": "Nominal background (uSv/h)",
              "height_m": "Height above floor (m)"}
     return [(names.get(k, k), v) for k, v in inst.items()]
@@ -117,7 +118,8 @@ def _coverage_rows(r: dict[str, Any]) -> list[tuple[str, Any]]:
             ("Plan (waypoints, proven bound)",
              f"{plan.get('cost', '')} ({plan.get('lower_bound', '')}, {plan.get('status', '')})"),
             ("Re-plans", len(r.get("replans", []))),
-            ("Second pass cells", len(r.get("second_pass", {}).get("cells", [])))]
+            ("Later passes (cells each)",
+             ", ".join(str(len(c)) for c in r.get("extra_passes", [])) or "none")]
 
 
 def _pm(value: Any, sd: Any) -> str:
@@ -174,7 +176,7 @@ def _colour(u: float) -> str:
     u = min(max(u, 0.0), 1.0) * (len(_STOPS) - 1)
     i = min(int(u), len(_STOPS) - 2)
     c = _STOPS[i] + (u - i) * (_STOPS[i + 1] - _STOPS[i])
-    return "#%02x%02x%02x" % tuple(int(round(v)) for v in c)
+    return "#{:02x}{:02x}{:02x}".format(*tuple(int(round(v)) for v in c))
 
 
 def _field_layer(r: dict[str, Any], kind: str, px: Any, scale: float) -> tuple[str, str, str]:
@@ -207,7 +209,8 @@ def _field_layer(r: dict[str, Any], kind: str, px: Any, scale: float) -> tuple[s
         cx, cy = px(float(x), float(y))
         u = math.log(max(v, lo) / lo) / span
         cells.append(f"<rect x='{cx - step_x / 2:.1f}' y='{cy - step_y / 2:.1f}' "
-                     f"width='{step_x + 0.3:.1f}' height='{step_y + 0.3:.1f}' fill='{_colour(u)}'/>")
+                     f"width='{step_x + 0.3:.1f}' height='{step_y + 0.3:.1f}' "
+                     f"fill='{_colour(u)}'/>")
         if kind == "limit" and v > trigger:
             cells.append(f"<line x1='{cx - step_x / 2:.1f}' y1='{cy + step_y / 2:.1f}' "
                          f"x2='{cx + step_x / 2:.1f}' y2='{cy - step_y / 2:.1f}' stroke='#fff' "
@@ -228,7 +231,7 @@ def _route_layer(r: dict[str, Any], px: Any) -> list[str]:
     route = r.get("route", {})
     for leg, pass_no in zip(route.get("planned", []), route.get("passes", []), strict=False):
         if len(leg) > 1:
-            pts = " ".join("%.1f,%.1f" % px(x, y) for x, y in leg)
+            pts = " ".join("{:.1f},{:.1f}".format(*px(x, y)) for x, y in leg)
             colour = "#ff9f1c" if pass_no == 2 else "#222"
             items.append(f"<polyline points='{pts}' fill='none' stroke='{colour}' "
                          "stroke-width='1.5' stroke-dasharray='5 3'/>")
@@ -236,7 +239,7 @@ def _route_layer(r: dict[str, Any], px: Any) -> list[str]:
                       f"fill='{colour}'/>" for x, y in leg]
     driven = route.get("driven", [])
     if len(driven) > 1:
-        pts = " ".join("%.1f,%.1f" % px(x, y) for x, y in driven)
+        pts = " ".join("{:.1f},{:.1f}".format(*px(x, y)) for x, y in driven)
         items.append(f"<polyline points='{pts}' fill='none' stroke='#fff' stroke-width='1.2'/>")
     return items
 

@@ -28,13 +28,13 @@ from __future__ import annotations
 import copy
 import json
 import math
-import tomllib
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+import tomllib
 
 import covplan
 from radscan.errors import ScenarioError
@@ -271,12 +271,13 @@ def _room(room: dict[str, Any], base: Path, data: dict[str, Any]) -> Room:
         width = _number(room["width_m"], "room.width_m", positive=True)
         height = _number(room["height_m"], "room.height_m", positive=True)
         cell = _number(room["cell_m"], "room.cell_m", positive=True)
-        if cell >= min(width, height) / 2:
-            raise ScenarioError(
-                f"room.cell_m must be less than half the room's smaller side "
-                f"({min(width, height) / 2:g} m) to hold two waypoints a side, got {cell:g}"
-            )
-        grid = covplan.Grid.from_room(width, height, cell, cell)
+        if cell >= min(width, height):
+            raise ScenarioError(f"room.cell_m must be less than the room's smaller side "
+                                f"({min(width, height):g} m) to hold a waypoint, got {cell:g}")
+        try:
+            grid = covplan.Grid.from_room(width, height, cell, cell)
+        except covplan.InvalidGridError as exc:
+            raise ScenarioError(f"room: {exc}") from None
         bounds = (0.0, width, 0.0, height)
     blocked = _cells(room.get("blocked", []), "room.blocked", grid)
     free = grid.free.copy()
@@ -324,9 +325,8 @@ def _map_grid(room: dict[str, Any], base: Path) -> covplan.Grid:
 def _known(obj: dict[str, Any], allowed: set[str], where: str) -> None:
     unknown = sorted(set(obj) - allowed)
     if unknown:
-        raise ScenarioError(
-            f"{where} has unknown field(s) {', '.join(unknown)}; allowed: {', '.join(sorted(allowed))}"
-        )
+        raise ScenarioError(f"{where} has unknown field(s) {', '.join(unknown)}; "
+                            f"allowed: {', '.join(sorted(allowed))}")
 
 
 def _object(value: Any, name: str) -> dict[str, Any]:

@@ -1,0 +1,196 @@
+"""The ``radscan`` command line: ``scan``, ``history`` and ``serve``.
+
+Exit codes: 0 when the scan ended (whatever its verdict), 1 when it failed or was interrupted,
+2 for bad input (a scenario, a ``--resume`` folder or an option), with one line saying why.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import signal
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from types import FrameType
+from typing import Any
+
+from radscan.errors import RadscanError, ResumeError, ScenarioError
+
+EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the command line; returns the exit code."""
+    parser = _parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.run(args))
+    except (ScenarioError, ResumeError) as exc:
+        print(f"radscan: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    except RadscanError as exc:
+        print(f"radscan: error: {exc}", file=sys.stderr)
+        return EXIT_FAILED
+
+
+def _parser() -> argparse.ArgumentParser:
+    from radscan import __version__
+
+    parser = argparse.ArgumentParser(prog="radscan", description=(
+        "Scan a room for radioactive contamination with the radscan robot (simulated by "
+        "default) and write a clearance report."))
+    parser.add_argument("--version", action="version", version=f"radscan {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    scan = sub.add_parser("scan", help="scan a room end to end and write its report")
+    scan.add_argument("--scenario", help="scenario file (.json, .toml, .yaml) or shipped name "
+                      "(default: thesis-room, the thesis room with a simulated F-18 spill)")
+    scan.add_argument("--out", type=Path, help="output folder (default radscan-scans/<time>-<id>)")
+    scan.add_argument("--seed", type=int, help="seed of the plan and the simulation")
+    scan.add_argument("--db", type=Path, help="survey database (default in the user's data folder)")
+    scan.add_argument("--no-db", action="store_true", help="keep no database record")
+    scan.add_argument("--speedup", type=_positive, help="simulated seconds per second "
+                      "(default: as fast as it computes)")
+    scan.add_argument("--resume", type=Path, metavar="DIR",
+                      help="continue the mission kept in DIR after it was killed")
+    scan.add_argument("--quiet", action="store_true", help="no progress line")
+    scan.set_defaults(run=_scan)
+
+    history = sub.add_parser("history", help="list the surveys of the database")
+    history.add_argument("--db", type=Path,
+                         help="survey database (default in the user's data folder)")
+    history.add_argument("--json", action="store_true", help="print JSON")
+    history.set_defaults(run=_history)
+
+    serve = sub.add_parser("serve", help="the operator web app (needs the web extra)")
+    try:
+        from radscan.web import server
+    except ImportError as exc:  # fastapi and uvicorn are the web extra
+        missing = str(exc)
+        serve.set_defaults(run=lambda _args: _no_web(missing))
+    else:
+        server.add_arguments(serve)
+        serve.set_defaults(run=server.main)
+    return parser
+
+
+def _positive(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number, got {text!r}") from None
+    if not value > 0 or value == float("inf"):
+        raise argparse.ArgumentTypeError(f"must be a positive number, got {text!r}")
+    return value
+
+
+def _no_web(reason: str) -> int:
+    print(f"radscan: error: serve needs the web extra (pip install 'radscan[web]'): {reason}",
+          file=sys.stderr)
+    return EXIT_FAILED
+
+
+def _scan(args: argparse.Namespace) -> int:
+    from radscan.mission import Mission
+
+    progress = None if args.quiet else _Progress()
+    db: Any = False if args.no_db else args.db
+    if args.resume is not None:
+        if args.scenario is not None or args.out is not None or args.seed is not None:
+            raise ResumeError("--resume takes the scenario, the folder and the seed from DIR: "
+                              "drop --scenario, --out and --seed")
+        mission = Mission.resume_from(args.resume, db=db, speedup=args.speedup,
+                                      on_state=progress)
+    else:
+        mission = Mission(args.scenario, args.out, db=db, seed=args.seed, speedup=args.speedup,
+                          on_state=progress)
+
+    def interrupt(signum: int, frame: FrameType | None) -> None:
+        mission.abort()  # the loop stops the robot and writes the partial report
+
+    previous = signal.signal(signal.SIGINT, interrupt)
+    started = time.perf_counter()
+    try:
+        report = mission.run()
+    except Exception as exc:
+        if progress is not None:
+            progress.close()
+        print(f"radscan: error: the scan failed: {type(exc).__name__}: {exc} "
+              f"(log: {mission.out_dir / 'run.log'})", file=sys.stderr)
+        return EXIT_FAILED
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    if progress is not None:
+        progress.close()
+    _print_summary(report, mission.out_dir, time.perf_counter() - started, args.quiet)
+    return EXIT_OK if report["outcome"] == "done" else EXIT_FAILED
+
+
+def _print_summary(report: dict[str, Any], out_dir: Path, wall_s: float, quiet: bool) -> None:
+    verdict = report["verdict"]["status"]
+    if not quiet:
+        cov = report["coverage"]
+        print(f"room: {report['room']['name']}")
+        print(f"coverage: {cov['cells_visited']}/{cov['cells_required']} cells visited, "
+              f"{len(cov['cells_blocked'])} found blocked; {report['measurements']['rows']} "
+              f"counting intervals, {report['measurements']['counts']} counts")
+        print(f"scan: {report['duration_s']:.0f} s of robot time in {wall_s:.1f} s")
+        for i, s in enumerate(report["sources"], 1):
+            print(f"source {i}: x = {s['x']:.3f} +- {s['sigma_x']:.3f} m, "
+                  f"y = {s['y']:.3f} +- {s['sigma_y']:.3f} m, strength {s['strength']:.3f} "
+                  f"+- {s['sigma_strength']:.3f} uSv/h at 1 m")
+    outcome = "" if report["outcome"] == "done" else f" (scan {report['outcome']})"
+    print(f"verdict: {verdict.upper()} at trigger {report['trigger']:g} uSv/h at 1 m{outcome}")
+    print(f"report: {(out_dir / 'report.html').resolve()}")
+
+
+class _Progress:
+    """The live progress line (tqdm on stderr): phase, cells, times, counts."""
+
+    def __init__(self) -> None:
+        from tqdm import tqdm
+
+        self._bar = tqdm(total=1, unit="cell", file=sys.stderr, dynamic_ncols=True,
+                         bar_format="{desc} {n_fmt}/{total_fmt} cells |{bar}| "
+                                    "[{elapsed}<{remaining}] {postfix}")
+
+    def __call__(self, state: Any) -> None:
+        bar = self._bar
+        bar.total = max(state.cells_required, 1)
+        bar.n = state.cells_covered
+        bar.set_description_str(f"{state.phase.value:<11}", refresh=False)
+        bar.set_postfix_str(f"t={state.t_s:.0f} s, {state.counts} counts, "
+                            f"{state.count_rate_cps:.1f} cps{' ALARM' if state.alarm else ''}",
+                            refresh=False)
+        bar.refresh()
+
+    def close(self) -> None:
+        self._bar.close()
+
+
+def _history(args: argparse.Namespace) -> int:
+    from radscan.db import SurveyDB
+
+    db = SurveyDB(args.db)
+    rows = db.history()
+    db.close()
+    if args.json:
+        print(json.dumps(rows, indent=1))
+        return EXIT_OK
+    if not rows:
+        print(f"no surveys in {db.path}")
+        return EXIT_OK
+    header = ("started (UTC)", "room", "outcome", "verdict", "sources", "rows", "id")
+    table = [header] + [(r["started_at"], r["room"], r["outcome"] or "open",
+                         r["status"] or "-", str(r["sources"] if r["sources"] is not None else "-"),
+                         str(r["measurements"]), r["id"]) for r in rows]
+    widths = [max(len(row[i]) for row in table) for i in range(len(header))]
+    for row in table:
+        print("  ".join(cell.ljust(w) for cell, w in zip(row, widths, strict=True)).rstrip())
+    return EXIT_OK
+
+
+if __name__ == "__main__":
+    sys.exit(main())
