@@ -30,7 +30,6 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from covplan.errors import InvalidGridError
-from covplan.grid import Grid
 
 MODES = ("trinary", "scale", "raw")
 
@@ -175,16 +174,20 @@ def known_free(pixels: ArrayLike, white: int, meta: MapMeta) -> NDArray[np.bool_
 
 
 def coarse_grid(free_pixels: ArrayLike, resolution: float, origin: tuple[float, float],
-                cell_m: float, robot_radius_m: float) -> Grid:
-    """The grid of waypoints every ``cell_m`` where a disc of ``robot_radius_m`` can stand.
+                cell_m: float, robot_radius_m: float
+                ) -> tuple[NDArray[np.bool_], tuple[float, float]]:
+    """The waypoints every ``cell_m`` where a disc of ``robot_radius_m`` can stand: their free
+    mask (row 0 at the bottom, as in :class:`covplan.Grid`) and the world position of waypoint
+    (0, 0). :class:`covplan.Grid` builds itself from them (this module sits below it).
 
     ``free_pixels`` is the map's free mask, top row first; see the module docstring for the rule.
 
     Examples
     --------
     >>> free = np.ones((40, 60), dtype=bool)          # a 2 m x 3 m room at 5 cm per pixel
-    >>> coarse_grid(free, 0.05, (0.0, 0.0), 0.5, 0.2).to_ascii()
-    '.....\\n.....\\n.....\\n.....'
+    >>> cells, origin = coarse_grid(free, 0.05, (0.0, 0.0), 0.5, 0.2)
+    >>> cells.shape, bool(cells.all()), origin
+    ((4, 6), True, (0.25, 0.25))
     """
     from scipy import ndimage
 
@@ -223,21 +226,25 @@ def coarse_grid(free_pixels: ArrayLike, resolution: float, origin: tuple[float, 
         raise InvalidGridError(f"the map has no {cell_m:g} m cell where a robot of radius "
                                f"{robot_radius_m:g} m can stand")
     half = cell_m / 2
-    return Grid(keep, dx=cell_m, dy=cell_m, origin=(origin[0] + half, origin[1] + half))
+    return keep, (origin[0] + half, origin[1] + half)
 
 
-def grid_from_ros_map(yaml_path: str | Path, cell_m: float, robot_radius_m: float) -> Grid:
-    """The waypoint grid of a ROS ``map_server`` map; see :meth:`covplan.Grid.from_ros_map`."""
+def cells_from_ros_map(yaml_path: str | Path, cell_m: float, robot_radius_m: float
+                       ) -> tuple[NDArray[np.bool_], tuple[float, float]]:
+    """The waypoints of a ROS ``map_server`` map as :func:`coarse_grid` gives them; see
+    :meth:`covplan.Grid.from_ros_map`."""
     meta = read_map_yaml(yaml_path)
     pixels, white = read_image(meta.image)
     return coarse_grid(known_free(pixels, white, meta), meta.resolution, meta.origin, cell_m,
                        robot_radius_m)
 
 
-def grid_from_image(path: str | Path, resolution: float, cell_m: float, robot_radius_m: float,
-                    origin: tuple[float, float] = (0.0, 0.0), negate: bool = False,
-                    occupied_thresh: float = 0.65, free_thresh: float = 0.196) -> Grid:
-    """The waypoint grid of a floor-plan image; see :meth:`covplan.Grid.from_image`."""
+def cells_from_image(path: str | Path, resolution: float, cell_m: float, robot_radius_m: float,
+                     origin: tuple[float, float] = (0.0, 0.0), negate: bool = False,
+                     occupied_thresh: float = 0.65, free_thresh: float = 0.196
+                     ) -> tuple[NDArray[np.bool_], tuple[float, float]]:
+    """The waypoints of a floor-plan image as :func:`coarse_grid` gives them; see
+    :meth:`covplan.Grid.from_image`."""
     meta = MapMeta(image=Path(path), resolution=resolution, origin=origin, negate=negate,
                    occupied_thresh=occupied_thresh, free_thresh=free_thresh)
     pixels, white = read_image(meta.image)
@@ -245,26 +252,30 @@ def grid_from_image(path: str | Path, resolution: float, cell_m: float, robot_ra
                        robot_radius_m)
 
 
-def write_ros_map(grid: Grid, yaml_path: str | Path, path: ArrayLike | None = None,
+def write_ros_map(free: NDArray[np.bool_], spacing: tuple[float, float],
+                  origin: tuple[float, float], yaml_path: str | Path,
+                  route_xy: NDArray[np.float64] | None = None,
                   resolution: float | None = None) -> Path:
-    """Write a grid (and a walk over it) as a ``map_server`` map; see :meth:`Grid.to_ros_map`."""
+    """Write a grid's free mask, waypoint spacing (dx, dy) and origin (and a route over it, in
+    world metres) as a ``map_server`` map; see :meth:`covplan.Grid.to_ros_map`."""
     yaml_path = Path(yaml_path)
+    dx, dy = spacing
     if resolution is None:
-        resolution = min(grid.dx, grid.dy) / 10
-    if not (math.isfinite(resolution) and 0 < resolution <= min(grid.dx, grid.dy)):
+        resolution = min(dx, dy) / 10
+    if not (math.isfinite(resolution) and 0 < resolution <= min(dx, dy)):
         raise InvalidGridError(f"resolution must be a positive number of metres per pixel no "
                                f"larger than the grid spacing, got {resolution!r}")
-    rows, cols = grid.shape
-    x0, y0 = grid.origin[0] - grid.dx / 2, grid.origin[1] - grid.dy / 2
-    width = round(cols * grid.dx / resolution)
-    height = round(rows * grid.dy / resolution)
+    rows, cols = free.shape
+    x0, y0 = origin[0] - dx / 2, origin[1] - dy / 2
+    width = round(cols * dx / resolution)
+    height = round(rows * dy / resolution)
     # Each pixel takes the class of the cell its centre lies in (top image row = top grid row).
-    col = np.minimum(((np.arange(width) + 0.5) * resolution / grid.dx).astype(int), cols - 1)
-    row = np.minimum(((np.arange(height)[::-1] + 0.5) * resolution / grid.dy).astype(int),
+    col = np.minimum(((np.arange(width) + 0.5) * resolution / dx).astype(int), cols - 1)
+    row = np.minimum(((np.arange(height)[::-1] + 0.5) * resolution / dy).astype(int),
                      rows - 1)
-    image = np.where(grid.free[np.ix_(row, col)], _FREE_PIXEL, _OCCUPIED_PIXEL).astype(np.uint8)
-    if path is not None:
-        xy = grid.to_world(path)
+    image = np.where(free[np.ix_(row, col)], _FREE_PIXEL, _OCCUPIED_PIXEL).astype(np.uint8)
+    if route_xy is not None:
+        xy = route_xy
         for (xa, ya), (xb, yb) in zip(xy[:-1], xy[1:], strict=True):
             n = max(2, math.ceil(math.hypot(xb - xa, yb - ya) / resolution * 2) + 1)
             px = np.floor((np.linspace(xa, xb, n) - x0) / resolution).astype(int)
@@ -276,5 +287,5 @@ def write_ros_map(grid: Grid, yaml_path: str | Path, path: ArrayLike | None = No
     yaml_path.write_text(
         f"image: {image_path.name}\nresolution: {resolution!r}\n"
         f"origin: [{x0!r}, {y0!r}, 0.0]\nnegate: 0\noccupied_thresh: 0.65\n"
-        f"free_thresh: 0.196\nmode: {'scale' if path is not None else 'trinary'}\n")
+        f"free_thresh: 0.196\nmode: {'scale' if route_xy is not None else 'trinary'}\n")
     return yaml_path
