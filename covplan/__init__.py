@@ -25,6 +25,7 @@ from covplan.errors import (
     InvalidOptionError,
     InvalidPathError,
     InvalidProblemError,
+    InvalidSeedError,
     UnknownMethodError,
 )
 from covplan.grid import Grid
@@ -47,8 +48,8 @@ def plot(result, ax=None, **kwargs):  # type: ignore[no-untyped-def]
 
 __all__ = [
     "CoverageProblem", "CoverageResult", "CovplanError", "Drive", "Grid", "InvalidGridError",
-    "InvalidOptionError", "InvalidPathError", "InvalidProblemError", "PlanResult", "ReplanResult",
-    "Status", "UnknownMethodError", "instance_info", "instances", "load_instance", "lower_bound",
-    "generators", "method_options", "methods", "plot", "register", "replan", "simulate", "solve",
-    "validate_path",
+    "InvalidOptionError", "InvalidPathError", "InvalidProblemError", "InvalidSeedError",
+    "PlanResult", "ReplanResult", "Status", "UnknownMethodError", "instance_info", "instances",
+    "load_instance", "lower_bound", "generators", "method_options", "methods", "plot", "register",
+    "replan", "simulate", "solve", "validate_path",
 ]

@@ -78,6 +78,17 @@ def test_plot_draws_the_walk() -> None:
     assert "optimal" in ax.get_title()
 
 
+def test_from_room_refuses_a_huge_grid_before_allocating_it() -> None:
+    import pytest
+
+    from covplan.grid import MAX_ROOM_CELLS
+
+    with pytest.raises(covplan.InvalidGridError, match="needs 99999999 x 99999999 waypoints, "
+                       f"more than MAX_ROOM_CELLS = {MAX_ROOM_CELLS}"):
+        covplan.Grid.from_room(1e6, 1e6, 0.01, 0.01)
+    assert covplan.Grid.from_room(30.0, 30.0, 0.01, 0.01).shape == (2999, 2999)  # 9 M: allowed
+
+
 def test_plot_legend_is_whole_in_a_plain_savefig(tmp_path) -> None:
     import matplotlib
 
