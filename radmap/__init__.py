@@ -8,7 +8,8 @@
 - :func:`fit_lattice`: distributed contamination as non-negative intensities on a lattice;
 - :func:`dose_map`: the dose rate over the room with its uncertainty;
 - :func:`clearance`: "clean" / "contaminated" / "undetermined" with stated error rates;
-- :func:`plan_survey`: timing along a route so that a trigger-level source is detected.
+- :func:`plan_survey`: timing along a route so that a trigger-level source is detected;
+  :func:`second_pass`: the cells a first pass left open and a route through them.
 """
 
 import logging
@@ -21,7 +22,7 @@ from radmap.locate import SourceFit, locate_sources
 from radmap.measurements import Measurements
 from radmap.model import Source, count_rate_function, expected_counts, simulate, track_intervals
 from radmap.spill import LatticeFit, fit_lattice
-from radmap.survey import Survey, plan_survey
+from radmap.survey import SecondPass, Survey, plan_survey, second_pass
 
 logging.getLogger(__name__).addHandler(logging.NullHandler())
 
@@ -35,6 +36,7 @@ __all__ = [
     "LatticeFit",
     "Measurements",
     "RadmapError",
+    "SecondPass",
     "Source",
     "SourceFit",
     "Survey",
@@ -47,6 +49,7 @@ __all__ = [
     "locate_sources",
     "plan_survey",
     "plot_dose_map",
+    "second_pass",
     "simulate",
     "track_intervals",
 ]

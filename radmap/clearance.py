@@ -98,20 +98,50 @@ class Verdict:
 NDArrayBool = np.ndarray
 
 
-def _profile_background(base: FloatArray, e: FloatArray, counts: FloatArray, beta0: FloatArray,
-                        s: FloatArray, a: FloatArray, iters: int = 8) -> tuple[FloatArray,
-                                                                                FloatArray]:
-    """Maximise the log-likelihood over the background shift ``beta`` with the strengths ``s``
-    (one per place, columns) fixed; ``mu = base + beta e + s a``. Returns (beta, loglik)."""
-    beta = beta0.copy()
+def _mu(base: FloatArray, e: FloatArray, a: FloatArray, beta: FloatArray, s: FloatArray
+        ) -> FloatArray:
+    """Expected counts ``mu = base + beta e + s a`` per interval (rows) and place (columns)."""
+    mu = a * s[None, :]
+    mu += base[:, None]
+    mu += e[:, None] * beta[None, :]
+    return np.maximum(mu, 1e-300, out=mu)
+
+
+def _loglik(base: FloatArray, e: FloatArray, a: FloatArray, c: FloatArray, beta: FloatArray,
+            s: FloatArray) -> FloatArray:
+    """Poisson log-likelihood per place (constants dropped)."""
+    mu = _mu(base, e, a, beta, s)
+    return c @ np.log(mu) - mu.sum(axis=0)
+
+
+def _maximise(base: FloatArray, e: FloatArray, a: FloatArray, c: FloatArray, s: FloatArray,
+              free: bool, iters: int = 6) -> tuple[FloatArray, FloatArray]:
+    """Maximise the log-likelihood at every place over the background shift ``beta`` and, when
+    ``free``, the extra strength ``s >= 0`` (else ``s`` stays as given): Newton's method on this
+    concave problem, the strength projected onto ``s >= 0``. Returns (s, beta)."""
+    s = s.copy()
+    beta = np.zeros(s.size)
     lo = -np.min(base / e) * 0.999  # keeps the background non-negative
     for _ in range(iters):
-        mu = np.maximum(base[:, None] + beta[None, :] * e[:, None] + s[None, :] * a, 1e-300)
-        grad = e @ (counts[:, None] / mu - 1.0)
-        hess = -(e * e) @ (counts[:, None] / mu**2)
-        beta = np.maximum(beta - grad / np.minimum(hess, -1e-300), lo)
-    mu = np.maximum(base[:, None] + beta[None, :] * e[:, None] + s[None, :] * a, 1e-300)
-    return beta, counts @ np.log(mu) - mu.sum(axis=0)
+        mu = _mu(base, e, a, beta, s)
+        r = c[:, None] / mu
+        w = r / mu
+        r -= 1.0
+        g_b, h_bb = e @ r, np.maximum((e * e) @ w, 1e-300)
+        if free:
+            g_s = np.einsum("ip,ip->p", a, r)
+            h_ss = np.einsum("ip,ip->p", a * a, w)
+            h_sb = np.einsum("ip,ip->p", a * e[:, None], w)
+            det = np.maximum(h_ss * h_bb - h_sb**2, 1e-300)
+            s_new = s + (h_bb * g_s - h_sb * g_b) / det
+            # where the strength would turn negative, keep it at 0 and step in beta alone
+            clip = s_new < 0
+            beta = np.where(clip, beta + g_b / h_bb, beta + (h_ss * g_b - h_sb * g_s) / det)
+            s = np.where(clip, 0.0, s_new)
+        else:
+            beta = beta + g_b / h_bb
+        beta = np.maximum(beta, lo)
+    return s, beta
 
 
 def _place_tests(lik: Likelihood, theta: FloatArray, px: FloatArray, py: FloatArray,
@@ -119,27 +149,20 @@ def _place_tests(lik: Likelihood, theta: FloatArray, px: FloatArray, py: FloatAr
     """Per place: whether a trigger-level extra source is rejected, and Currie's S_C and S_D."""
     scan = lik.scan(theta, px, py)
     base, e, a, c = scan.mu, scan.jac[:, 0], scan.a, lik.counts
-    zeros = np.zeros(px.size)
-    # the free maximum: the score's one-step estimate, then Newton steps on s >= 0 with the
-    # background re-profiled after each
-    s = np.maximum(scan.score(c) / scan.info, 0.0)
-    beta = zeros
-    for _ in range(6):
-        beta, _ = _profile_background(base, e, c, beta, s, a, iters=3)
-        mu = np.maximum(base[:, None] + beta[None, :] * e[:, None] + s[None, :] * a, 1e-300)
-        grad = np.einsum("ip,ip->p", a, c[:, None] / mu - 1.0)
-        hess = np.einsum("ip,ip->p", a * a, c[:, None] / mu**2)
-        s = np.maximum(s + grad / np.maximum(hess, 1e-300), 0.0)
-    beta, ll_free = _profile_background(base, e, c, beta, s, a)
-    _, ll_trigger = _profile_background(base, e, c, beta, np.full(px.size, trigger), a)
-    cleared = (s < trigger) & (2.0 * (ll_free - ll_trigger) > Q95)
+    s0 = np.maximum(scan.score(c) / scan.info, 0.0)  # the score's one-step estimate
+    s_hat, beta_hat = _maximise(base, e, a, c, s0, free=True)
+    ll_free = _loglik(base, e, a, c, beta_hat, s_hat)
+    trig = np.full(px.size, trigger)
+    _, beta_t = _maximise(base, e, a, c, trig, free=False, iters=4)
+    ll_trigger = _loglik(base, e, a, c, beta_t, trig)
+    cleared = (s_hat < trigger) & (2.0 * (ll_free - ll_trigger) > Q95)
     # Currie: sigma(S) from the information with a source S present, reduced by the same factor
     # as the null information by the fitted parameters' projection
     raw0 = np.einsum("ip,ip->p", a, a / base[:, None])
     efficiency = scan.info / np.maximum(raw0, 1e-300)
     s_c = Z95 / np.sqrt(scan.info)
     s_d = 2.0 * s_c
-    for _ in range(30):
+    for _ in range(10):  # a contraction: 10 steps settle S_D to well under 1e-3
         info_s = efficiency * np.einsum("ip,ip->p", a, a / (base[:, None] + s_d[None, :] * a))
         s_d = s_c + Z95 / np.sqrt(np.maximum(info_s, 1e-300))
     return cleared, s_c, s_d
@@ -189,8 +212,9 @@ def _source_below(lik: Likelihood, theta: FloatArray, j: int, trigger: float, bo
     others = np.delete(theta, [s_idx - 2, s_idx - 1, s_idx])
     px, py = place_lattice(bounds, grid_m)
     scan = lik.scan(others, px, py)
-    _, ll = _profile_background(scan.mu, scan.jac[:, 0], lik.counts, np.zeros(px.size),
-                                np.full(px.size, trigger), scan.a)
+    trig = np.full(px.size, trigger)
+    _, beta = _maximise(scan.mu, scan.jac[:, 0], scan.a, lik.counts, trig, free=False, iters=3)
+    ll = _loglik(scan.mu, scan.jac[:, 0], scan.a, lik.counts, beta, trig)
     for c in _starts(px, py, ll - ll.min(), k=3):
         start = theta.copy()
         start[s_idx - 2 : s_idx] = px[c], py[c]

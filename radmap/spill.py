@@ -1,9 +1,9 @@
 """Distributed contamination: non-negative intensities on a lattice, a convex Poisson problem.
 
 Each lattice cell holds a point source at its centre whose strength (uSv/h at 1 m) is a variable
-``w_j >= 0``; with the background ``b >= 0`` the expected counts are linear,
-``mu = b e + A w``, and the Poisson negative log-likelihood ``sum(mu - c log mu)`` is convex, so
-the optimum is global (solved by cvxpy's exponential-cone interface, Clarabel by default). A
+``w_j >= 0``; with the background ``b`` the expected counts are linear, ``mu = b e + A w``, and
+the Poisson negative log-likelihood ``sum(mu - c log mu)`` is convex, so the optimum is global
+(solved by cvxpy's exponential-cone interface with Clarabel). A
 point source is the sparse case (one non-zero cell); ``sparsity`` adds ``lambda * sum(w)`` (an L1
 penalty, since ``w >= 0``) to favour few cells. Dead time makes ``mu`` nonlinear; it is handled by
 the live-time factor of each interval from its own recorded rate (``1 - m tau`` for a
@@ -23,7 +23,7 @@ import numpy as np
 from radmap.detector import Detector
 from radmap.errors import InputError, RadmapError
 from radmap.likelihood import place_lattice
-from radmap.locate import _check_common
+from radmap.locate import _check_common, locate_sources
 from radmap.measurements import Bounds, Measurements
 from radmap.model import FloatArray, kernel, quadrature_nodes
 
@@ -55,10 +55,16 @@ def fit_lattice(
     meas: Measurements,
     det: Detector,
     bounds: Bounds,
-    spacing_m: float = 0.2,
+    spacing_m: float = 0.25,
     sparsity: float = 0.0,
+    background_usv_h: float | None = None,
 ) -> LatticeFit:
     """Non-negative source intensities on a lattice over ``bounds`` (a spill, not a point).
+
+    The background is held at ``background_usv_h``, by default the point fit's estimate
+    (:func:`radmap.locate_sources`): fitted freely beside the lattice it is not identifiable,
+    since many faint cells far from the track add up to a nearly uniform field (on the thesis
+    survey the free fit put it at 0 and spread its counts over the room).
 
     Examples
     --------
@@ -93,14 +99,19 @@ def fit_lattice(
     scale = det.cps_per_usv_h * live
     a = nodes.per_interval(nodes.w[:, None] * kernel(nodes, px, py, det.height_m)) * scale[:, None]
     e = dt * scale
+    if background_usv_h is None:
+        background_usv_h = locate_sources(meas, det, b).background_usv_h
+    if not (math.isfinite(background_usv_h) and background_usv_h >= 0):
+        raise InputError(
+            f"background_usv_h must be a non-negative finite number, got {background_usv_h!r}"
+        )
     w = cp.Variable(px.size, nonneg=True)
-    bg = cp.Variable(nonneg=True)
-    mu = bg * e + a @ w
+    mu = background_usv_h * e + a @ w
     c = meas.counts.astype(float)
     objective = cp.sum(mu) - c @ cp.log(mu) + sparsity * cp.sum(w)
     problem = cp.Problem(cp.Minimize(objective))
     problem.solve(solver=cp.CLARABEL)
-    if w.value is None or bg.value is None:
+    if w.value is None:
         raise RadmapError(f"the lattice fit failed: solver status {problem.status}")
-    return LatticeFit(px, py, np.maximum(np.asarray(w.value), 0.0), float(bg.value),
+    return LatticeFit(px, py, np.maximum(np.asarray(w.value), 0.0), float(background_usv_h),
                       str(problem.status), time.perf_counter() - start)

@@ -261,3 +261,102 @@ def plan_survey(
         baseline_duration_s=float(base[0][-1]), baseline_speed_mps=v_base,
         piece_speed_mps=speeds, threshold=u_plan, status="optimal", baseline=base,
     )
+
+
+@dataclass(frozen=True)
+class SecondPass:
+    """The cells a first pass left undetermined and a route through their centres.
+
+    Attributes
+    ----------
+    cells : ndarray, shape (k, 2)
+        Centres of the square cells (side ``cell_m``) holding undetermined places, metres.
+    route : ndarray, shape (k + 1, 2)
+        From ``start`` through every cell centre, ordered by nearest neighbour and improved by
+        2-opt (a short open tour; feed it to :func:`plan_survey`).
+    """
+
+    cells: FloatArray
+    route: FloatArray
+
+    @property
+    def length_m(self) -> float:
+        """Length of the route, metres."""
+        return float(np.sum(np.hypot(*np.diff(self.route, axis=0).T)))
+
+
+def second_pass(
+    undetermined_x: ArrayLike,
+    undetermined_y: ArrayLike,
+    bounds: Bounds,
+    start: tuple[float, float],
+    cell_m: float = 0.5,
+) -> SecondPass:
+    """Cells to measure again after a first pass, and a route through them.
+
+    Parameters
+    ----------
+    undetermined_x, undetermined_y : array_like
+        The places a :class:`radmap.clearance.Verdict` left open (``verdict.undetermined_x/_y``).
+    bounds : (xmin, xmax, ymin, ymax)
+        The cells tile ``bounds`` from its lower left corner.
+    start : (x, y)
+        Where the robot is.
+    cell_m : float
+        Cell side, metres.
+
+    Examples
+    --------
+    >>> p = second_pass([0.1, 0.2, 3.9], [0.1, 0.1, 3.9], (0, 4, 0, 4), start=(2.0, 2.0))
+    >>> p.cells.tolist()
+    [[0.25, 0.25], [3.75, 3.75]]
+    >>> p.route.shape
+    (3, 2)
+    """
+    xmin, xmax, ymin, ymax = check_bounds(bounds)
+    if not (math.isfinite(cell_m) and cell_m > 0):
+        raise InputError(f"cell_m must be a positive finite number, got {cell_m!r}")
+    ux, uy = (np.asarray(v, dtype=float).reshape(-1) for v in (undetermined_x, undetermined_y))
+    if ux.size != uy.size:
+        raise InputError(
+            f"undetermined_x and undetermined_y must have equal lengths, got {ux.size}, {uy.size}"
+        )
+    col = np.minimum(((ux - xmin) // cell_m), max(0, math.ceil((xmax - xmin) / cell_m) - 1))
+    row = np.minimum(((uy - ymin) // cell_m), max(0, math.ceil((ymax - ymin) / cell_m) - 1))
+    keys = np.unique(np.column_stack([row, col]), axis=0) if ux.size else np.zeros((0, 2))
+    cells = np.column_stack([
+        np.minimum(xmin + (keys[:, 1] + 0.5) * cell_m, xmax),
+        np.minimum(ymin + (keys[:, 0] + 0.5) * cell_m, ymax),
+    ])
+    order = _open_tour(np.asarray(start, dtype=float), cells)
+    return SecondPass(cells, np.vstack([np.asarray(start, dtype=float)[None, :], cells[order]]))
+
+
+def _open_tour(start: FloatArray, points: FloatArray) -> list[int]:
+    """An open tour from ``start`` through ``points``: nearest neighbour, then 2-opt."""
+    left = list(range(points.shape[0]))
+    order: list[int] = []
+    here = start
+    while left:
+        nxt = min(left, key=lambda i: float(np.hypot(*(points[i] - here))))
+        order.append(nxt)
+        left.remove(nxt)
+        here = points[nxt]
+    path = [start, *(points[i] for i in order)]
+
+    def d(p: FloatArray, q: FloatArray) -> float:
+        return float(np.hypot(*(p - q)))
+
+    improved = True
+    while improved:
+        improved = False
+        for i in range(1, len(path) - 1):
+            for j in range(i + 1, len(path)):
+                after = path[j + 1] if j + 1 < len(path) else None
+                old = d(path[i - 1], path[i]) + (d(path[j], after) if after is not None else 0.0)
+                new = d(path[i - 1], path[j]) + (d(path[i], after) if after is not None else 0.0)
+                if new < old - 1e-12:
+                    path[i : j + 1] = path[i : j + 1][::-1]
+                    order[i - 1 : j] = order[i - 1 : j][::-1]
+                    improved = True
+    return order

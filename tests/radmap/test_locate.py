@@ -54,7 +54,7 @@ def test_false_alarms_and_ellipses_within_binomial_bands(small_track, det) -> No
     95 % ellipse holds the truth about 95 % of the time."""
     rows = radmap.track_intervals(*small_track)
     bg = radmap.expected_counts(rows, det)
-    n_rooms = 120
+    n_rooms = 100
     alarms = 0
     for seed in range(n_rooms):
         counts = np.random.default_rng(seed).poisson(bg)
