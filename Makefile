@@ -1,10 +1,10 @@
-# Two commands do everything on a fresh machine: `make bench` and `make test`.
+# On a fresh machine: `make scan` (the main job), `make test` and `make bench`.
 PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: setup test bench lint clean firmware firmware-deps
+.PHONY: setup scan test bench lint clean firmware firmware-deps browser-deps
 
 setup: $(STAMP)
 
@@ -14,7 +14,12 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install --quiet -e '.[dev]'
 	touch $(STAMP)
 
-test: setup firmware-deps
+# the main job: scan the shipped default scenario (the thesis room with a simulated F-18 spill)
+# and print the verdict and the report's path
+scan: setup
+	$(VENV)/bin/radscan scan
+
+test: setup firmware-deps browser-deps
 	$(PY) -m pytest
 
 bench: setup
@@ -34,6 +39,10 @@ firmware: firmware-deps
 # Debian packages of the AVR build and the simavr tests, installed only when missing
 firmware-deps:
 	@sh firmware/avr/deps.sh
+
+# Debian's chromium for the test that opens report.html in a headless browser, only when missing
+browser-deps:
+	@sh radscan/deps.sh
 
 clean:
 	rm -rf $(VENV) build *.egg-info

@@ -30,6 +30,9 @@ if TYPE_CHECKING:
 
 log = logging.getLogger(__name__)
 
+#: Dose-rate constants, uSv m^2 / (MBq h): a point source of A MBq gives A times this at 1 m.
+#: F-18: 0.143 (AAPM Task Group 108, Madsen et al., Med. Phys. 33 (2006) 4, Table I).
+DOSE_RATE_CONSTANTS = {"F-18": 0.143}
 #: p-value under background below which a counting interval raises the live alarm.
 ALARM_P = 1e-3
 #: Later passes drive this much slower than the first (longer counting per place).
@@ -62,6 +65,16 @@ def survey_timing(scenario: Scenario, pass_no: int, track_width_m: float) -> Tim
                    dwell=trajopt.Dwell(stop_s=stop))
 
 
+def decay(mission: Mission) -> radmap.Decay | None:
+    """The decay of the scenario's isotope, strengths at the start of the scan (None: unknown
+    isotope, no decay)."""
+    import radmap
+
+    if mission.scenario.isotope not in radmap.HALF_LIFE_S:
+        return None
+    return radmap.Decay(mission.scenario.isotope, reference_time_s=mission._p.t_start)
+
+
 def far_above(counts: int, expected: float) -> bool:
     """Whether ``counts`` lie above a Poisson mean ``expected`` with p < :data:`ALARM_P`.
 
@@ -92,7 +105,7 @@ def clearance(mission: Mission) -> radmap.Verdict:
     s = mission.scenario
     # places tested every detector height: the width of the sharpest response (radmap's advice)
     verdict = radmap.clearance(measurements(mission), detector(s), s.room.bounds, s.trigger,
-                               lattice_m=s.detector["height_m"])
+                               lattice_m=s.detector["height_m"], decay=decay(mission))
     mission._verdict = (mission._p.rows, verdict)
     return verdict
 
@@ -143,6 +156,9 @@ def build_report(mission: Mission, outcome: Phase) -> dict[str, Any]:
                  "bounds": list(room.bounds)},
         "instrument": {**s.instrument, **s.detector},
         "isotope": s.isotope,
+        "decay_reference": (f"{info['created_at']} (start of the survey); strengths decay-"
+                            f"corrected to it" if decay(mission) is not None else
+                            "none: no decay correction"),
         "trigger": s.trigger,
         "duration_s": float(p.t_last - p.t_start),
         "seed": mission.seed,
@@ -192,9 +208,13 @@ def _verdict_part(verdict: Any, s: Scenario) -> dict[str, Any]:
     sources = []
     for src in fit.sources:
         sd = np.sqrt(np.clip(np.diag(src.cov), 0.0, None))
-        sources.append({"x": src.x, "y": src.y, "strength": src.strength,
-                        "sigma_x": float(sd[0]), "sigma_y": float(sd[1]),
-                        "sigma_strength": float(sd[2]), "cov": src.cov.tolist()})
+        entry = {"x": src.x, "y": src.y, "strength": src.strength, "sigma_x": float(sd[0]),
+                 "sigma_y": float(sd[1]), "sigma_strength": float(sd[2]), "cov": src.cov.tolist()}
+        gamma = DOSE_RATE_CONSTANTS.get(s.isotope)
+        if gamma is not None:  # the activity of a bare point source giving that dose rate
+            entry["activity_mbq"] = src.strength / gamma
+            entry["sigma_activity_mbq"] = float(sd[2]) / gamma
+        sources.append(entry)
     summary = verdict.to_dict()
     summary.pop("fit")
     return {

@@ -150,13 +150,15 @@ class _Progress:
     """The live progress line (tqdm on stderr): phase, cells, times, counts."""
 
     def __init__(self) -> None:
-        from tqdm import tqdm
-
-        self._bar = tqdm(total=1, unit="cell", file=sys.stderr, dynamic_ncols=True,
-                         bar_format="{desc} {n_fmt}/{total_fmt} cells |{bar}| "
-                                    "[{elapsed}<{remaining}] {postfix}")
+        self._bar: Any = None  # made at the first state, so bad input prints no empty bar
 
     def __call__(self, state: Any) -> None:
+        if self._bar is None:
+            from tqdm import tqdm
+
+            self._bar = tqdm(total=1, unit="cell", file=sys.stderr, dynamic_ncols=True,
+                             bar_format="{desc} {n_fmt}/{total_fmt} cells |{bar}| "
+                                        "[{elapsed}<{remaining}] {postfix}")
         bar = self._bar
         bar.total = max(state.cells_required, 1)
         bar.n = state.cells_covered
@@ -167,7 +169,8 @@ class _Progress:
         bar.refresh()
 
     def close(self) -> None:
-        self._bar.close()
+        if self._bar is not None:
+            self._bar.close()
 
 
 def _history(args: argparse.Namespace) -> int:

@@ -72,18 +72,15 @@ class MeasurementLog:
 
     def __init__(self, path: Path, keep: int | None = None) -> None:
         self.path = path
-        if keep is None or not path.exists():
-            self._file = open(path, "w", encoding="utf-8")
-            self._file.write(HEADER)
-            self.rows = 0
-        else:
+        lines: list[str] = []
+        if keep is not None and path.exists():
             lines = path.read_text(encoding="utf-8").splitlines(keepends=True)[1:]
             # a kill while writing can leave a last line without its newline: it is dropped too
             lines = [ln for ln in lines if ln.endswith("\n")][:keep]
-            self._file = open(path, "w", encoding="utf-8")
-            self._file.write(HEADER + "".join(lines))
-            self.rows = len(lines)
-        self._sync()
+        # the kept rows replace the file in one step: a kill now loses none of them
+        write_atomic(path, (HEADER + "".join(lines)).encode())
+        self.rows = len(lines)
+        self._file = open(path, "a", encoding="utf-8")
 
     def append(self, row: Row) -> None:
         """Write one interval and sync it to disk."""

@@ -125,7 +125,7 @@ def _coverage_rows(r: dict[str, Any]) -> list[tuple[str, Any]]:
 def _pm(value: Any, sd: Any) -> str:
     if value is None:
         return ""
-    return f"{value:.3g} &plusmn; {sd:.2g}" if sd is not None else f"{value:.3g}"
+    return f"{value:.3g} \u00b1 {sd:.2g}" if sd is not None else f"{value:.3g}"
 
 
 def _sources_table(r: dict[str, Any]) -> str:
@@ -133,15 +133,20 @@ def _sources_table(r: dict[str, Any]) -> str:
     if not sources:
         return "<section><h2>Sources found</h2><p>None.</p></section>"
     head = ("<tr><th>#</th><th>x (m)</th><th>y (m)</th><th>strength (uSv/h at 1 m)</th>"
-            "<th>activity equivalent</th></tr>")
+            f"<th>activity ({_e(r.get('isotope', ''))} point source)</th></tr>")
     rows = "".join(
         f"<tr><td>{i + 1}</td><td>{_pm(s['x'], s.get('sigma_x'))}</td>"
         f"<td>{_pm(s['y'], s.get('sigma_y'))}</td>"
         f"<td>{_pm(s['strength'], s.get('sigma_strength'))}</td>"
-        f"<td>{_e(s.get('activity', ''))}</td></tr>" for i, s in enumerate(sources))
+        f"<td>{_activity(s)}</td></tr>" for i, s in enumerate(sources))
     return (f"<section><h2>Sources found</h2><table class='wide'>{head}{rows}</table>"
             "<p class='note'>&plusmn; one standard deviation (inverse observed information).</p>"
             "</section>")
+
+
+def _activity(source: dict[str, Any]) -> str:
+    mbq = source.get("activity_mbq")
+    return "" if mbq is None else _pm(mbq, source.get("sigma_activity_mbq")) + " MBq"
 
 
 def _signature(r: dict[str, Any]) -> str:
