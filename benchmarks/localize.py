@@ -342,6 +342,63 @@ def _filterpy_states(v: np.ndarray, w: np.ndarray, dt: np.ndarray, z: list[Any],
     return out
 
 
+def least_squares_side_by_side(n: int = 200) -> tuple[list[list[Any]], dict[str, Any]]:
+    """localize's Gauss-Newton solvers against scipy.optimize.least_squares (Levenberg-Marquardt)
+    on the same residuals, Jacobians and starts: ``n`` multilaterations (noisy Table 5.11 ranges)
+    and ``n`` geometric circle fits (noisy 115-degree arcs of a 0.1 m leg). The figures that keep
+    the hand-written solvers (localize/uwb.py, localize/laser.py)."""
+    from scipy.optimize import least_squares
+
+    from localize.laser import _algebraic
+
+    rng = np.random.default_rng(11)
+    anchors = localize.thesis_anchor_array()
+    tags = rng.uniform(0.3, 3.7, (n, 2))
+    ranges = np.linalg.norm(tags[:, None] - anchors, axis=2) + rng.normal(0, 0.05, (n, 4))
+    x0 = anchors.mean(axis=0)
+    t = np.linspace(0.0, 2.0, 40)
+    arcs = [np.c_[c[0] + 0.1 * np.cos(t), c[1] + 0.1 * np.sin(t)] + rng.normal(0, 0.003, (40, 2))
+            for c in rng.uniform(0.5, 3.5, (n, 2))]
+
+    def uwb_lm() -> list[np.ndarray]:
+        def jac(p: np.ndarray) -> np.ndarray:
+            d = p - anchors
+            return d / np.linalg.norm(d, axis=1)[:, None]
+        return [least_squares(lambda p, r=r: np.linalg.norm(p - anchors, axis=1) - r, x0,
+                              jac=jac, method="lm").x for r in ranges]
+
+    def circle_lm() -> list[np.ndarray]:
+        out = []
+        for q in arcs:
+            def fun(x: np.ndarray, q: np.ndarray = q) -> np.ndarray:
+                return np.linalg.norm(q - x[:2], axis=1) - x[2]
+
+            def jac(x: np.ndarray, q: np.ndarray = q) -> np.ndarray:
+                d = q - x[:2]
+                return np.c_[-d / np.linalg.norm(d, axis=1)[:, None], -np.ones(len(q))]
+            out.append(least_squares(fun, np.r_[_algebraic(q)], jac=jac, method="lm").x)
+        return out
+
+    progress("localize", f"Gauss-Newton and least_squares side by side, {n} solves each ...")
+    cases = {
+        "multilaterate": (lambda: [localize.multilaterate(anchors, r, x0=x0).position
+                                   for r in ranges], uwb_lm),
+        "fit_circle": (lambda: [np.r_[f.center, f.radius] for f in map(localize.fit_circle, arcs)],
+                       circle_lm),
+    }
+    rows: list[list[Any]] = []
+    fig: dict[str, Any] = {"solves": n}
+    for name, (ours, theirs) in cases.items():
+        a, t_ours = timed(ours, repeats=5)
+        b, t_lm = timed(theirs, repeats=5)
+        diff = float(np.max(np.abs(np.array(a) - np.array(b))))
+        fig[name] = {"gauss_newton_s": t_ours, "least_squares_lm_s": t_lm,
+                     "max_abs_difference": diff}
+        rows.append([name, n, 1e6 * t_ours["median"] / n, 1e6 * t_lm["median"] / n,
+                     t_lm["median"] / t_ours["median"], diff])
+    return rows, fig
+
+
 def throughput() -> tuple[list[Any], dict[str, Any]]:
     """predict + update pairs per second through the public per-step API."""
     n = 20000
@@ -512,11 +569,15 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         print("max |localize - filterpy| over states and covariances: "
               f"{fp['max_abs_difference']:.3g}")
     print(table(["localize.Ekf", "pairs", "median s", "min s", "max s", "pairs/s"], [tp_row]))
+    ls_rows, ls = least_squares_side_by_side()
+    print(table(["solver (same residuals, starts)", "solves", "Gauss-Newton us",
+                 "least_squares lm us", "lm / GN", "max |difference|"], ls_rows))
     print()
     laser_rows, laser = laser_accuracy(args.scans)
     print(table(["laser range", "scans", "missed", "median err m", "p95 err m", "max err m"],
                 laser_rows))
-    report: dict[str, Any] = {"monte_carlo": mc, "filterpy": fp, "throughput": tp, "laser": laser}
+    report: dict[str, Any] = {"monte_carlo": mc, "filterpy": fp, "throughput": tp, "laser": laser,
+                              "least_squares": ls}
     try:
         loop_rows, loop, loop_runs = closed_loop(args.loop_runs)
     except ImportError as exc:  # the controllers of trajopt.control are optional here

@@ -127,7 +127,11 @@ def _algebraic(p: NDArray[np.float64]) -> tuple[NDArray[np.float64], float]:
 def _geometric(
     p: NDArray[np.float64], c: NDArray[np.float64], r: float, fixed_radius: bool
 ) -> tuple[NDArray[np.float64], float, float]:
-    """Gauss-Newton on sum (|p - c| - r)^2 over the centre (and radius unless fixed)."""
+    """Gauss-Newton on sum (|p - c| - r)^2 over the centre (and radius unless fixed).
+
+    By hand, not scipy.optimize.least_squares: LM takes 1.5-2x as long on the same arcs and
+    starts (`python -m benchmarks localize`, solver table), and find_circle runs it on every scan.
+    """
     for _ in range(50):
         d = p - c
         dist = np.maximum(np.linalg.norm(d, axis=1), 1e-12)

@@ -119,6 +119,9 @@ def multilaterate(
         raise InvalidInputError(f"sigma must be > 0, got {sigma!r}")
     p = _linear_guess(a, r) if x0 is None else np.array(x0, dtype=float)
     iterations, converged = 0, False
+    # Gauss-Newton by hand, not scipy.optimize.least_squares: on the same residuals and starts
+    # LM takes 1.4-3x as long per solve (`python -m benchmarks localize`, solver table), and the
+    # localize suite runs hundreds of thousands of these.
     while iterations < max_iter and not converged:
         h, J = _ranges_jacobian(p, a)
         step = np.linalg.lstsq(J, r - h, rcond=None)[0]

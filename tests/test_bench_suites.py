@@ -114,3 +114,12 @@ def test_quiet_silences_progress(tmp_path: Path, capsys: pytest.CaptureFixture[s
     assert capsys.readouterr().err == ""
     run_suite(tmp_path, "hwio", "--repeats", "5", "--batch", "1")
     assert "[hwio] GD full (682 steps) ..." in capsys.readouterr().err
+
+
+def test_localize_gauss_newton_agrees_with_least_squares() -> None:
+    from benchmarks.localize import least_squares_side_by_side
+
+    rows, figures = least_squares_side_by_side(n=20)
+    assert [row[0] for row in rows] == ["multilaterate", "fit_circle"]
+    for name in ("multilaterate", "fit_circle"):
+        assert figures[name]["max_abs_difference"] < 1e-5  # same optimum, LM's default tolerances
