@@ -80,6 +80,10 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
           f"(shared, so noisy): medians of {args.repeats} warm runs, of one run per seed for the "
           "GA (numba kernels compiled and loaded before timing); thesis times are the author's "
           "(Lazarus/Pascal).")
+    notes = {f"{peer}: {data['not_installed']}" for entry in report["instances"]
+             for peer, data in entry["peers"].items() if "not_installed" in data}
+    for note in sorted(notes):
+        print(note)
     if args.plot is not None:
         print(f"plots written to {args.plot}")
     return report
