@@ -23,6 +23,7 @@ from covplan.bounds import lower_bound
 from covplan.errors import CovplanError, InvalidOptionError, UnknownMethodError
 from covplan.problem import CoverageProblem, validate_path
 from covplan.result import CoverageResult
+from covplan.seeds import generator
 from covplan.types import Seed, Status
 
 log = logging.getLogger(__name__)
@@ -144,7 +145,7 @@ def solve(problem: CoverageProblem, method: str = "auto", time_limit: float = 10
     if not (isinstance(time_limit, (int, float)) and time_limit > 0 and not math.isnan(time_limit)):
         raise CovplanError(f"time_limit must be a positive number of seconds, got {time_limit!r}")
     params = _params(method, spec.params, options)
-    rng = np.random.default_rng(seed)
+    rng = generator(seed)
     t0 = time.perf_counter()
     out = spec.solver(problem, params, time_limit=float(time_limit), rng=rng)
     runtime = time.perf_counter() - t0
