@@ -25,7 +25,6 @@ from radscan.scenario import Cell, Scenario
 
 if TYPE_CHECKING:
     import radmap
-
     from radscan.mission import Mission, Phase
 
 log = logging.getLogger(__name__)

@@ -230,6 +230,11 @@ class Mission:
     ...             out_dir=tempfile.mkdtemp(), db=False, seed=1)
     >>> m.phase.value, m.cells_required, m.cells_covered
     ('plan', 2, 0)
+    >>> report = m.run()
+    >>> m.phase.value, report["coverage"]["cells_visited"], report["verdict"]["status"]
+    ('done', 2, 'undetermined')
+
+    (3 s of counting over two cells, no second pass: too little to clear the room.)
     """
 
     _robot: hwio.Robot  # made by the factory (or restored) when the mission starts
@@ -830,6 +835,12 @@ def run_scan(scenario: Scenario | str | Path | dict[str, Any] | None = None,
 
     Examples
     --------
+    >>> import tempfile
+    >>> report = run_scan({"room": {"width_m": 2.0, "height_m": 2.0, "cell_m": 0.5},
+    ...                    "sources": [{"x": 1.2, "y": 0.8, "strength": 0.3}], "trigger": 0.15,
+    ...                    "speed_mps": 0.2}, tempfile.mkdtemp(), db=False, seed=0)
+    >>> report["verdict"]["status"], [round(s["x"], 1) for s in report["sources"]]
+    ('contaminated', [1.2])
     >>> run_scan({"room": {"width_m": 1.5, "cell_m": 0.5}, "trigger": 0.15}, db=False)
     Traceback (most recent call last):
     ...

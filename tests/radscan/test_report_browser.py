@@ -26,7 +26,8 @@ def screenshot(page: Path, png: Path, size: tuple[int, int] = (1100, 1700)) -> N
                    check=True, capture_output=True, timeout=120)
 
 
-@pytest.mark.skipif(CHROMIUM is None, reason="Debian's chromium is not installed (make browser-deps)")
+@pytest.mark.skipif(CHROMIUM is None,
+                    reason="Debian's chromium is not installed (make browser-deps)")
 def test_report_renders_in_headless_chromium(tmp_path: Path, tiny: dict[str, Any]) -> None:
     tiny["sources"] = [{"x": 1.2, "y": 0.8, "strength": 0.3}]
     tiny["surveyor"] = "A. Physicist"
