@@ -25,13 +25,12 @@ import covplan
 from benchmarks.common import progress, pyplot, table, tracked
 from hwio import SimRobot
 from hwio.sim import SimParams
-from localize import path_error
+from localize import EkfPose, path_error
 from localize.ekf import THESIS_UWB_BIAS
 from localize.metrics import point_to_polyline_sq
 from trajopt import THESIS_SPEED_MPS, thesis_spline
 from trajopt.control import (
     Controller,
-    EkfPose,
     KanayamaTracker,
     PointFollower,
     PoseSource,

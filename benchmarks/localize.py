@@ -27,7 +27,8 @@ PERIOD_S = 0.1  # filter period = the Pozyx fix period of the simulator (10 Hz)
 WHEEL_MPS = 0.05  # thesis cruise speed (Tables 5.7, 5.12); spins use the same wheel speed
 SLIP = 0.1  # relative slip per motor step, random odometry error
 SIGMA_N = 1e-4  # the simulator has no sideways slip; a token normal-velocity noise
-P0 = np.diag([0.02**2, 0.02**2, 0.02**2])
+P0_SIGMA = 0.02
+P0 = np.diag([P0_SIGMA**2] * 3)
 START = np.array([0.67, 0.67, math.pi / 2])
 THESIS_REAL = {"point-following": 0.4245, "segment-following": 0.7658}
 #: Monte Carlo scenarios: name -> probability of a UWB outlier per fix.
@@ -396,50 +397,15 @@ def laser_accuracy(scans: int) -> tuple[list[list[Any]], dict[str, Any]]:
 REAL_ROOM = SimParams(left_diameter_scale=1.002, right_diameter_scale=0.998,
                       true_track_width_m=0.26, slip_std=SLIP, uwb_outlier_prob=0.05)
 REAL_SIGMA_O = 0.01  # tuned up to cover the systematic errors, as the thesis tunes by experiment
+GATED_EKF = localize.EkfConfig(sigma_o=REAL_SIGMA_O, sigma_n=0.005, model="arc",
+                               uwb_bias=localize.THESIS_UWB_BIAS, gate_probability=0.999)
 
 
 def closed_loop(runs: int) -> tuple[list[list[Any]], dict[str, Any], list[dict[str, Any]]]:
     """Thesis controllers (real-robot gains, Tables 5.12-5.13) driven by the gated EKF; every run
     in full for the JSON (truth, raw fixes, EKF and covariance each control period)."""
     from trajopt import thesis_spline
-    from trajopt.control import (
-        PointFollower,
-        PoseSource,
-        Reference,
-        SegmentFollower,
-        run_closed_loop,
-    )
-
-    class GatedEkfPose(PoseSource):
-        """Step-count odometry and median-gated Pozyx fixes fused by the EKF (Figure 4.1)."""
-
-        name = "gated-ekf"
-
-        def reset(self, robot: Any, pose0: Any) -> None:
-            self.odo = localize.Odometry(pose0)
-            r = robot.read_odometry()
-            self.odo.update(r.t_s, r.left_steps, r.right_steps)
-            self.t = r.t_s
-            cfg = localize.EkfConfig(sigma_o=REAL_SIGMA_O, sigma_n=0.005, model="arc",
-                                     uwb_bias=localize.THESIS_UWB_BIAS, gate_probability=0.999)
-            self.ekf = localize.Ekf(pose0, P0, cfg)
-            self.gate = localize.MedianGate(window=5, threshold=0.3)
-            self.fixes: list[tuple[float, float] | None] = []
-            self.covs: list[np.ndarray] = []
-
-        def pose(self, robot: Any) -> np.ndarray:
-            r = robot.read_odometry()
-            if r.t_s > self.t:
-                vw = self.odo.update(r.t_s, r.left_steps, r.right_steps)
-                assert vw is not None, "None only for the first reading, which reset() took"
-                self.ekf.predict(vw, r.t_s - self.t)
-                self.t = r.t_s
-            fix = robot.read_uwb()
-            self.fixes.append(None if fix is None else (fix.x, fix.y))
-            if fix is not None and self.gate((fix.x, fix.y)):
-                self.ekf.update((fix.x, fix.y))
-            self.covs.append(self.ekf.P[:3, :3])
-            return self.ekf.x[:3]
+    from trajopt.control import PointFollower, Reference, SegmentFollower, run_closed_loop
 
     spline = thesis_spline(waypoints())
     reference = Reference.from_path(spline.path(), speed=WHEEL_MPS)
@@ -452,14 +418,17 @@ def closed_loop(runs: int) -> tuple[list[list[Any]], dict[str, Any], list[dict[s
         errors, finished = [], 0
         progress("localize", f"closed loop {name}: {runs} runs ...")
         for seed in tracked("localize", f"closed loop {name} run", range(1000, 1000 + runs)):
-            source = GatedEkfPose()
+            # step-count odometry and median-gated Pozyx fixes fused by the EKF (Figure 4.1)
+            source = localize.EkfPose(GATED_EKF, sigma0=P0_SIGMA,
+                                      gate=localize.MedianGate(window=5, threshold=0.3),
+                                      record=True)
             res = run_closed_loop(SimRobot(REAL_ROOM, start=START, seed=seed), make(), reference,
                                   pose_source=source, pose0=START)
             errors.append(localize.path_error(spline.samples, res.driven))
             finished += int(res.finished)
             assert res.true_pose is not None, "SimRobot reports its true pose"
             stored = _json_run(f"closed loop, {name}", seed, res.t, res.true_pose, source.fixes,
-                               res.estimate, np.array(source.covs))
+                               res.estimate, np.array(source.covariances))
             json_runs.append({**stored, "finished": res.finished})
         e = np.array(errors)
         fig[name] = {"eq_5_1": e.tolist(), "mean": float(e.mean()), "std": float(e.std()),

@@ -38,11 +38,14 @@ from localize.odometry import (
     integrate,
     wrap_angle,
 )
+from localize.pose import EkfPose, SensorRobot
 from localize.uwb import THESIS_ANCHORS, Multilateration, multilaterate, thesis_anchor_array
 
 logging.getLogger(__name__).addHandler(logging.NullHandler())
 
 __all__ = [
+    "EkfPose",
+    "SensorRobot",
     "THESIS_ANCHORS",
     "THESIS_TRACK_WIDTH_M",
     "THESIS_UWB_BIAS",

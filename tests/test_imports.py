@@ -109,10 +109,7 @@ def test_a_cycle_is_found() -> None:
     assert _cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == ["a", "b", "c", "a"]
 
 
-@pytest.mark.parametrize("package", [
-    pytest.param(p, marks=pytest.mark.xfail(strict=True, reason="trajopt.control still imports "
-                                            "hwio and localize (issue 21 item 5, in progress)"))
-    if p == "trajopt" else p for p in PACKAGES])
+@pytest.mark.parametrize("package", PACKAGES)
 def test_packages_import_only_what_the_design_allows(package: str) -> None:
     bad = sorted((u, v) for u, vs in _graph().items() for v in vs
                  if u.split(".")[0] == package and v.split(".")[0] not in {package,

@@ -11,13 +11,12 @@ from hypothesis import strategies as st
 
 from hwio import SimRobot
 from hwio.sim import SimParams
-from localize import path_error
+from localize import EkfPose, path_error
 from localize.ekf import THESIS_UWB_BIAS
 from trajopt import Limits, thesis_spline
 from trajopt.control import (
     ControlError,
     Controller,
-    EkfPose,
     InvalidPoseError,
     KanayamaTracker,
     PointFollower,

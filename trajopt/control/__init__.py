@@ -17,8 +17,9 @@ True
 
 from trajopt.control.base import ControlError, Controller, InvalidPoseError, saturate
 from trajopt.control.loop import DEFAULT_PERIOD_S, ClosedLoopResult, run_closed_loop
-from trajopt.control.pose import EkfPose, PoseSource, PozyxPose, TruePose
+from trajopt.control.pose import PoseSource, PozyxPose, TruePose
 from trajopt.control.reference import Reference
+from trajopt.control.robot import Robot
 from trajopt.control.thesis import PointFollower, SegmentFollower
 from trajopt.control.trackers import KanayamaTracker, PurePursuit
 
@@ -27,7 +28,6 @@ __all__ = [
     "ControlError",
     "Controller",
     "DEFAULT_PERIOD_S",
-    "EkfPose",
     "InvalidPoseError",
     "KanayamaTracker",
     "PointFollower",
@@ -35,6 +35,7 @@ __all__ = [
     "PozyxPose",
     "PurePursuit",
     "Reference",
+    "Robot",
     "SegmentFollower",
     "TruePose",
     "run_closed_loop",

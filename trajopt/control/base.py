@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import abc
-import math
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -19,12 +18,6 @@ class ControlError(TrajoptError, RuntimeError):
 
 class InvalidPoseError(TrajoptError, ValueError):
     """A pose handed to a controller is not three finite numbers ``[x, y, theta]``."""
-
-
-def wrap(angle: float) -> float:
-    """Wrap an angle to (-pi, pi]."""
-    a = math.remainder(angle, 2.0 * math.pi)
-    return math.pi if a == -math.pi else a
 
 
 def saturate(v: float, w: float, limits: Limits) -> tuple[float, float]:

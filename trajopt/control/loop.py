@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import logging
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -13,9 +12,7 @@ from trajopt._checks import positive
 from trajopt.control.base import Controller
 from trajopt.control.pose import PoseSource, TruePose
 from trajopt.control.reference import Reference
-
-if TYPE_CHECKING:
-    from hwio.robot import Robot
+from trajopt.control.robot import Robot
 
 Array = NDArray[np.float64]
 logger = logging.getLogger(__name__)
@@ -75,8 +72,9 @@ def run_closed_loop(
 
     Parameters
     ----------
-    robot : hwio.robot.Robot
-        Real or simulated; :class:`hwio.SimRobot` also exposes its true pose.
+    robot : Robot
+        Real or simulated (:class:`hwio.Robot` fits the protocol); :class:`hwio.SimRobot` also
+        exposes its true pose.
     controller : Controller
     reference : Reference
     pose_source : PoseSource, optional

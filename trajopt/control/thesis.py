@@ -11,9 +11,10 @@ import math
 import numpy as np
 
 from trajopt._checks import positive
-from trajopt.control.base import Controller, wrap
+from trajopt.control.base import Controller
 from trajopt.control.reference import Reference
 from trajopt.errors import InvalidLimitsError
+from trajopt.path import wrap
 from trajopt.robot_model import THESIS_SPEED_MPS, Limits
 
 

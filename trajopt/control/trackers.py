@@ -11,8 +11,9 @@ from __future__ import annotations
 import math
 
 from trajopt._checks import positive
-from trajopt.control.base import Controller, wrap
+from trajopt.control.base import Controller
 from trajopt.control.reference import Reference
+from trajopt.path import wrap
 from trajopt.robot_model import THESIS_SPEED_MPS, Limits
 
 
