@@ -10,12 +10,19 @@ import time
 from hwio.errors import DeviceTimeoutError, HwioError
 from hwio.motorboard import MAX_STEPS_PER_S, MotorBoard
 from hwio.pozyx import Pozyx
-from hwio.robot import AnchorRange, GeigerReading, OdometryReading, Robot, UwbFix
+from hwio.robot import (
+    THESIS_STEPS_PER_REV,
+    THESIS_TRACK_WIDTH_M,
+    THESIS_WHEEL_DIAMETER_M,
+    AnchorRange,
+    GeigerReading,
+    OdometryReading,
+    Robot,
+    UwbFix,
+)
 
 log = logging.getLogger(__name__)
 
-THESIS_TRACK_WIDTH_M = 0.255
-"""Wheel contact distance: the 0.28 m body width less one 0.025 m wheel thickness (Table 3.1)."""
 KEEPALIVE_S = 0.2
 """How often :meth:`HardwareRobot.sleep` repeats the last command, well inside the board's 0.5 s
 watchdog, so a controller that sleeps between commands does not stop the wheels."""
@@ -48,8 +55,8 @@ class HardwareRobot(Robot):
         tag: Pozyx | None = None,
         *,
         track_width_m: float = THESIS_TRACK_WIDTH_M,
-        wheel_diameter_m: float = 0.10,
-        steps_per_rev: int = 200,
+        wheel_diameter_m: float = THESIS_WHEEL_DIAMETER_M,
+        steps_per_rev: int = THESIS_STEPS_PER_REV,
     ) -> None:
         for name, value in (
             ("track_width_m", track_width_m),

@@ -11,6 +11,17 @@ from __future__ import annotations
 import abc
 from dataclasses import dataclass
 
+# The thesis robot (Table 3.1): the one home of its geometry in hwio. localize and trajopt may
+# not import hwio (DESIGN.md) and hold their own copies; tests/test_thesis_constants.py checks
+# that they agree.
+THESIS_TRACK_WIDTH_M = 0.255
+"""Wheel contact distance b: Table 3.1 gives the 0.28 m body width and the 0.025 m wheel
+thickness but not b; with the wheels flush with the body sides, b = 0.28 - 0.025 m is assumed."""
+THESIS_WHEEL_DIAMETER_M = 0.10
+"""Wheel diameter (Table 3.1)."""
+THESIS_STEPS_PER_REV = 200
+"""Steps per wheel revolution of the 1.8 degree steppers (Table 3.1)."""
+
 
 @dataclass(frozen=True)
 class OdometryReading:

@@ -38,17 +38,18 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from hwio.errors import HwioError
-from hwio.robot import AnchorRange, GeigerReading, OdometryReading, Robot, UwbFix
+from hwio.pozyx import THESIS_ANCHORS
+from hwio.robot import (
+    THESIS_STEPS_PER_REV,
+    THESIS_TRACK_WIDTH_M,
+    THESIS_WHEEL_DIAMETER_M,
+    AnchorRange,
+    GeigerReading,
+    OdometryReading,
+    Robot,
+    UwbFix,
+)
 
-#: Assumed track width b (see the module docstring), metres.
-THESIS_TRACK_WIDTH_M = 0.255
-#: Pozyx anchors of Table 5.11: id -> (x, y) in metres.
-THESIS_ANCHORS: dict[int, tuple[float, float]] = {
-    0x6817: (-0.5, 0.3),
-    0x683F: (4.0, 0.0),
-    0x6837: (0.0, 4.3),
-    0x6830: (4.0, 4.0),
-}
 #: Mean Pozyx error of eq. 3.8-3.9, metres.
 THESIS_UWB_BIAS_M = (-0.074, -0.013)
 #: Pozyx noise covariance R of eq. 3.10, m^2.
@@ -111,8 +112,8 @@ class SimParams:
     """
 
     track_width_m: float = THESIS_TRACK_WIDTH_M
-    wheel_diameter_m: float = 0.10
-    steps_per_rev: int = 200
+    wheel_diameter_m: float = THESIS_WHEEL_DIAMETER_M
+    steps_per_rev: int = THESIS_STEPS_PER_REV
     true_track_width_m: float | None = None
     left_diameter_scale: float = 1.0
     right_diameter_scale: float = 1.0
@@ -125,7 +126,8 @@ class SimParams:
     uwb_cov_m2: tuple[tuple[float, float], tuple[float, float]] = THESIS_UWB_COV_M2
     uwb_outlier_prob: float = 0.0
     uwb_outlier_std_m: float = 0.5
-    anchors: dict[int, tuple[float, float]] = field(default_factory=lambda: dict(THESIS_ANCHORS))
+    anchors: dict[int, tuple[float, float]] = field(
+        default_factory=lambda: {a.anchor_id: (a.x, a.y) for a in THESIS_ANCHORS})
     range_std_m: float = 0.05
     body_radius_m: float = 0.224
     range_max_m: float = 1.5

@@ -29,7 +29,7 @@ from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
 from localize.errors import InvalidInputError
-from localize.odometry import THESIS_TRACK_WIDTH_M, _chord, _model_flag, _positive, _wrap
+from localize.odometry import THESIS_TRACK_WIDTH_M, check_positive, chord, model_flag, wrap
 
 #: Simulated Pozyx mean error, eq. 3.8-3.9: a fix is on average this far from the truth, metres.
 THESIS_UWB_BIAS = (-0.074, -0.013)
@@ -86,8 +86,8 @@ class EkfConfig:
             value = getattr(self, name)
             if not (np.isfinite(value) and value >= 0):
                 raise InvalidInputError(f"{name} must be finite and >= 0, got {value!r}")
-        _positive("track_width", self.track_width)
-        _model_flag(self.model)
+        check_positive("track_width", self.track_width)
+        model_flag(self.model)
         object.__setattr__(self, "_R", _spd("uwb_R", self.uwb_R, 2))
         if np.asarray(self.uwb_bias, dtype=float).shape != (2,):
             raise InvalidInputError(f"uwb_bias must be two numbers, got {self.uwb_bias!r}")
@@ -137,7 +137,7 @@ def _predict(
     arc: bool,
 ) -> None:
     """x, P <- f(x, u), F P F^T + Q in place (eq. 4.8, 4.15)."""
-    dx, dy, heading = _chord(x[2], v, w, dt, arc)
+    dx, dy, heading = chord(x[2], v, w, dt, arc)
     n = x.shape[0]
     # F = I except F[0, 2] = -dy, F[1, 2] = dx: only rows/cols 0 and 1 change.
     for j in range(n):
@@ -158,7 +158,7 @@ def _predict(
         P[i, i] += qb * dt
     x[0] += dx
     x[1] += dy
-    x[2] = _wrap(x[2] + w * dt)
+    x[2] = wrap(x[2] + w * dt)
 
 
 @njit(cache=True)
@@ -210,7 +210,7 @@ def _correct(
     for i in range(n):
         for k in range(m):
             x[i] += K[i, k] * y[k]
-    x[2] = _wrap(x[2])
+    x[2] = wrap(x[2])
     # Joseph form: P <- A P A^T + (K R) K^T with A = I - K H; K R goes where P H^T was.
     A[:] = 0.0
     for i in range(n):
@@ -297,7 +297,7 @@ class Ekf:
         n = 5 if cfg.estimate_bias else 3
         self._x = np.zeros(n)
         self._x[:3] = x
-        self._x[2] = _wrap(x[2])
+        self._x[2] = wrap(x[2])
         self._P = np.zeros((n, n))
         self._P[:3, :3] = _spd("P0", P0, 3)
         self._bias = np.array(cfg.uwb_bias, dtype=float)
@@ -306,7 +306,7 @@ class Ekf:
             self._bias[:] = 0.0
             self._P[3:, 3:] = np.eye(2) * cfg.bias_sigma0**2
         self._q = (*cfg.velocity_variances(), cfg.bias_walk**2)
-        self._arc = _model_flag(cfg.model)
+        self._arc = model_flag(cfg.model)
         self._gate = (cfg.gate_threshold(1), cfg.gate_threshold(2))
         self._R2 = cfg._R.copy()
         # Per observation size m: H, R, y, S, K and the scratch space of _correct.
@@ -383,7 +383,7 @@ class Ekf:
             Range standard deviation, metres.
         """
         ax, ay = _two_finite("anchor", anchor)
-        _positive("sigma", sigma)
+        check_positive("sigma", sigma)
         if not math.isfinite(range_m):
             raise InvalidInputError(f"range_m must be finite, got {range_m!r}")
         H, R, y, S, K, W = self._work[1]

@@ -41,12 +41,13 @@ def wrap_angle(angle: ArrayLike) -> NDArray[np.float64] | float:
 
 
 @njit(cache=True)
-def _wrap(a: float) -> float:
+def wrap(a: float) -> float:
+    """:func:`wrap_angle` of one angle, compiled for the filter's and odometry's kernels."""
     return math.pi - (math.pi - a) % (2 * math.pi)
 
 
 @njit(cache=True)
-def _chord(theta: float, v: float, w: float, dt: float, arc: bool) -> tuple[float, float, float]:
+def chord(theta: float, v: float, w: float, dt: float, arc: bool) -> tuple[float, float, float]:
     """Displacement (dx, dy) over dt and the heading it is taken along."""
     if not arc:
         return v * dt * math.cos(theta), v * dt * math.sin(theta), theta
@@ -59,10 +60,10 @@ def _chord(theta: float, v: float, w: float, dt: float, arc: bool) -> tuple[floa
 @njit(cache=True)
 def _integrate(poses: np.ndarray, v: np.ndarray, w: np.ndarray, dt: np.ndarray, arc: bool) -> None:
     for k in range(len(v)):
-        dx, dy, _ = _chord(poses[k, 2], v[k], w[k], dt[k], arc)
+        dx, dy, _ = chord(poses[k, 2], v[k], w[k], dt[k], arc)
         poses[k + 1, 0] = poses[k, 0] + dx
         poses[k + 1, 1] = poses[k, 1] + dy
-        poses[k + 1, 2] = _wrap(poses[k, 2] + w[k] * dt[k])
+        poses[k + 1, 2] = wrap(poses[k, 2] + w[k] * dt[k])
 
 
 def body_velocity(
@@ -76,7 +77,7 @@ def body_velocity(
     >>> v.round(6), w.round(6)
     (array([0.15]), array([0.4]))
     """
-    _positive("track_width", track_width)
+    check_positive("track_width", track_width)
     vl = np.asarray(v_left, dtype=float)
     vr = np.asarray(v_right, dtype=float)
     return (vr + vl) / 2.0, (vr - vl) / track_width
@@ -112,7 +113,7 @@ def integrate(
     array([[0.    , 0.    , 0.    ],
            [0.6366, 0.6366, 1.5708]])
     """
-    arc = _model_flag(model)
+    arc = model_flag(model)
     p0 = np.asarray(pose0, dtype=float)
     if p0.shape != (3,):
         raise InvalidInputError(f"pose0 must have shape (3,), got {p0.shape}")
@@ -129,13 +130,15 @@ def integrate(
     return poses
 
 
-def _model_flag(model: str) -> bool:
+def model_flag(model: str) -> bool:
+    """Whether ``model`` (checked) is the exact arc model rather than Euler's."""
     if model not in MOTION_MODELS:
         raise InvalidInputError(f"model must be one of {MOTION_MODELS}, got {model!r}")
     return model == "arc"
 
 
-def _positive(name: str, value: float) -> None:
+def check_positive(name: str, value: float) -> None:
+    """Raise :class:`InvalidInputError` naming ``name`` unless ``value`` is positive and finite."""
     if not (np.isfinite(value) and value > 0):
         raise InvalidInputError(f"{name} must be a positive finite number, got {value!r}")
 
@@ -157,9 +160,9 @@ class WheelGeometry:
     steps_per_rev: int = THESIS_STEPS_PER_REV
 
     def __post_init__(self) -> None:
-        _positive("track_width_m", self.track_width_m)
-        _positive("wheel_diameter_m", self.wheel_diameter_m)
-        _positive("steps_per_rev", self.steps_per_rev)
+        check_positive("track_width_m", self.track_width_m)
+        check_positive("wheel_diameter_m", self.wheel_diameter_m)
+        check_positive("steps_per_rev", self.steps_per_rev)
 
     @property
     def metres_per_step(self) -> float:
@@ -189,7 +192,7 @@ class Odometry:
     def __init__(
         self, pose0: ArrayLike, geometry: WheelGeometry | None = None, model: str = "arc"
     ) -> None:
-        self._arc = _model_flag(model)
+        self._arc = model_flag(model)
         self.geometry = geometry if geometry is not None else WheelGeometry()
         self.pose = np.array(pose0, dtype=float)
         if self.pose.shape != (3,):
@@ -208,7 +211,7 @@ class Odometry:
         vl = (left_steps - last[1]) * step / dt
         vr = (right_steps - last[2]) * step / dt
         v, w = (vr + vl) / 2.0, (vr - vl) / self.geometry.track_width_m
-        dx, dy, _ = _chord(self.pose[2], v, w, dt, self._arc)
+        dx, dy, _ = chord(self.pose[2], v, w, dt, self._arc)
         self.pose += (dx, dy, 0.0)
-        self.pose[2] = _wrap(self.pose[2] + w * dt)
+        self.pose[2] = wrap(self.pose[2] + w * dt)
         return v, w

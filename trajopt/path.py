@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -27,6 +28,19 @@ def wrap_angle(angle: ArrayLike) -> FloatArray:
     a = np.asarray(angle, dtype=float)
     wrapped = np.mod(a + np.pi, 2.0 * np.pi) - np.pi
     return np.where(wrapped == -np.pi, np.pi, wrapped)
+
+
+def wrap(angle: float) -> float:
+    """Wrap one angle to (-pi, pi]: :func:`wrap_angle` for the scalars of a control period
+    (``math.remainder``, no array made).
+
+    Examples
+    --------
+    >>> wrap(3 * math.pi / 2) == float(wrap_angle(3 * math.pi / 2))
+    True
+    """
+    a = math.remainder(angle, 2.0 * math.pi)
+    return math.pi if a == -math.pi else a
 
 
 @dataclass(frozen=True)
