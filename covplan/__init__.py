@@ -16,17 +16,19 @@ Examples
 
 import logging
 
+from covplan import generators
 from covplan.bounds import lower_bound
+from covplan.catalog import instance_info, instances, load_instance
 from covplan.errors import (
     CovplanError,
     InvalidGridError,
     InvalidOptionError,
     InvalidPathError,
     InvalidProblemError,
+    InvalidSeedError,
     UnknownMethodError,
 )
 from covplan.grid import Grid
-from covplan.instances import instance_info, instances, load_instance
 from covplan.problem import CoverageProblem, validate_path
 from covplan.replan import Drive, ReplanResult, replan, simulate
 from covplan.result import CoverageResult, PlanResult
@@ -46,8 +48,8 @@ def plot(result, ax=None, **kwargs):  # type: ignore[no-untyped-def]
 
 __all__ = [
     "CoverageProblem", "CoverageResult", "CovplanError", "Drive", "Grid", "InvalidGridError",
-    "InvalidOptionError", "InvalidPathError", "InvalidProblemError", "PlanResult", "ReplanResult",
-    "Status", "UnknownMethodError", "instance_info", "instances", "load_instance", "lower_bound",
-    "method_options", "methods", "plot", "register", "replan", "simulate", "solve",
-    "validate_path",
+    "InvalidOptionError", "InvalidPathError", "InvalidProblemError", "InvalidSeedError",
+    "PlanResult", "ReplanResult", "Status", "UnknownMethodError", "instance_info", "instances",
+    "load_instance", "lower_bound", "generators", "method_options", "methods", "plot", "register",
+    "replan", "simulate", "solve", "validate_path",
 ]
