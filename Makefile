@@ -19,7 +19,7 @@ $(STAMP): pyproject.toml
 scan: setup
 	$(VENV)/bin/radscan scan
 
-test: setup firmware-deps browser-deps
+test: setup firmware-deps browser-deps lint
 	$(PY) -m pytest
 
 bench: setup

@@ -17,11 +17,11 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from scipy import stats
 
-import radscan
 import trajopt
 from radscan.files import read_json, read_measurements, write_atomic, write_json
 from radscan.motion import TimeLaw
 from radscan.scenario import Cell, Scenario
+from radscan.version import __version__
 
 if TYPE_CHECKING:
     import radmap
@@ -145,7 +145,7 @@ def build_report(mission: Mission, outcome: Phase) -> dict[str, Any]:
     legs = [mission._leg_file(i) for i in range(p.legs)]
     report: dict[str, Any] = {
         "title": "Radiological clearance survey",
-        "radscan_version": radscan.__version__,
+        "radscan_version": __version__,
         "mission_id": mission.id,
         "outcome": outcome.value,
         "started_at": info["created_at"],

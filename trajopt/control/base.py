@@ -22,12 +22,6 @@ class InvalidPoseError(TrajoptError, ValueError):
     """A pose handed to a controller is not three finite numbers ``[x, y, theta]``."""
 
 
-def wrap(angle: float) -> float:
-    """Wrap an angle to (-pi, pi]."""
-    a = math.remainder(angle, 2.0 * math.pi)
-    return math.pi if a == -math.pi else a
-
-
 def saturate(v: float, w: float, limits: Limits) -> tuple[float, float]:
     """Wheel speeds (left, right) of ``(v, w)`` within ``limits``, curvature kept.
 
