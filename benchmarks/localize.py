@@ -27,7 +27,8 @@ PERIOD_S = 0.1  # filter period = the Pozyx fix period of the simulator (10 Hz)
 WHEEL_MPS = 0.05  # thesis cruise speed (Tables 5.7, 5.12); spins use the same wheel speed
 SLIP = 0.1  # relative slip per motor step, random odometry error
 SIGMA_N = 1e-4  # the simulator has no sideways slip; a token normal-velocity noise
-P0 = np.diag([0.02**2, 0.02**2, 0.02**2])
+P0_SIGMA = 0.02
+P0 = np.diag([P0_SIGMA**2] * 3)
 START = np.array([0.67, 0.67, math.pi / 2])
 THESIS_REAL = {"point-following": 0.4245, "segment-following": 0.7658}
 #: Monte Carlo scenarios: name -> probability of a UWB outlier per fix.
@@ -342,6 +343,63 @@ def _filterpy_states(v: np.ndarray, w: np.ndarray, dt: np.ndarray, z: list[Any],
     return out
 
 
+def least_squares_side_by_side(n: int = 200) -> tuple[list[list[Any]], dict[str, Any]]:
+    """localize's Gauss-Newton solvers against scipy.optimize.least_squares (Levenberg-Marquardt)
+    on the same residuals, Jacobians and starts: ``n`` multilaterations (noisy Table 5.11 ranges)
+    and ``n`` geometric circle fits (noisy 115-degree arcs of a 0.1 m leg). The figures that keep
+    the hand-written solvers (localize/uwb.py, localize/laser.py)."""
+    from scipy.optimize import least_squares
+
+    from localize.laser import _algebraic
+
+    rng = np.random.default_rng(11)
+    anchors = localize.thesis_anchor_array()
+    tags = rng.uniform(0.3, 3.7, (n, 2))
+    ranges = np.linalg.norm(tags[:, None] - anchors, axis=2) + rng.normal(0, 0.05, (n, 4))
+    x0 = anchors.mean(axis=0)
+    t = np.linspace(0.0, 2.0, 40)
+    arcs = [np.c_[c[0] + 0.1 * np.cos(t), c[1] + 0.1 * np.sin(t)] + rng.normal(0, 0.003, (40, 2))
+            for c in rng.uniform(0.5, 3.5, (n, 2))]
+
+    def uwb_lm() -> list[np.ndarray]:
+        def jac(p: np.ndarray) -> np.ndarray:
+            d = p - anchors
+            return d / np.linalg.norm(d, axis=1)[:, None]
+        return [least_squares(lambda p, r=r: np.linalg.norm(p - anchors, axis=1) - r, x0,
+                              jac=jac, method="lm").x for r in ranges]
+
+    def circle_lm() -> list[np.ndarray]:
+        out = []
+        for q in arcs:
+            def fun(x: np.ndarray, q: np.ndarray = q) -> np.ndarray:
+                return np.linalg.norm(q - x[:2], axis=1) - x[2]
+
+            def jac(x: np.ndarray, q: np.ndarray = q) -> np.ndarray:
+                d = q - x[:2]
+                return np.c_[-d / np.linalg.norm(d, axis=1)[:, None], -np.ones(len(q))]
+            out.append(least_squares(fun, np.r_[_algebraic(q)], jac=jac, method="lm").x)
+        return out
+
+    progress("localize", f"Gauss-Newton and least_squares side by side, {n} solves each ...")
+    cases = {
+        "multilaterate": (lambda: [localize.multilaterate(anchors, r, x0=x0).position
+                                   for r in ranges], uwb_lm),
+        "fit_circle": (lambda: [np.r_[f.center, f.radius] for f in map(localize.fit_circle, arcs)],
+                       circle_lm),
+    }
+    rows: list[list[Any]] = []
+    fig: dict[str, Any] = {"solves": n}
+    for name, (ours, theirs) in cases.items():
+        a, t_ours = timed(ours, repeats=5)
+        b, t_lm = timed(theirs, repeats=5)
+        diff = float(np.max(np.abs(np.array(a) - np.array(b))))
+        fig[name] = {"gauss_newton_s": t_ours, "least_squares_lm_s": t_lm,
+                     "max_abs_difference": diff}
+        rows.append([name, n, 1e6 * t_ours["median"] / n, 1e6 * t_lm["median"] / n,
+                     t_lm["median"] / t_ours["median"], diff])
+    return rows, fig
+
+
 def throughput() -> tuple[list[Any], dict[str, Any]]:
     """predict + update pairs per second through the public per-step API."""
     n = 20000
@@ -396,50 +454,15 @@ def laser_accuracy(scans: int) -> tuple[list[list[Any]], dict[str, Any]]:
 REAL_ROOM = SimParams(left_diameter_scale=1.002, right_diameter_scale=0.998,
                       true_track_width_m=0.26, slip_std=SLIP, uwb_outlier_prob=0.05)
 REAL_SIGMA_O = 0.01  # tuned up to cover the systematic errors, as the thesis tunes by experiment
+GATED_EKF = localize.EkfConfig(sigma_o=REAL_SIGMA_O, sigma_n=0.005, model="arc",
+                               uwb_bias=localize.THESIS_UWB_BIAS, gate_probability=0.999)
 
 
 def closed_loop(runs: int) -> tuple[list[list[Any]], dict[str, Any], list[dict[str, Any]]]:
     """Thesis controllers (real-robot gains, Tables 5.12-5.13) driven by the gated EKF; every run
     in full for the JSON (truth, raw fixes, EKF and covariance each control period)."""
     from trajopt import thesis_spline
-    from trajopt.control import (
-        PointFollower,
-        PoseSource,
-        Reference,
-        SegmentFollower,
-        run_closed_loop,
-    )
-
-    class GatedEkfPose(PoseSource):
-        """Step-count odometry and median-gated Pozyx fixes fused by the EKF (Figure 4.1)."""
-
-        name = "gated-ekf"
-
-        def reset(self, robot: Any, pose0: Any) -> None:
-            self.odo = localize.Odometry(pose0)
-            r = robot.read_odometry()
-            self.odo.update(r.t_s, r.left_steps, r.right_steps)
-            self.t = r.t_s
-            cfg = localize.EkfConfig(sigma_o=REAL_SIGMA_O, sigma_n=0.005, model="arc",
-                                     uwb_bias=localize.THESIS_UWB_BIAS, gate_probability=0.999)
-            self.ekf = localize.Ekf(pose0, P0, cfg)
-            self.gate = localize.MedianGate(window=5, threshold=0.3)
-            self.fixes: list[tuple[float, float] | None] = []
-            self.covs: list[np.ndarray] = []
-
-        def pose(self, robot: Any) -> np.ndarray:
-            r = robot.read_odometry()
-            if r.t_s > self.t:
-                vw = self.odo.update(r.t_s, r.left_steps, r.right_steps)
-                assert vw is not None, "None only for the first reading, which reset() took"
-                self.ekf.predict(vw, r.t_s - self.t)
-                self.t = r.t_s
-            fix = robot.read_uwb()
-            self.fixes.append(None if fix is None else (fix.x, fix.y))
-            if fix is not None and self.gate((fix.x, fix.y)):
-                self.ekf.update((fix.x, fix.y))
-            self.covs.append(self.ekf.P[:3, :3])
-            return self.ekf.x[:3]
+    from trajopt.control import PointFollower, Reference, SegmentFollower, run_closed_loop
 
     spline = thesis_spline(waypoints())
     reference = Reference.from_path(spline.path(), speed=WHEEL_MPS)
@@ -452,14 +475,17 @@ def closed_loop(runs: int) -> tuple[list[list[Any]], dict[str, Any], list[dict[s
         errors, finished = [], 0
         progress("localize", f"closed loop {name}: {runs} runs ...")
         for seed in tracked("localize", f"closed loop {name} run", range(1000, 1000 + runs)):
-            source = GatedEkfPose()
+            # step-count odometry and median-gated Pozyx fixes fused by the EKF (Figure 4.1)
+            source = localize.EkfPose(GATED_EKF, sigma0=P0_SIGMA,
+                                      gate=localize.MedianGate(window=5, threshold=0.3),
+                                      record=True)
             res = run_closed_loop(SimRobot(REAL_ROOM, start=START, seed=seed), make(), reference,
                                   pose_source=source, pose0=START)
             errors.append(localize.path_error(spline.samples, res.driven))
             finished += int(res.finished)
             assert res.true_pose is not None, "SimRobot reports its true pose"
             stored = _json_run(f"closed loop, {name}", seed, res.t, res.true_pose, source.fixes,
-                               res.estimate, np.array(source.covs))
+                               res.estimate, np.array(source.covariances))
             json_runs.append({**stored, "finished": res.finished})
         e = np.array(errors)
         fig[name] = {"eq_5_1": e.tolist(), "mean": float(e.mean()), "std": float(e.std()),
@@ -512,11 +538,15 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         print("max |localize - filterpy| over states and covariances: "
               f"{fp['max_abs_difference']:.3g}")
     print(table(["localize.Ekf", "pairs", "median s", "min s", "max s", "pairs/s"], [tp_row]))
+    ls_rows, ls = least_squares_side_by_side()
+    print(table(["solver (same residuals, starts)", "solves", "Gauss-Newton us",
+                 "least_squares lm us", "lm / GN", "max |difference|"], ls_rows))
     print()
     laser_rows, laser = laser_accuracy(args.scans)
     print(table(["laser range", "scans", "missed", "median err m", "p95 err m", "max err m"],
                 laser_rows))
-    report: dict[str, Any] = {"monte_carlo": mc, "filterpy": fp, "throughput": tp, "laser": laser}
+    report: dict[str, Any] = {"monte_carlo": mc, "filterpy": fp, "throughput": tp, "laser": laser,
+                              "least_squares": ls}
     try:
         loop_rows, loop, loop_runs = closed_loop(args.loop_runs)
     except ImportError as exc:  # the controllers of trajopt.control are optional here

@@ -14,12 +14,11 @@ Examples
 
 import logging
 
-__version__ = "0.1.0"
-
 from radscan.db import DatabaseError, SurveyDB  # noqa: E402
 from radscan.errors import MissionError, RadscanError, ResumeError, ScenarioError  # noqa: E402
 from radscan.mission import Mission, MissionState, Phase, run_scan  # noqa: E402
 from radscan.scenario import Scenario, load_scenario, shipped_scenarios  # noqa: E402
+from radscan.version import __version__  # noqa: E402
 
 logging.getLogger(__name__).addHandler(logging.NullHandler())
 
