@@ -32,12 +32,12 @@ import numpy as np
 import covplan
 import localize
 from benchmarks.common import progress, table, tracked
+from benchmarks.localize import GATED_EKF, P0_SIGMA, REAL_ROOM
 from hwio import SimRobot
 from hwio.sim import SimParams
 from trajopt import THESIS_SPEED_MPS, thesis_spline
 from trajopt.control import (
     PointFollower,
-    PoseSource,
     PozyxPose,
     Reference,
     SegmentFollower,
@@ -55,8 +55,6 @@ CENTRE_NOISE_M = 0.08
 CENTRE_M = (2.0, 2.0)
 CENTRE_RADIUS_M = 0.6
 DELAYS = (1, 2, 3)  # command delays of the ranking experiment, in 40 ms control periods
-REAL_ROOM = SimParams(left_diameter_scale=1.002, right_diameter_scale=0.998,
-                      true_track_width_m=0.26, slip_std=0.1, uwb_outlier_prob=0.05)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -230,32 +228,11 @@ class Delayed:
         self._robot.stop()
 
 
-class GatedEkf(PoseSource):
-    """Step-count odometry and median-gated, de-biased Pozyx fixes fused by the EKF (Fig. 4.1)."""
-
-    name = "gated-ekf"
-
-    def reset(self, robot: Any, pose0: Any) -> None:
-        self.odo = localize.Odometry(pose0)
-        r = robot.read_odometry()
-        self.odo.update(r.t_s, r.left_steps, r.right_steps)
-        self.t = r.t_s
-        cfg = localize.EkfConfig(sigma_o=0.01, sigma_n=0.005, model="arc",
-                                 uwb_bias=localize.THESIS_UWB_BIAS, gate_probability=0.999)
-        self.ekf = localize.Ekf(pose0, np.diag([0.02**2] * 3), cfg)
-        self.gate = localize.MedianGate(window=5, threshold=0.3)
-
-    def pose(self, robot: Any) -> np.ndarray:
-        r = robot.read_odometry()
-        if r.t_s > self.t:
-            vw = self.odo.update(r.t_s, r.left_steps, r.right_steps)
-            if vw is not None:
-                self.ekf.predict(vw, r.t_s - self.t)
-            self.t = r.t_s
-        fix = robot.read_uwb()
-        if fix is not None and self.gate((fix.x, fix.y)):
-            self.ekf.update((fix.x, fix.y))
-        return self.ekf.x[:3]
+def _gated_ekf() -> localize.EkfPose:
+    """Step-count odometry and median-gated, de-biased Pozyx fixes fused by the EKF (Fig. 4.1),
+    tuned as in the localize suite's real-room closed loop."""
+    return localize.EkfPose(GATED_EKF, sigma0=P0_SIGMA,
+                            gate=localize.MedianGate(window=5, threshold=0.3))
 
 
 def _tour() -> tuple[np.ndarray, Reference]:
@@ -307,7 +284,7 @@ def room(seeds: int) -> tuple[list[list[Any]], list[dict[str, Any]]]:
     rows, out = [], []
     for pozyx, make_robot in robots.items():
         for name, ctrl in controllers.items():
-            r = _loop(make_robot, ctrl, GatedEkf, seeds, f"room {name}, {pozyx}")
+            r = _loop(make_robot, ctrl, _gated_ekf, seeds, f"room {name}, {pozyx}")
             out.append({"controller": name, "pozyx": pozyx, **r})
             rows.append([name, pozyx, statistics.median(r["error"]), min(r["error"]),
                          max(r["error"]), statistics.median(r["duration_s"]),
