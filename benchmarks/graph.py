@@ -3,14 +3,13 @@
 from __future__ import annotations
 
 import argparse
-import sys
 from collections import deque
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from benchmarks.common import table, timed
+from benchmarks.common import progress, table, timed
 from covplan.generators import random_problem
 from covplan.graph import MOVES, GridGraph, bfs, distance_rows, reachable_mask
 
@@ -37,7 +36,7 @@ def _case(side: int, args: argparse.Namespace, rows: list[list[Any]]) -> dict[st
     """Time each job on the seeded side x side grid; its rows go into ``rows``."""
     from scipy.sparse.csgraph import breadth_first_order, shortest_path
 
-    print(f"[graph] {side}x{side} ...", file=sys.stderr, flush=True)
+    progress("graph", f"{side}x{side} ...")
     problem = random_problem(side, side, 0.15, seed=0)
     free, start = problem.grid.free, problem.start
     graph = problem.graph
