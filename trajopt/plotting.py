@@ -8,6 +8,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from trajopt.corridor import GridLike
+from trajopt.errors import TrajoptError
 from trajopt.trajectory import Trajectory
 
 
@@ -35,9 +36,13 @@ def plot_trajectory(
     >>> len(ax.collections) >= 1, ax.get_title()
     (True, 'trajectory: 1.0 s, 0.10 m')
     """
-    import matplotlib.pyplot as plt
-    from matplotlib.collections import LineCollection
-    from matplotlib.patches import Rectangle
+    try:
+        import matplotlib.pyplot as plt
+        from matplotlib.collections import LineCollection
+        from matplotlib.patches import Rectangle
+    except ImportError as error:
+        raise TrajoptError("plot_trajectory needs matplotlib: pip install 'radscan[plot]'"
+                           ) from error
 
     if ax is None:
         _, ax = plt.subplots(figsize=(6.5, 6), layout="constrained")

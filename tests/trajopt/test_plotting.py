@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import matplotlib
 import numpy as np
+import pytest
 
 matplotlib.use("Agg")
 
@@ -43,3 +44,12 @@ def _assert_saved_whole(fig, legend, tmp_path) -> None:
     fig.savefig(tmp_path / "plot.png")  # a plain savefig: no bbox_inches="tight"
     box, page = legend.get_window_extent(), fig.bbox
     assert page.x0 <= box.x0 and box.x1 <= page.x1 and page.y0 <= box.y0 and box.y1 <= page.y1
+
+
+def test_plot_without_matplotlib_says_what_to_install(monkeypatch) -> None:
+    import sys
+
+    traj = trajopt.Trajectory([0, 1], [0, 0.1], [0, 0], [0, 0], [0.1, 0.1], [0, 0])
+    monkeypatch.setitem(sys.modules, "matplotlib.pyplot", None)  # import fails as if absent
+    with pytest.raises(trajopt.TrajoptError, match=r"needs matplotlib: pip install"):
+        plot_trajectory(traj)
