@@ -50,6 +50,7 @@ from numpy.typing import NDArray
 
 import covplan
 import hwio
+from localize import EkfPose
 from radscan import assess
 from radscan.db import SurveyDB
 from radscan.errors import MissionError, ResumeError
@@ -57,8 +58,8 @@ from radscan.files import MeasurementLog, Row, read_json, write_atomic, write_js
 from radscan.motion import Leg, Move, make_leg
 from radscan.robots import RobotFactory, sim_robot
 from radscan.scenario import Cell, Scenario, load_scenario
-from trajopt.control import EkfPose, KanayamaTracker
-from trajopt.control.base import wrap
+from trajopt.control import KanayamaTracker
+from trajopt.path import wrap
 
 log = logging.getLogger(__name__)
 
