@@ -4,6 +4,7 @@ Routes (all under ``/api`` need ``Authorization: Bearer <token>``, see :mod:`rad
 
 - ``GET /``: the page (public: it holds no data; it asks for the token and then uses the API);
 - ``GET /api/state``: the live state, ``pose`` as ``{"x", "y", "theta"}``;
+- ``GET /api/scenario``: the default scenario (what ``{}`` starts);
 - ``POST /api/mission/start`` (a scenario, or ``{}`` for the default), ``/stop`` (abort: the
   measurements and a partial report stay on disk), ``/pause``, ``/resume``, ``/estop``;
 - ``GET /api/surveys`` and ``GET /api/surveys/{id}/report``: past surveys and their reports;
@@ -141,6 +142,10 @@ def create_app(
     @api.get("/state")
     def get_state() -> Response:
         return Response(session.state_json(), media_type="application/json")
+
+    @api.get("/scenario")
+    def get_scenario() -> dict[str, Any]:
+        return base
 
     @api.post("/mission/start")
     def start(body: ScenarioIn) -> dict[str, Any]:

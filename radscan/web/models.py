@@ -1,17 +1,19 @@
 """Validated request bodies of the web API (pydantic): what the page may send, and nothing else.
 
-The scenario follows the scenario file of ``radscan scan`` (see the project's DESIGN), with two
+The scenario follows the scenario file of ``radscan scan`` (:mod:`radscan.scenario`), with two
 limits for input that comes over the network: a page can neither name files on the server (no
 ``room.map``; a ROS map comes from the server's own ``--scenario``) nor ask for an unbounded room.
-``waypoints`` holds points clicked on the page (thesis Figure 3.2 B), driven in the given order
-instead of a planned route.
+The grid may be given as the thesis ControlApp does, ``dx_m`` and ``dy_m``; the mission plans on
+square cells, so they must agree (they become ``cell_m``). ``waypoints`` holds points clicked on
+the page (thesis Figure 3.2 B), in metres; :func:`radscan.web.server.build_app` turns them into
+the cells to survey.
 """
 
 from __future__ import annotations
 
 from typing import Annotated, Any
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 Cell = tuple[Annotated[int, Field(ge=0, le=999)], Annotated[int, Field(ge=0, le=999)]]
 Metres = Annotated[float, Field(ge=-1000, le=1000)]
@@ -31,8 +33,25 @@ class RoomIn(_Strict):
     dx_m: float | None = Field(default=None, ge=0.05, le=10)
     dy_m: float | None = Field(default=None, ge=0.05, le=10)
     blocked: list[Cell] = Field(default_factory=list, max_length=10_000)
+    hidden: list[Cell] = Field(default_factory=list, max_length=10_000)
     start: Cell | None = None
     goal: Cell | None = None
+
+    @model_validator(mode="after")
+    def _one_spacing(self) -> RoomIn:
+        if self.dx_m is None and self.dy_m is None:
+            if self.cell_m is None:
+                raise ValueError("room.cell_m (or room.dx_m and room.dy_m) is required")
+            return self
+        if self.cell_m is not None or self.dx_m is None or self.dy_m is None:
+            raise ValueError("room: give either cell_m or both dx_m and dy_m")
+        if abs(self.dx_m - self.dy_m) > 1e-9:
+            raise ValueError(
+                f"room.dy_m must equal room.dx_m (the mission plans square cells), "
+                f"got dx_m={self.dx_m:g}, dy_m={self.dy_m:g}"
+            )
+        self.cell_m, self.dx_m, self.dy_m = self.dx_m, None, None
+        return self
 
 
 class DetectorIn(_Strict):
@@ -55,10 +74,16 @@ class SourceIn(_Strict):
 class ScenarioIn(_Strict):
     """``POST /api/mission/start``: a scenario, or ``{}`` for the server's default one."""
 
+    name: str | None = Field(default=None, max_length=200)
     room: RoomIn | None = None
     detector: DetectorIn | None = None
     sources: list[SourceIn] | None = Field(default=None, max_length=100)
     trigger: float | None = Field(default=None, gt=0, le=1e4)
+    isotope: str | None = Field(default=None, max_length=50)
+    speed_mps: float | None = Field(default=None, gt=0, le=1.0)
+    interval_s: float | None = Field(default=None, ge=0.1, le=60)
+    second_pass: bool | None = None
+    surveyor: str | None = Field(default=None, max_length=200)
     waypoints: list[Point] | None = Field(default=None, min_length=2, max_length=2000)
 
     def to_scenario(self, default: dict[str, Any]) -> dict[str, Any]:

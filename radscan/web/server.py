@@ -7,13 +7,15 @@
 from __future__ import annotations
 
 import argparse
+import math
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 from fastapi import FastAPI
 
-from radscan.web.app import create_app
+from radscan.web.app import PUSH_HZ, create_app
 from radscan.web.auth import TOKEN_ENV, resolve_token
 from radscan.web.errors import WebConfigError
 from radscan.web.session import MissionSession
@@ -60,22 +62,77 @@ def build_app(
     """
     if not sim:
         raise WebConfigError("sim: only the simulated robot can be served for now; pass --sim")
-    if not speedup > 0:
-        raise WebConfigError(f"speedup: must be > 0, got {speedup!r}")
+    if not (math.isfinite(speedup) and speedup > 0):
+        raise WebConfigError(f"speedup: must be a positive number, got {speedup!r}")
     from radscan import Mission, SurveyDB, load_scenario  # the mission runner, on top of it all
 
     default = load_scenario(scenario).data
     survey_db = SurveyDB(db)
 
     def factory(data: dict[str, Any], out_dir: Path, on_state: Callable[[Any], None]) -> Any:
-        return Mission(data, out_dir=out_dir, db=survey_db, seed=seed, speedup=speedup,
-                       on_state=on_state)
+        points = data.pop("waypoints", None)
+        if points is not None:
+            data = clicked_room(data, points, load_scenario(data).room.grid)
+        # one state per push period of wall-clock time, whatever the speed-up
+        return Mission(data, out_dir, db=survey_db, seed=seed, speedup=speedup,
+                       on_state=on_state, state_period_s=speedup / PUSH_HZ)
 
     def surveys() -> list[dict[str, Any]]:
         return [dict(s, report_html=str(Path(s["out_dir"]) / "report.html"))
                 for s in reversed(survey_db.history())]
 
-    return create_app(MissionSession(factory, Path(out)), token, default, surveys)
+    return create_app(MissionSession(factory, Path(out), describe=describe), token, default,
+                      surveys)
+
+
+def describe(mission: Any) -> dict[str, Any]:
+    """The room of a ``radscan.Mission`` as the page draws it (fixed while it runs)."""
+    room = mission.scenario.room
+    grid = room.grid
+    return {"room": {"free": grid.free, "dx": grid.dx, "dy": grid.dy, "origin": grid.origin,
+                     "bounds": room.bounds, "start": room.start, "goal": room.goal},
+            "name": mission.scenario.name, "trigger": mission.scenario.trigger,
+            "mission_id": mission.id}
+
+
+def clicked_room(
+    scenario: dict[str, Any], points: list[list[float]], grid: Any
+) -> dict[str, Any]:
+    """The scenario whose room keeps only the waypoints clicked on the page (Figure 3.2 B).
+
+    Each point must lie within half a cell of a free waypoint of ``grid``; the survey covers the
+    clicked waypoints only, from the first clicked to the last (every other cell counts as
+    blocked, so the clicked ones must join up in 4-adjacent steps).
+
+    Examples
+    --------
+    >>> import covplan
+    >>> grid = covplan.Grid.from_room(2.0, 2.0, 0.5, 0.5)
+    >>> room = clicked_room({"room": {"width_m": 2.0}}, [[0.5, 0.5], [1.0, 0.55]], grid)["room"]
+    >>> room["start"], room["goal"], len(room["blocked"])
+    ([0, 0], [0, 1], 7)
+    """
+    origin = np.asarray(grid.origin, dtype=float)
+    step = np.array([grid.dx, grid.dy])
+    cells: list[tuple[int, int]] = []
+    for i, point in enumerate(points):
+        col, row = np.rint((np.asarray(point, dtype=float) - origin) / step).astype(int)
+        near = np.abs(np.asarray(point) - (origin + step * (col, row))) <= step / 2
+        if not (0 <= row < grid.shape[0] and 0 <= col < grid.shape[1] and near.all()
+                and grid.free[row, col]):
+            raise WebConfigError(
+                f"waypoints[{i}]: {list(point)} is not within half a cell of a free waypoint"
+            )
+        if (row, col) not in cells:
+            cells.append((int(row), int(col)))
+    if len(cells) < 2:
+        raise WebConfigError("waypoints: at least two different waypoints must be clicked")
+    keep = set(cells)
+    blocked = [[r, c] for r in range(grid.shape[0]) for c in range(grid.shape[1])
+               if (r, c) not in keep]
+    room = {**scenario["room"], "blocked": blocked, "start": list(cells[0]),
+            "goal": list(cells[-1])}
+    return {**scenario, "room": room}
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

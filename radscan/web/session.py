@@ -44,7 +44,11 @@ class MissionLike(Protocol):
 
 
 MissionFactory = Callable[[dict[str, Any], Path, Callable[[Any], None]], MissionLike]
-"""``factory(scenario, out_dir, on_state)`` builds a mission that calls ``on_state(snapshot)``."""
+"""``factory(scenario, out_dir, on_state)`` builds a mission that calls ``on_state(snapshot)``
+and writes into ``out_dir`` (which it creates)."""
+
+Describe = Callable[[MissionLike], dict[str, Any]]
+"""What stays fixed during a mission (its room, say), sent with every state."""
 
 
 class MissionSession:
@@ -56,10 +60,16 @@ class MissionSession:
         Builds the mission for a scenario.
     out_root : Path
         Each mission writes into a fresh folder below it.
+    describe : callable, optional
+        ``describe(mission)``: JSON-ready facts fixed for the mission, merged into its states.
     """
 
-    def __init__(self, factory: MissionFactory, out_root: Path) -> None:
+    def __init__(
+        self, factory: MissionFactory, out_root: Path, describe: Describe | None = None
+    ) -> None:
         self._factory = factory
+        self._describe = describe
+        self._info: dict[str, Any] = {}
         self._out_root = Path(out_root)
         self._lock = threading.Lock()
         self._mission: MissionLike | None = None
@@ -117,9 +127,9 @@ class MissionSession:
             while out_dir.exists():
                 suffix += 1
                 out_dir = self._out_root / time.strftime(f"scan-%Y%m%d-%H%M%S-{suffix}")
-            out_dir.mkdir(parents=True)
             mission = self._factory(scenario, out_dir, self._on_state)
-            self._mission, self._out_dir = mission, out_dir
+            info = {} if self._describe is None else _plain(self._describe(mission))
+            self._mission, self._out_dir, self._info = mission, out_dir, info
             self._status, self._error, self._snapshot = "running", None, None
             self._seq += 1
             self._thread = threading.Thread(
@@ -185,7 +195,9 @@ class MissionSession:
         with self._lock:
             seq, stamp, snapshot = self._seq, self._stamp, self._snapshot
             status, error, out_dir = self._status, self._error, self._out_dir
+            info = self._info
         state = {
+            **info,
             "seq": seq,
             "stamp": stamp,
             "status": status,

@@ -38,6 +38,7 @@ class LineMission:
         self._halt = threading.Event()
 
     def run(self) -> None:
+        self.out_dir.mkdir(parents=True)
         rows = []
         while self.x < 1.0 and not self._halt.is_set():
             self._go.wait()
@@ -77,7 +78,8 @@ def client(tmp_path: Path, made: list[LineMission]) -> Any:
         made.append(LineMission(scenario, out_dir, on_state))
         return made[-1]
 
-    session = MissionSession(factory, tmp_path / "runs")
+    session = MissionSession(factory, tmp_path / "runs",
+                             describe=lambda m: {"room": {"bounds": (0, 1, 0, 1)}})
     report = tmp_path / "report.html"
     report.write_text("<html>report 7</html>")
     surveys = [{"id": "m-7", "status": "clean", "out_dir": "/srv", "report_html": str(report)}]
@@ -101,21 +103,21 @@ def test_page_is_served_without_token_and_loads_nothing_from_the_network(client:
     assert "http://" not in page.text and "https://" not in page.text
 
 
-@pytest.mark.parametrize(
-    ("method", "path"),
-    [("get", "/api/state"), ("post", "/api/mission/start"), ("post", "/api/mission/stop"),
-     ("post", "/api/mission/pause"), ("post", "/api/mission/resume"),
-     ("post", "/api/mission/estop"), ("get", "/api/surveys"), ("get", "/api/surveys/m-7/report")],
-)
 def test_every_api_route_refuses_without_the_right_token(
-    client: Any, method: str, path: str, caplog: pytest.LogCaptureFixture
+    client: Any, caplog: pytest.LogCaptureFixture
 ) -> None:
-    with caplog.at_level(logging.WARNING, logger="radscan.web.auth"):
-        missing = client.request(method, path, json={})
-        wrong = client.request(method, path, json={}, headers={"Authorization": "Bearer nope"})
-    assert missing.status_code == 401 and wrong.status_code == 401
-    assert missing.headers["www-authenticate"] == "Bearer"
-    assert sum(f"refused {method.upper()} {path}" in r.getMessage() for r in caplog.records) == 2
+    paths = client.app.openapi()["paths"]  # every HTTP route, so a new one cannot be missed
+    routes = [(method.upper(), path.replace("{survey_id}", "m-7"))
+              for path, methods in paths.items() for method in methods]
+    assert len(routes) == 9 and all(path.startswith("/api/") for _, path in routes)
+    for method, path in routes:
+        with caplog.at_level(logging.WARNING, logger="radscan.web.auth"):
+            caplog.clear()
+            missing = client.request(method, path, json={})
+            wrong = client.request(method, path, json={}, headers={"Authorization": "Bearer no"})
+        assert missing.status_code == 401 and wrong.status_code == 401, path
+        assert missing.headers["www-authenticate"] == "Bearer"
+        assert sum(f"refused {method} {path}" in r.getMessage() for r in caplog.records) == 2
     assert client.session.state()["status"] == "idle"  # nothing started or changed
 
 
@@ -123,6 +125,7 @@ def test_start_runs_default_scenario_and_state_follows_the_pose(
     client: Any, made: list[LineMission]
 ) -> None:
     assert client.get("/api/state", headers=AUTH).json()["pose"] is None
+    assert client.get("/api/scenario", headers=AUTH).json() == {"trigger": 0.15}
     started = client.post("/api/mission/start", json={}, headers=AUTH)
     assert started.status_code == 200
     assert made[0].scenario == {"trigger": 0.15}
@@ -130,16 +133,17 @@ def test_start_runs_default_scenario_and_state_follows_the_pose(
     state = client.get("/api/state", headers=AUTH).json()
     assert state["pose"]["x"] == pytest.approx(1.0)
     assert set(state["pose"]) == {"x", "y", "theta"}
+    assert state["room"] == {"bounds": [0, 1, 0, 1]}  # the mission's fixed facts, as JSON
     assert (Path(started.json()["out_dir"]) / "report.json").read_text() == '{"partial": false}'
 
 
 def test_partial_scenario_is_laid_over_the_default(client: Any, made: list[LineMission]) -> None:
-    body = {"room": {"width_m": 4, "height_m": 3, "dx_m": 0.67, "dy_m": 0.5, "start": [0, 0]},
+    body = {"room": {"width_m": 4, "height_m": 3, "dx_m": 0.5, "dy_m": 0.5, "start": [0, 0]},
             "waypoints": [[0.5, 0.5], [1.5, 0.5]]}
     assert client.post("/api/mission/start", json=body, headers=AUTH).status_code == 200
     assert made[0].scenario == {
         "trigger": 0.15,
-        "room": {"width_m": 4.0, "height_m": 3.0, "dx_m": 0.67, "dy_m": 0.5, "blocked": [],
+        "room": {"width_m": 4.0, "height_m": 3.0, "cell_m": 0.5, "blocked": [], "hidden": [],
                  "start": [0, 0]},
         "waypoints": [[0.5, 0.5], [1.5, 0.5]],
     }
@@ -150,7 +154,9 @@ def test_partial_scenario_is_laid_over_the_default(client: Any, made: list[LineM
     [({"trigger": -1}, "trigger"), ({"room": {"width_m": 4}}, "height_m"),
      ({"room": {"width_m": 4, "height_m": 4, "map": "/etc/passwd"}}, "map"),
      ({"waypoints": [[0, 0]]}, "waypoints"), ({"sources": [{"x": 1, "y": 1}]}, "strength"),
-     ({"trigger": "NaN"}, "trigger"), ({"speed": 3}, "speed")],
+     ({"trigger": "NaN"}, "trigger"), ({"speed": 3}, "speed"),
+     ({"room": {"width_m": 4, "height_m": 4, "dx_m": 0.5, "dy_m": 0.6}}, "dy_m must equal"),
+     ({"room": {"width_m": 4, "height_m": 4}}, "cell_m")],
 )
 def test_bad_scenarios_are_refused_naming_the_field(client: Any, body: Any, field: str) -> None:
     reply = client.post("/api/mission/start", json=body, headers=AUTH)
