@@ -7,8 +7,8 @@ the CPU as browsers on the same machine would. Figures:
 - push rate per watcher (states/s) and latency, the wall-clock time from the moment the mission
   handed over the pose (the state's ``stamp``) to its arrival at the watcher, at real time
   (``--speedup 1``) for ``--seconds`` with 1 and 5 watchers;
-- the emergency stop: wall time from sending ``POST /api/mission/estop`` to its reply, which
-  comes after the mission has commanded the wheels to zero;
+- the emergency stop: wall time from sending ``POST /api/mission/estop`` to the simulated
+  robot's ``stop()`` (the wheels commanded to zero), and to the reply;
 - slowdown: whole scans of the shipped thesis room at ``--fast-speedup`` with 0 and 5 watchers,
   alternated, ``--repeats`` each; the figure is the ratio of the median wall durations.
 """
@@ -29,10 +29,13 @@ from typing import Any
 
 import numpy as np
 
-from benchmarks.common import table
+import hwio
+from benchmarks.common import progress, table
 
 TOKEN = "benchmark-token-0123456789"
 AUTH = {"Authorization": f"Bearer {TOKEN}"}
+STOPS: list[float] = []
+"""``time.perf_counter()`` of each ``stop()`` of the benchmark's robots."""
 RATE_GOAL_HZ = 10.0
 LATENCY_GOAL_S = 0.100
 SLOWDOWN_GOAL = 0.05
@@ -48,6 +51,22 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--watchers", type=int, default=5, help="watchers of the loaded runs")
 
 
+class _StopClockRobot(hwio.SimRobot):
+    """The simulated robot, noting when it is told to stop."""
+
+    def stop(self) -> None:
+        STOPS.append(time.perf_counter())
+        super().stop()
+
+
+def _stop_clock_robot(*args: Any) -> hwio.SimRobot:
+    from radscan.robots import sim_robot
+
+    robot = sim_robot(*args)
+    robot.__class__ = _StopClockRobot  # same state, one method more: stays picklable
+    return robot
+
+
 class Served:
     """The app of ``radscan serve --sim`` on uvicorn in a thread, on a free loopback port."""
 
@@ -57,7 +76,7 @@ class Served:
         from radscan.web.server import build_app
 
         app = build_app(TOKEN, db=root / "surveys.sqlite", out=root / "runs", speedup=speedup,
-                        seed=0)
+                        seed=0, robot_factory=_stop_clock_robot)
         self._sock = socket.socket()
         self._sock.bind(("127.0.0.1", 0))
         self.port = self._sock.getsockname()[1]
@@ -92,11 +111,12 @@ class Served:
 
 
 def _watch(port: int, count: int, seconds: float, ready: Any, out: Any) -> None:
-    """Watcher process: ``count`` sockets for ``seconds``; sends [(recv, stamp, seq)] per socket."""
+    """Watcher process: ``count`` sockets for ``seconds``; sends, per socket, a row
+    ``(received, stamp, seq, phase)`` per message."""
     import websockets
     from websockets.typing import Subprotocol
 
-    async def one() -> list[tuple[float, float, int]]:
+    async def one() -> list[tuple[float, float, int, str]]:
         rows = []
         async with websockets.connect(f"ws://127.0.0.1:{port}/api/ws",
                                       subprotocols=[Subprotocol("radscan"),
@@ -109,10 +129,10 @@ def _watch(port: int, count: int, seconds: float, ready: Any, out: Any) -> None:
                 except TimeoutError:
                     break
                 state = json.loads(text)
-                rows.append((time.time(), state["stamp"], state["seq"]))
+                rows.append((time.time(), state["stamp"], state["seq"], state.get("phase")))
         return rows
 
-    async def all_of_them() -> list[list[tuple[float, float, int]]]:
+    async def all_of_them() -> list[list[tuple[float, float, int, str]]]:
         return list(await asyncio.gather(*(one() for _ in range(count))))
 
     out.put(asyncio.run(all_of_them()))
@@ -141,9 +161,10 @@ def watched_run(root: Path, watchers: int, seconds: float, speedup: float) -> di
         reply = srv.http.post("/api/mission/estop").json()
         estop_s = time.perf_counter() - sent
         srv.wait_status({"finished", "failed"}, 60)
-    live = [[r for r in rows if r[1] > 0] for rows in streams]  # states of the running mission
+        robot_stop_s = min(t for t in STOPS if t >= sent) - sent
+    live = [_driving(rows) for rows in streams]
     rates = [(len(r) - 1) / (r[-1][0] - r[0][0]) for r in live if len(r) > 2]
-    latency = np.array([recv - stamp for rows in live for recv, stamp, _ in rows])
+    latency = np.array([recv - stamp for rows in live for recv, stamp, _, _ in rows])
     return {
         "watchers": watchers,
         "states": [len(r) for r in live],
@@ -151,8 +172,20 @@ def watched_run(root: Path, watchers: int, seconds: float, speedup: float) -> di
         "latency_s": {"median": float(np.median(latency)), "p95": float(np.quantile(latency, 0.95)),
                       "max": float(latency.max()), "n": int(latency.size)},
         "estop_reply_s": estop_s,
+        "estop_robot_s": robot_stop_s,
         "estop_was_running": reply["was_running"],
     }
+
+
+def _driving(rows: list[tuple[float, float, int, str]]) -> list[tuple[float, float, int, str]]:
+    """The first arrival of each state of the drive (the keep-alive repeats a state unchanged)."""
+    seen: set[int] = set()
+    out = []
+    for row in rows:
+        if row[3] == "drive" and row[2] not in seen:
+            seen.add(row[2])
+            out.append(row)
+    return out
 
 
 def scan_duration(root: Path, watchers: int, speedup: float) -> dict[str, Any]:
@@ -169,7 +202,7 @@ def scan_duration(root: Path, watchers: int, speedup: float) -> dict[str, Any]:
             proc.terminate()
             proc.join(10)
     return {"watchers": watchers, "wall_s": wall, "status": final["status"],
-            "mission_t_s": final.get("t")}
+            "mission_t_s": final.get("t_s"), "phase": final.get("phase")}
 
 
 def run(args: argparse.Namespace) -> dict[str, Any]:
@@ -177,21 +210,25 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         raise SystemExit("--repeats must be >= 1 and --seconds > 0")
     with tempfile.TemporaryDirectory(prefix="radscan-bench-web-") as tmp:
         root = Path(tmp)
-        watched = [watched_run(root / f"watch{n}", n, args.seconds, args.speedup)
-                   for n in (1, args.watchers)]
+        watched = []
+        for n in (1, args.watchers):
+            progress("web", f"{n} watcher(s), {args.seconds:g} s at speed-up {args.speedup:g}")
+            watched.append(watched_run(root / f"watch{n}", n, args.seconds, args.speedup))
         scans: dict[int, list[dict[str, Any]]] = {0: [], args.watchers: []}
         for i in range(args.repeats):  # alternated, so drift of the shared machine hits both
             for n in scans:
+                progress("web", f"whole scan {i + 1}/{args.repeats} with {n} watcher(s)")
                 scans[n].append(scan_duration(root / f"scan{n}-{i}", n, args.fast_speedup))
     walls = {n: [s["wall_s"] for s in runs] for n, runs in scans.items()}
     median = {n: statistics.median(w) for n, w in walls.items()}
     slowdown = median[args.watchers] / median[0] - 1.0
     rows = [[w["watchers"], w["rate_hz"]["median"], w["rate_hz"]["min"],
              1e3 * w["latency_s"]["median"], 1e3 * w["latency_s"]["p95"],
-             1e3 * w["latency_s"]["max"], 1e3 * w["estop_reply_s"]] for w in watched]
+             1e3 * w["latency_s"]["max"], 1e3 * w["estop_robot_s"], 1e3 * w["estop_reply_s"]]
+            for w in watched]
     print(f"live state at speed-up {args.speedup:g}, {args.seconds:g} s watched per run")
     print(table(["watchers", "rate Hz (median)", "rate min", "latency ms (median)", "p95 ms",
-                 "max ms", "estop reply ms"], rows))
+                 "max ms", "estop->robot ms", "estop reply ms"], rows))
     print(f"\nwhole scans at speed-up {args.fast_speedup:g}, {args.repeats} each")
     print(table(["watchers", "wall s", "min", "max"],
                 [[n, median[n], min(w), max(w)] for n, w in walls.items()]))

@@ -32,6 +32,7 @@ def build_app(
     scenario: str | Path | None = None,
     out: str | Path = "radscan-runs",
     seed: int | None = None,
+    robot_factory: Callable[..., Any] | None = None,
 ) -> FastAPI:
     """The web app driving ``radscan.Mission`` on the simulated robot.
 
@@ -52,6 +53,8 @@ def build_app(
         Each mission writes its report and measurements into a fresh folder below it.
     seed : int, optional
         Seed of the simulation.
+    robot_factory : callable, optional
+        ``radscan.Mission``'s ``robot_factory`` (the simulated thesis robot by default).
 
     Examples
     --------
@@ -75,7 +78,8 @@ def build_app(
             data = clicked_room(data, points, load_scenario(data).room.grid)
         # one state per push period of wall-clock time, whatever the speed-up
         return Mission(data, out_dir, db=survey_db, seed=seed, speedup=speedup,
-                       on_state=on_state, state_period_s=speedup / PUSH_HZ)
+                       on_state=on_state, state_period_s=speedup / PUSH_HZ,
+                       robot_factory=robot_factory)
 
     def surveys() -> list[dict[str, Any]]:
         return [dict(s, report_html=str(Path(s["out_dir"]) / "report.html"))
