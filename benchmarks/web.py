@@ -205,6 +205,10 @@ def scan_duration(root: Path, watchers: int, speedup: float) -> dict[str, Any]:
             "mission_t_s": final.get("t_s"), "phase": final.get("phase")}
 
 
+def _met(ok: bool) -> str:
+    return "met" if ok else "MISSED"
+
+
 def run(args: argparse.Namespace) -> dict[str, Any]:
     if args.repeats < 1 or args.seconds <= 0:
         raise SystemExit("--repeats must be >= 1 and --seconds > 0")
@@ -230,10 +234,16 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     print(table(["watchers", "rate Hz (median)", "rate min", "latency ms (median)", "p95 ms",
                  "max ms", "estop->robot ms", "estop reply ms"], rows))
     print(f"\nwhole scans at speed-up {args.fast_speedup:g}, {args.repeats} each")
-    print(table(["watchers", "wall s", "min", "max"],
-                [[n, median[n], min(w), max(w)] for n, w in walls.items()]))
-    print(f"slowdown with {args.watchers} watchers: {100 * slowdown:+.1f} % "
-          f"(goal <= {100 * SLOWDOWN_GOAL:.0f} %)")
+    print(table(["watchers", "wall s", "min", "max", "ended"],
+                [[n, median[n], min(w), max(w), ",".join(sorted({s["phase"] for s in scans[n]}))]
+                 for n, w in walls.items()]))
+    rate = min(w["rate_hz"]["median"] for w in watched)
+    p95 = max(w["latency_s"]["p95"] for w in watched)
+    print(f"\nrate {rate:.2f} Hz (goal {RATE_GOAL_HZ:g}): {_met(rate >= 0.95 * RATE_GOAL_HZ)}; "
+          f"latency p95 {1e3 * p95:.1f} ms (goal <= {1e3 * LATENCY_GOAL_S:g}): "
+          f"{_met(p95 <= LATENCY_GOAL_S)}; slowdown with {args.watchers} watchers "
+          f"{100 * slowdown:+.1f} % (goal <= {100 * SLOWDOWN_GOAL:.0f} %): "
+          f"{_met(slowdown <= SLOWDOWN_GOAL)}")
     return {
         "goals": {"rate_hz": RATE_GOAL_HZ, "latency_s": LATENCY_GOAL_S, "slowdown": SLOWDOWN_GOAL},
         "speedup": args.speedup, "seconds": args.seconds, "fast_speedup": args.fast_speedup,

@@ -74,14 +74,16 @@ class Hub:
 
     async def run(self) -> None:
         period = 1.0 / PUSH_HZ
-        last = -period
+        due = self._loop.time()  # the earliest time of the next push
         while True:
             await self._wake.wait()
             self._wake.clear()
             # the rate limit is waited out before reading the state, so what goes out is fresh
-            await asyncio.sleep(max(0.0, last + period - self._loop.time()))
+            await asyncio.sleep(max(0.0, due - self._loop.time()))
             self._pending = False
-            last = self._loop.time()
+            # keep the cadence while states come faster than PUSH_HZ (sleep overshoots would
+            # slow it down), but never push two states less than half a period apart
+            due = max(due + period, self._loop.time() + period / 2)
             text = self._session.state_json()
             for queue in self._clients:
                 if queue.full():

@@ -61,7 +61,7 @@ def build_app(
     >>> build_app("0123456789abcdef", speedup=0)
     Traceback (most recent call last):
     ...
-    radscan.web.errors.WebConfigError: speedup: must be > 0, got 0
+    radscan.web.errors.WebConfigError: speedup: must be a positive number, got 0
     """
     if not sim:
         raise WebConfigError("sim: only the simulated robot can be served for now; pass --sim")
