@@ -4,7 +4,8 @@ Routes (all under ``/api`` need ``Authorization: Bearer <token>``, see :mod:`rad
 
 - ``GET /``: the page (public: it holds no data; it asks for the token and then uses the API);
 - ``GET /api/state``: the live state, ``pose`` as ``{"x", "y", "theta"}``;
-- ``GET /api/scenario``: the default scenario (what ``{}`` starts);
+- ``GET /api/scenario``: the default scenario (what ``{}`` starts); ``GET /api/room``: its room
+  as the page draws it, with the ROS map's free pixels when it has one;
 - ``POST /api/mission/start`` (a scenario, or ``{}`` for the default), ``/stop`` (abort: the
   measurements and a partial report stay on disk), ``/pause``, ``/resume``, ``/estop``;
 - ``GET /api/surveys`` and ``GET /api/surveys/{id}/report``: past surveys and their reports;
@@ -96,6 +97,7 @@ def create_app(
     token: str,
     default_scenario: dict[str, Any] | None = None,
     surveys: SurveyLister | None = None,
+    room: dict[str, Any] | None = None,
 ) -> FastAPI:
     """The FastAPI application around ``session``.
 
@@ -110,6 +112,9 @@ def create_app(
         from the page is laid over.
     surveys : callable, optional
         Lists past surveys (the survey database); none listed without it.
+    room : dict, optional
+        The default scenario's room as the page draws it before a mission (``room``) and its
+        ROS map's free pixels (``background``), served by ``GET /api/room``.
 
     Examples
     --------
@@ -148,6 +153,10 @@ def create_app(
     @api.get("/scenario")
     def get_scenario() -> dict[str, Any]:
         return base
+
+    @api.get("/room")
+    def get_room() -> dict[str, Any]:
+        return room or {"room": None, "background": None}
 
     @api.post("/mission/start")
     def start(body: ScenarioIn) -> dict[str, Any]:

@@ -69,8 +69,10 @@ def build_app(
         raise WebConfigError(f"speedup: must be a positive number, got {speedup!r}")
     from radscan import Mission, SurveyDB, load_scenario  # the mission runner, on top of it all
 
-    default = load_scenario(scenario).data
+    loaded = load_scenario(scenario)
+    default = loaded.data
     survey_db = SurveyDB(db)
+    room = {"room": room_view(loaded), "background": map_background(default)}
 
     def factory(data: dict[str, Any], out_dir: Path, on_state: Callable[[Any], None]) -> Any:
         points = data.pop("waypoints", None)
@@ -86,17 +88,46 @@ def build_app(
                 for s in reversed(survey_db.history())]
 
     return create_app(MissionSession(factory, Path(out), describe=describe), token, default,
-                      surveys)
+                      surveys, room=room)
 
 
 def describe(mission: Any) -> dict[str, Any]:
-    """The room of a ``radscan.Mission`` as the page draws it (fixed while it runs)."""
-    room = mission.scenario.room
+    """What the page shows of a ``radscan.Mission`` that stays fixed while it runs."""
+    return {"room": room_view(mission.scenario), "name": mission.scenario.name,
+            "trigger": mission.scenario.trigger, "mission_id": mission.id}
+
+
+def room_view(scenario: Any) -> dict[str, Any]:
+    """A scenario's room as the page draws it: the grid, its extent, start and goal."""
+    room = scenario.room
     grid = room.grid
-    return {"room": {"free": grid.free, "dx": grid.dx, "dy": grid.dy, "origin": grid.origin,
-                     "bounds": room.bounds, "start": room.start, "goal": room.goal},
-            "name": mission.scenario.name, "trigger": mission.scenario.trigger,
-            "mission_id": mission.id}
+    return {"free": grid.free.tolist(), "dx": grid.dx, "dy": grid.dy, "origin": list(grid.origin),
+            "bounds": list(room.bounds), "start": list(room.start), "goal": list(room.goal),
+            "map": "map" in scenario.data["room"]}
+
+
+MAP_PIXELS = 400
+"""A ROS map is sent to the page thinned to at most this many pixels on its longer side."""
+
+
+def map_background(scenario: dict[str, Any]) -> dict[str, Any] | None:
+    """The free pixels of the scenario's ROS map, for the page's background (None without one).
+
+    Rows are strings of ``1`` (free) and ``0`` (occupied or unknown), top row first, covering
+    ``width_m`` x ``height_m`` from ``origin`` (the map's lower-left corner).
+    """
+    path = scenario.get("room", {}).get("map")
+    if path is None:
+        return None
+    from covplan.maps import known_free, read_image, read_map_yaml
+
+    meta = read_map_yaml(path)
+    pixels, white = read_image(meta.image)
+    free = known_free(pixels, white, meta)
+    stride = max(1, math.ceil(max(free.shape) / MAP_PIXELS))
+    rows = ["".join("1" if v else "0" for v in row) for row in free[::stride, ::stride]]
+    return {"origin": list(meta.origin), "width_m": free.shape[1] * meta.resolution,
+            "height_m": free.shape[0] * meta.resolution, "rows": rows}
 
 
 def clicked_room(

@@ -109,7 +109,7 @@ def test_every_api_route_refuses_without_the_right_token(
     paths = client.app.openapi()["paths"]  # every HTTP route, so a new one cannot be missed
     routes = [(method.upper(), path.replace("{survey_id}", "m-7"))
               for path, methods in paths.items() for method in methods]
-    assert len(routes) == 9 and all(path.startswith("/api/") for _, path in routes)
+    assert len(routes) == 10 and all(path.startswith("/api/") for _, path in routes)
     for method, path in routes:
         with caplog.at_level(logging.WARNING, logger="radscan.web.auth"):
             caplog.clear()
