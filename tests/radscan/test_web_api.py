@@ -21,6 +21,7 @@ from starlette.websockets import WebSocketDisconnect
 from radscan.web import MissionSession, create_app
 from radscan.web.auth import resolve_token
 from radscan.web.errors import WebConfigError
+from radscan.web.server import clicked_room, map_background
 
 TOKEN = "test-token-0123456789"
 AUTH = {"Authorization": f"Bearer {TOKEN}"}
@@ -252,3 +253,31 @@ def test_token_rules() -> None:
     assert resolve_token("192.168.1.5", {"RADSCAN_TOKEN": TOKEN}) == (TOKEN, False)
     with pytest.raises(WebConfigError, match="token: must be 16 to 256"):
         resolve_token("127.0.0.1", {"RADSCAN_TOKEN": "short"})
+
+
+def test_map_background_covers_the_map_at_its_scale() -> None:
+    from importlib import resources
+
+    ward = resources.files("covplan") / "data/maps/ward.yaml"
+    back = map_background({"room": {"map": str(ward), "cell_m": 0.5}})
+    assert back is not None and map_background({"room": {"width_m": 4}}) is None
+    assert back["origin"] == [-0.5, -0.5]
+    assert (back["width_m"], back["height_m"]) == pytest.approx((220 * 0.05, 180 * 0.05))
+    assert len(back["rows"]) == 180 and {len(r) for r in back["rows"]} == {220}
+    assert {"0", "1"} == set("".join(back["rows"]))
+
+
+def test_clicked_waypoints_must_sit_on_free_waypoints() -> None:
+    import covplan
+
+    grid = covplan.Grid.from_ascii("...\n.#.\n...", dx=0.5, dy=0.5, origin=(0.5, 0.5))
+    room = clicked_room({"room": {}}, [[0.5, 0.5], [1.0, 0.5], [1.5, 0.5], [1.0, 0.5]], grid)
+    assert (room["room"]["start"], room["room"]["goal"]) == ([0, 0], [0, 2])
+    assert sorted(map(tuple, room["room"]["blocked"])) == [(1, 0), (1, 1), (1, 2), (2, 0),
+                                                           (2, 1), (2, 2)]
+    with pytest.raises(WebConfigError, match=r"waypoints\[1\]: \[1.0, 1.0\] is not within"):
+        clicked_room({"room": {}}, [[0.5, 0.5], [1.0, 1.0]], grid)  # the blocked centre
+    with pytest.raises(WebConfigError, match=r"waypoints\[0\]: \[0.2, 0.5\] is not within"):
+        clicked_room({"room": {}}, [[0.2, 0.5], [1.0, 0.5]], grid)  # off the grid
+    with pytest.raises(WebConfigError, match="at least two different"):
+        clicked_room({"room": {}}, [[0.5, 0.5], [0.55, 0.5]], grid)
