@@ -20,9 +20,12 @@ test: setup firmware-deps
 bench: setup
 	$(PY) -m benchmarks thesis
 
+# every package of the project that exists (radmap and radscan join when they do)
+PACKAGES := $(wildcard covplan trajopt localize hwio radmap radscan benchmarks)
+
 lint: setup
 	$(VENV)/bin/ruff check .
-	$(VENV)/bin/mypy covplan trajopt localize hwio benchmarks
+	$(VENV)/bin/mypy $(PACKAGES)
 
 # the motor-board firmware for the Arduino Uno and its simulator harness (firmware/avr/Makefile)
 firmware: firmware-deps

@@ -101,7 +101,8 @@ def test_every_free_waypoint_and_step_clears_the_obstacles(seed: int, radius: fl
         r, c = rng.integers(0, 50), rng.integers(0, 64)
         free[r:r + rng.integers(1, 8), c:c + rng.integers(1, 8)] = False
     try:
-        grid = coarse_grid(free, RES, (0.0, 0.0), cell, radius)
+        cells, origin = coarse_grid(free, RES, (0.0, 0.0), cell, radius)
+        grid = covplan.Grid(cells, dx=cell, dy=cell, origin=origin)
     except covplan.InvalidGridError:
         return
     rows, cols = free.shape
