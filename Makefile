@@ -4,7 +4,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: setup test bench lint clean firmware firmware-deps
+.PHONY: setup test bench lint clean firmware firmware-deps browser-deps
 
 setup: $(STAMP)
 
@@ -14,7 +14,7 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install --quiet -e '.[dev]'
 	touch $(STAMP)
 
-test: setup firmware-deps
+test: setup firmware-deps browser-deps
 	$(PY) -m pytest
 
 bench: setup
@@ -34,6 +34,15 @@ firmware: firmware-deps
 # Debian packages of the AVR build and the simavr tests, installed only when missing
 firmware-deps:
 	@sh firmware/avr/deps.sh
+
+# Debian's Chromium for the web app's browser tests (Playwright drives it; no browser is
+# downloaded), installed only when missing and apt-get can (root, or sudo without a password)
+browser-deps:
+	@command -v chromium >/dev/null 2>&1 || { \
+	  s=""; [ "$$(id -u)" -eq 0 ] || s="sudo -n"; \
+	  command -v apt-get >/dev/null 2>&1 && $$s true 2>/dev/null && \
+	  $$s apt-get update && DEBIAN_FRONTEND=noninteractive $$s apt-get install -y chromium; \
+	} || echo "browser-deps: no chromium (apt-get install chromium); the browser tests will skip"
 
 clean:
 	rm -rf $(VENV) build *.egg-info
