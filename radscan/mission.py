@@ -271,6 +271,7 @@ class Mission:
         self._robot_lock = threading.Lock()
         self._state_lock = threading.Lock()
         self._snapshot: MissionState | None = None
+        self._state_due = 0.0  # robot time of the next on_state call
         self._cache: tuple[int, int, Any] = (-1, -1, None)
         self._legs: dict[int, Leg] = {}
         self.report: dict[str, Any] | None = None
@@ -623,6 +624,8 @@ class Mission:
         pose = self._source.pose(robot)
         if now >= p.next_boundary - 1e-9:
             self._record(pose)
+        if now >= self._state_due - 1e-9:  # the live state between counting intervals
+            self._publish()
         dt, p.t_last = now - p.t_last, now
         if self._paused.is_set():
             command = (0.0, 0.0)
@@ -775,6 +778,7 @@ class Mission:
         if getattr(self, "_robot", None) is None:
             return
         snapshot = self._make_snapshot()
+        self._state_due = self._robot.time() + self.state_period_s
         with self._state_lock:
             self._snapshot = snapshot
         if self.on_state is not None:

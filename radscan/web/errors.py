@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+from radscan.errors import RadscanError
 
-class WebError(Exception):
+
+class WebError(RadscanError):
     """Base error of :mod:`radscan.web`."""
 
 
