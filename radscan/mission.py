@@ -710,6 +710,7 @@ class Mission:
         if robot is not None:
             with self._robot_lock:
                 robot.stop()
+            self._p.command = (0.0, 0.0)  # what the live state reports as v and w
 
     def _pace(self) -> None:
         if self.speedup is None or isinstance(self._robot, hwio.HardwareRobot):

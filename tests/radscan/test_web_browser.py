@@ -1,0 +1,146 @@
+"""The page in Debian's Chromium (Playwright), on `radscan serve`'s app with the real mission.
+
+A scan started from the page moves the robot on the canvas, the emergency stop stops it, closing
+the page does not, and the API refuses the page without the token. A screenshot of the page
+mid-scan is saved (to ``$RADSCAN_WEBAPP_SCREENSHOT`` as well when set: the README's picture).
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import socket
+import threading
+import time
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+playwright = pytest.importorskip("playwright.sync_api")
+pytest.importorskip("radmap")  # the mission's verdict and report
+uvicorn = pytest.importorskip("uvicorn")
+CHROMIUM = shutil.which("chromium")
+pytestmark = pytest.mark.skipif(CHROMIUM is None, reason="Debian's chromium is not installed")
+
+from radscan.web.server import build_app  # noqa: E402
+
+TOKEN = "browser-test-token-0123"
+SPEEDUP = 25.0  # the thesis room's scan in about 20 s of wall-clock time
+
+
+@pytest.fixture(scope="module")
+def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict[str, Any]]:
+    root = tmp_path_factory.mktemp("serve")
+    app = build_app(TOKEN, db=root / "surveys.sqlite", out=root / "runs", speedup=SPEEDUP, seed=0)
+    sock = socket.socket()
+    sock.bind(("127.0.0.1", 0))
+    server = uvicorn.Server(uvicorn.Config(app, log_level="warning"))
+    thread = threading.Thread(target=server.run, kwargs={"sockets": [sock]}, daemon=True)
+    thread.start()
+    deadline = time.monotonic() + 20
+    while not server.started:
+        assert time.monotonic() < deadline, "server did not start"
+        time.sleep(0.05)
+    yield {"url": f"http://127.0.0.1:{sock.getsockname()[1]}", "root": root}
+    server.should_exit = True
+    thread.join(20)
+
+
+@pytest.fixture(scope="module")
+def browser() -> Iterator[Any]:
+    with playwright.sync_playwright() as p:
+        chromium = p.chromium.launch(executable_path=CHROMIUM, args=["--no-sandbox"])
+        yield chromium
+        chromium.close()
+
+
+def open_page(browser: Any, url: str, problems: list[str]) -> Any:
+    page = browser.new_page(viewport={"width": 1280, "height": 900})
+    page.on("console", lambda m: m.type == "error" and problems.append(m.text))
+    page.on("pageerror", lambda e: problems.append(str(e)))
+    page.goto(url)
+    return page
+
+
+def robot_on_canvas(page: Any) -> tuple[float, float] | None:
+    drawn = page.eval_on_selector("#room", "e => e.dataset.robot || null")
+    return None if drawn is None else tuple(map(float, drawn.split(",")))
+
+
+def state(page: Any) -> dict[str, Any]:
+    return page.evaluate(
+        "t => fetch('/api/state', {headers: {Authorization: 'Bearer ' + t}}).then(r => r.json())",
+        TOKEN,
+    )
+
+
+def test_scan_from_the_page_moves_the_robot_and_the_emergency_stop_stops_it(
+    server: dict[str, Any], browser: Any, tmp_path: Path
+) -> None:
+    problems: list[str] = []
+    page = open_page(browser, f"{server['url']}/#token={TOKEN}", problems)
+    page.wait_for_selector("#link.ok", timeout=10_000)  # the socket is live
+    assert "token=" not in page.url  # the token left the address bar
+    page.click("#start")
+    page.wait_for_function("() => document.querySelector('#room').dataset.robot", timeout=30_000)
+    first = robot_on_canvas(page)
+    page.wait_for_function(
+        "() => Number(document.querySelector('#live').innerText.match(/cells\\s+(\\d+)/)[1]) >= 9",
+        timeout=60_000,
+    )
+    moved = robot_on_canvas(page)
+    assert first is not None and moved is not None
+    assert abs(moved[0] - first[0]) + abs(moved[1] - first[1]) > 50  # pixels on the canvas
+    shot = tmp_path / "webapp.png"
+    page.screenshot(path=str(shot), full_page=True)
+    if os.environ.get("RADSCAN_WEBAPP_SCREENSHOT"):
+        shutil.copy(shot, os.environ["RADSCAN_WEBAPP_SCREENSHOT"])
+    assert shot.stat().st_size > 10_000
+
+    t_closed = state(page)["t_s"]
+    page.close()  # the operator goes away: the scan goes on
+    time.sleep(0.5)
+    page = open_page(browser, f"{server['url']}/#token={TOKEN}", problems)
+    page.wait_for_selector("#link.ok", timeout=10_000)
+    again = state(page)
+    assert again["status"] == "running" and again["t_s"] > t_closed
+
+    page.click("#estop")
+    # the mission aborts: the robot stopped, a partial report written, the page shows it
+    page.wait_for_function("() => document.querySelector('#phase').textContent === 'aborted'",
+                           timeout=10_000)
+    stopped = state(page)
+    assert stopped["status"] == "finished" and stopped["v"] == 0 and stopped["w"] == 0
+    out_dir = Path(stopped["out_dir"])
+    assert (out_dir / "measurements.csv").read_text().count("\n") > 10
+    assert (out_dir / "report.json").is_file()
+    at_stop = robot_on_canvas(page)
+    time.sleep(1.0)  # 25 s of simulated time: the robot would have moved over 1 m
+    assert robot_on_canvas(page) == at_stop
+
+    # the aborted survey is in the list, and its report opens from the page
+    page.wait_for_selector(f"#surveys button[data-id='{stopped['mission_id']}']", timeout=10_000)
+    with page.expect_popup() as popup:
+        page.click(f"#surveys button[data-id='{stopped['mission_id']}']")
+    popup.value.wait_for_load_state()
+    assert stopped["mission_id"] in popup.value.content()
+    assert problems == []
+
+
+def test_the_api_refuses_a_page_without_the_token(server: dict[str, Any], browser: Any) -> None:
+    page = browser.new_page()
+    page.goto(f"{server['url']}/")
+    assert page.is_visible("#login")  # the page asks for the token
+    codes = page.evaluate(
+        """async () => [
+            (await fetch('/api/mission/start', {method: 'POST', body: '{}',
+                headers: {'Content-Type': 'application/json'}})).status,
+            (await fetch('/api/state',
+                {headers: {Authorization: 'Bearer wrong-token-012345'}})).status,
+            await new Promise(done => { const ws = new WebSocket(
+                location.origin.replace('http', 'ws') + '/api/ws', ['radscan', 'bearer.wrong']);
+                ws.onopen = () => done('open'); ws.onerror = () => done('refused'); })]"""
+    )
+    assert codes == [401, 401, "refused"]
