@@ -120,7 +120,7 @@ class SurveyDB:
     def add_survey(self, survey_id: str, room_id: int, out_dir: str, seed: int | None,
                    scenario: dict[str, Any]) -> None:
         """Record a survey's start (kept as it is when the survey already exists)."""
-        from radscan import __version__
+        from radscan.version import __version__
 
         self._write("INSERT OR IGNORE INTO surveys (id, room_id, started_at, out_dir, seed, "
                     "version, scenario_json) VALUES (?, ?, ?, ?, ?, ?, ?)",
