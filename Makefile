@@ -1,10 +1,10 @@
-# Two commands do everything on a fresh machine: `make bench` and `make test`.
+# On a fresh machine: `make scan` (the main job), `make test` and `make bench`.
 PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: setup test bench lint clean firmware firmware-deps browser-deps
+.PHONY: setup scan test bench lint clean firmware firmware-deps browser-deps
 
 setup: $(STAMP)
 
@@ -13,6 +13,11 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install --quiet --upgrade pip
 	$(PY) -m pip install --quiet -e '.[dev]'
 	touch $(STAMP)
+
+# the main job: scan the shipped default scenario (the thesis room with a simulated F-18 spill)
+# and print the verdict and the report's path
+scan: setup
+	$(VENV)/bin/radscan scan
 
 test: setup firmware-deps browser-deps lint
 	$(PY) -m pytest
@@ -35,14 +40,9 @@ firmware: firmware-deps
 firmware-deps:
 	@sh firmware/avr/deps.sh
 
-# Debian's Chromium for the web app's browser tests (Playwright drives it; no browser is
-# downloaded), installed only when missing and apt-get can (root, or sudo without a password)
+# Debian's chromium for the test that opens report.html in a headless browser, only when missing
 browser-deps:
-	@command -v chromium >/dev/null 2>&1 || { \
-	  s=""; [ "$$(id -u)" -eq 0 ] || s="sudo -n"; \
-	  command -v apt-get >/dev/null 2>&1 && $$s true 2>/dev/null && \
-	  $$s apt-get update && DEBIAN_FRONTEND=noninteractive $$s apt-get install -y chromium; \
-	} || echo "browser-deps: no chromium (apt-get install chromium); the browser tests will skip"
+	@sh radscan/deps.sh
 
 clean:
 	rm -rf $(VENV) build *.egg-info
