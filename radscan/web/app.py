@@ -4,6 +4,8 @@ Routes (all under ``/api`` need ``Authorization: Bearer <token>``, see :mod:`rad
 
 - ``GET /``: the page (public: it holds no data; it asks for the token and then uses the API);
 - ``GET /api/state``: the live state, ``pose`` as ``{"x", "y", "theta"}``;
+- ``GET /api/scenario``: the default scenario (what ``{}`` starts); ``GET /api/room``: its room
+  as the page draws it, with the ROS map's free pixels when it has one;
 - ``POST /api/mission/start`` (a scenario, or ``{}`` for the default), ``/stop`` (abort: the
   measurements and a partial report stay on disk), ``/pause``, ``/resume``, ``/estop``;
 - ``GET /api/surveys`` and ``GET /api/surveys/{id}/report``: past surveys and their reports;
@@ -73,14 +75,16 @@ class Hub:
 
     async def run(self) -> None:
         period = 1.0 / PUSH_HZ
-        last = -period
+        due = self._loop.time()  # the earliest time of the next push
         while True:
             await self._wake.wait()
             self._wake.clear()
             # the rate limit is waited out before reading the state, so what goes out is fresh
-            await asyncio.sleep(max(0.0, last + period - self._loop.time()))
+            await asyncio.sleep(max(0.0, due - self._loop.time()))
             self._pending = False
-            last = self._loop.time()
+            # keep the cadence while states come faster than PUSH_HZ (sleep overshoots would
+            # slow it down), but never push two states less than half a period apart
+            due = max(due + period, self._loop.time() + period / 2)
             text = self._session.state_json()
             for queue in self._clients:
                 if queue.full():
@@ -93,6 +97,7 @@ def create_app(
     token: str,
     default_scenario: dict[str, Any] | None = None,
     surveys: SurveyLister | None = None,
+    room: dict[str, Any] | None = None,
 ) -> FastAPI:
     """The FastAPI application around ``session``.
 
@@ -107,6 +112,9 @@ def create_app(
         from the page is laid over.
     surveys : callable, optional
         Lists past surveys (the survey database); none listed without it.
+    room : dict, optional
+        The default scenario's room as the page draws it before a mission (``room``) and its
+        ROS map's free pixels (``background``), served by ``GET /api/room``.
 
     Examples
     --------
@@ -141,6 +149,14 @@ def create_app(
     @api.get("/state")
     def get_state() -> Response:
         return Response(session.state_json(), media_type="application/json")
+
+    @api.get("/scenario")
+    def get_scenario() -> dict[str, Any]:
+        return base
+
+    @api.get("/room")
+    def get_room() -> dict[str, Any]:
+        return room or {"room": None, "background": None}
 
     @api.post("/mission/start")
     def start(body: ScenarioIn) -> dict[str, Any]:
