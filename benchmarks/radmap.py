@@ -38,7 +38,7 @@ QUOTED = [
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--rooms", type=int, default=30, help="rooms per single-source case")
     parser.add_argument("--seed", type=int, default=20000, help="first room seed")
-    parser.add_argument("--quick", action="store_true", help="a few rooms per case (smoke run)")
+    parser.add_argument("--quick", action="store_true", help="one room per case (smoke run)")
     parser.add_argument("--no-survey", action="store_true", help="skip the survey planning")
     parser.add_argument("--plot", type=Path, help="write the dose-map figure here (a folder)")
 
@@ -210,14 +210,28 @@ def survey_case(det: radmap.Detector, trigger: float, seed: int, checks: int) ->
         clean += radmap.clearance(meas, det, bounds, trigger, max_sources=1, seed=k,
                                   lattice_m=0.1).status == "clean"
     out.update(detected=caught, detect_tries=tries, clean_passed=clean, clean_tries=checks * 2)
+    # adaptive second pass after the thesis survey of a clean room
+    t, x, y = thesis_track()
+    first = radmap.simulate([], det, t, x, y, seed=seed + 3000)
+    v = radmap.clearance(first, det, bounds, trigger, max_sources=1, seed=seed, lattice_m=0.1)
+    sp = radmap.second_pass(v.undetermined_x, v.undetermined_y, bounds, start=(x[-1], y[-1]))
+    plan2 = radmap.plan_survey(sp.route, det, bounds, trigger, n_sim=300, seed=seed)
+    second = radmap.simulate([], det, plan2.t + t[-1], plan2.x, plan2.y, interval_s=10.0,
+                             seed=seed + 3001)
+    both = radmap.clearance(radmap.Measurements.concat(first, second), det, bounds, trigger,
+                            max_sources=1, seed=seed, lattice_m=0.1)
+    out["second_pass"] = {"first_status": v.status, "open_places": int((~v.cleared).sum()),
+                          "cells": len(sp.cells), "route_m": sp.length_m,
+                          "duration_s": plan2.duration_s, "status_after": both.status,
+                          "total_s": float(t[-1]) + plan2.duration_s}
     return out
 
 
 def run(args: argparse.Namespace) -> dict[str, Any]:
     det = radmap.Detector(cps_per_usv_h=2.9, dead_time_s=190e-6, background_usv_h=0.1,
                           height_m=0.1)
-    n = 3 if args.quick else args.rooms
-    n10 = 3 if args.quick else 10
+    n = 1 if args.quick else args.rooms
+    n10 = 1 if args.quick else 10
     seed = args.seed
     report: dict[str, Any] = {"detector": dataclasses.asdict(det),
                               "rooms_per_case": n, "quoted": QUOTED, "machine":
@@ -250,17 +264,18 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
               f"dead-time model, {100 * dt['strength_bias_no_dead_time']:+.1f} % without it")
     t, x, y = thesis_track()
     meas = radmap.simulate([(2.1, 1.7, 0.3)], det, t, x, y, seed=seed)
-    _, timing = timed(lambda: radmap.locate_sources(meas, det, ROOM), repeats=5)
-    report["fit_time_s"] = {"intervals": len(meas), **timing}
+    repeats = 1 if args.quick else 7
+    _, timing = timed(lambda: radmap.locate_sources(meas, det, ROOM), repeats=repeats)
+    report["fit_time_s"] = {"intervals": len(meas), "repeats": repeats, **timing}
     print(f"locate_sources on {len(meas)} intervals: median {timing['median']:.3f} s "
-          f"(min {timing['min']:.3f}, max {timing['max']:.3f}; 5 repeats)")
+          f"(min {timing['min']:.3f}, max {timing['max']:.3f}; {repeats} repeats)")
     cl = clearance_case(n, seed + 5000, det, 0.15)
     report["clearance"] = cl
     print(f"\nclearance, trigger 0.15, bounds 0.3 m from the walls: clean rooms "
           f"'clean' {cl['clean_rooms_clean']}/{n} (contaminated {cl['clean_rooms_contaminated']}); "
           f"rooms with a 0.15 source 'clean' {cl['trigger_rooms_clean']}/{n} "
           f"(contaminated {cl['trigger_rooms_contaminated']}); median {cl['median_s']:.2f} s")
-    sp = spill_case(3 if args.quick else 10, seed + 6000, det)
+    sp = spill_case(1 if args.quick else 10, seed + 6000, det)
     report["spill"] = sp
     print(f"spill 0.4 uSv/h over a 0.4 m disc, lattice fit: median total error "
           f"{100 * sp['median_total_err']:.1f} %, centroid {100 * sp['median_centroid_err_m']:.1f}"
@@ -278,6 +293,11 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         print(f"check: wall/corner trigger sources detected {sv['detected']}/{sv['detect_tries']}"
               f", clean rooms 'clean' {sv['clean_passed']}/{sv['clean_tries']}; "
               f"planning {sv['plan_s']:.1f} s")
+        p2 = sv["second_pass"]
+        print(f"second pass after the thesis survey of a clean room: first verdict "
+              f"{p2['first_status']} ({p2['open_places']} open places), {p2['cells']} cells, "
+              f"route {p2['route_m']:.1f} m, planned {p2['duration_s']:.0f} s; verdict on both "
+              f"passes {p2['status_after']} (total {p2['total_s']:.0f} s)")
     print("\nquoted (not measured here):")
     print(table(["source", "figure"], QUOTED))
     if args.plot is not None:

@@ -245,7 +245,7 @@ def clearance(
     alpha: float = 0.05,
     lattice_m: float = 0.05,
     grid_m: float = 0.1,
-    n_sim: int = 500,
+    n_sim: int = 200,
     n_boot: int = 39,
     decay: Decay | None = None,
     seed: int | np.random.Generator | None = 0,

@@ -210,7 +210,7 @@ def locate_sources(
     *,
     alpha: float = 0.05,
     grid_m: float = 0.1,
-    n_sim: int = 500,
+    n_sim: int = 200,
     decay: Decay | None = None,
     seed: int | np.random.Generator | None = 0,
 ) -> SourceFit:
@@ -241,7 +241,9 @@ def locate_sources(
     grid_m : float
         Spacing of the places scanned for a new source, metres.
     n_sim : int
-        Simulated surveys per threshold.
+        Simulated surveys per test. A Monte Carlo test has its stated level for any number of
+        replicates (Barnard 1963; the p-value ``(1 + k) / (n_sim + 1)`` is exact); more only add
+        power, and 200 lose little (Hope, JRSS B 30 (1968) 582).
     decay : Decay, optional
         Decay of the strengths from their reference time.
     seed : int, Generator or None

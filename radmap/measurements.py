@@ -113,6 +113,19 @@ class Measurements:
             )
         return cls(tt[:-1], tt[1:], xx[:-1], yy[:-1], xx[1:], yy[1:], np.diff(cc))
 
+    @classmethod
+    def concat(cls, *parts: Measurements) -> Measurements:
+        """The intervals of several surveys, one after the other (a first and a second pass).
+
+        Examples
+        --------
+        >>> a = Measurements([0], [1], [0], [0], [0], [0], [2])
+        >>> len(Measurements.concat(a, a))
+        2
+        """
+        return cls(*(np.concatenate([getattr(p, f) for p in parts])
+                     for f in (*_FIELDS, "counts")))
+
     def subset(self, rows: ArrayLike) -> Measurements:
         """The intervals selected by ``rows`` (indices or a boolean mask)."""
         idx = np.asarray(rows)

@@ -12,9 +12,11 @@ the tube height, the width of the sharpest peak a floor source can give.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -88,7 +90,20 @@ class Nodes:
 
     def per_interval(self, values: FloatArray) -> FloatArray:
         """Sum node values (along the first axis) into their intervals."""
-        return np.add.reduceat(values, self.starts, axis=0)
+        if values.ndim == 1:
+            return np.bincount(self.interval, weights=values,
+                               minlength=self.starts.size).astype(float)
+        # a sparse product: numpy's reduceat along the first axis of a wide array was 20x slower
+        return np.asarray(self.summing_matrix @ values)
+
+    @functools.cached_property
+    def summing_matrix(self) -> Any:
+        """The sparse (intervals x nodes) matrix of ones that sums nodes into intervals."""
+        from scipy import sparse
+
+        n = self.interval.size
+        return sparse.csr_matrix((np.ones(n), (self.interval, np.arange(n))),
+                                 shape=(self.starts.size, n))
 
 
 _GL_CACHE: dict[int, tuple[FloatArray, FloatArray]] = {}
