@@ -149,7 +149,7 @@ def _place_tests(lik: Likelihood, theta: FloatArray, px: FloatArray, py: FloatAr
     """Per place: whether a trigger-level extra source is rejected, and Currie's S_C and S_D."""
     scan = lik.scan(theta, px, py)
     base, e, a, c = scan.mu, scan.jac[:, 0], scan.a, lik.counts
-    s0 = np.maximum(scan.score(c) / scan.info, 0.0)  # the score's one-step estimate
+    s0 = np.maximum(scan.score(c) * scan.inv_info, 0.0)  # the score's one-step estimate
     s_hat, beta_hat = _maximise(base, e, a, c, s0, free=True)
     ll_free = _loglik(base, e, a, c, beta_hat, s_hat)
     trig = np.full(px.size, trigger)

@@ -42,11 +42,15 @@ class Scan:
     """Efficient scores of a new source at each place, at the current fit.
 
     ``a`` is d mu / d s_p (intervals x places), ``info`` the efficient Fisher information of s_p,
-    ``proj`` the projection that removes the fitted parameters' scores.
+    ``proj`` the projection that removes the fitted parameters' scores. ``inv_info`` is
+    ``1 / info`` where a new source is identifiable and 0 where it is not (its efficient
+    information under 1e-9 of the raw one: a place on a fitted source, whose strength it merely
+    duplicates); there its score is rounding noise and must not count.
     """
 
     a: FloatArray
     info: FloatArray
+    inv_info: FloatArray
     proj: FloatArray
     jac: FloatArray
     mu: FloatArray
@@ -55,7 +59,7 @@ class Scan:
         """``T`` per place for count vectors ``counts`` (rows: replicas, columns: intervals)."""
         r = counts / self.mu - 1.0
         u = r @ self.a - (r @ self.jac) @ self.proj.T
-        return np.maximum(u, 0.0) ** 2 / self.info
+        return np.maximum(u, 0.0) ** 2 * self.inv_info
 
     def score(self, counts: FloatArray) -> FloatArray:
         """Efficient score ``U`` per place for one count vector."""
@@ -82,7 +86,7 @@ class Scan:
                      alpha: float) -> FloatArray:
         # single precision halves the cost of the products; the statistic needs no more
         a, jac = self.a.astype(np.float32), self.jac.astype(np.float32)
-        proj, info = self.proj.astype(np.float32), self.info.astype(np.float32)
+        proj, inv_info = self.proj.astype(np.float32), self.inv_info.astype(np.float32)
         limit = alpha * (n_sim + 1) - 1  # more exceedances than this settle "not significant"
         maxima: list[FloatArray] = []
         done = 0
@@ -91,7 +95,7 @@ class Scan:
             sims = rng.poisson(self.mu, size=(size, self.mu.size)).astype(np.float32)
             r = sims / self.mu.astype(np.float32) - 1.0
             u = r @ a - (r @ jac) @ proj.T
-            maxima.append((np.maximum(u, 0.0) ** 2 / info).max(axis=1).astype(float))
+            maxima.append((np.maximum(u, 0.0) ** 2 * inv_info).max(axis=1).astype(float))
             done += size
             if np.sum(np.concatenate(maxima) >= observed) > limit:
                 break
@@ -168,5 +172,9 @@ class Likelihood:
         i_nn = jac.T @ wj
         i_pn = a.T @ wj
         proj = i_pn @ np.linalg.pinv(i_nn, hermitian=True)  # a source at 0 has no position info
-        info = np.einsum("ip,ip->p", a, a / mu[:, None]) - np.einsum("pj,pj->p", proj, i_pn)
-        return Scan(a=a, info=np.maximum(info, 1e-300), proj=proj, jac=jac, mu=mu)
+        raw = np.einsum("ip,ip->p", a, a / mu[:, None])
+        info = raw - np.einsum("pj,pj->p", proj, i_pn)
+        ok = info > 1e-9 * raw
+        info = np.where(ok, info, 1e-9 * raw)
+        inv = np.where(ok, 1.0 / np.maximum(info, 1e-300), 0.0)
+        return Scan(a=a, info=np.maximum(info, 1e-300), inv_info=inv, proj=proj, jac=jac, mu=mu)

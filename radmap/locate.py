@@ -194,7 +194,7 @@ def fit_order(
         score = scan.score(lik.counts)
         candidates = []
         for c in _starts(px, py, t):
-            s0 = max(score[c] / scan.info[c], 1e-3)
+            s0 = max(score[c] * scan.inv_info[c], 1e-3)
             candidates.append(_refine(lik, np.concatenate([theta, [px[c], py[c], s0]]), bounds))
         nlls = [lik.nll(c[0]) for c in candidates]
         theta, step_ok = candidates[int(np.argmin(nlls))]
