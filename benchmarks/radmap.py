@@ -215,7 +215,8 @@ def survey_case(det: radmap.Detector, trigger: float, seed: int, checks: int) ->
     first = radmap.simulate([], det, t, x, y, seed=seed + 3000)
     v = radmap.clearance(first, det, bounds, trigger, max_sources=1, seed=seed, lattice_m=0.1)
     sp = radmap.second_pass(v.undetermined_x, v.undetermined_y, bounds, start=(x[-1], y[-1]))
-    plan2 = radmap.plan_survey(sp.route, det, bounds, trigger, n_sim=300, seed=seed)
+    plan2 = radmap.plan_survey(sp.route, det, bounds, trigger, n_sim=300, seed=seed,
+                               places=(v.undetermined_x, v.undetermined_y))
     second = radmap.simulate([], det, plan2.t + t[-1], plan2.x, plan2.y, interval_s=10.0,
                              seed=seed + 3001)
     both = radmap.clearance(radmap.Measurements.concat(first, second), det, bounds, trigger,

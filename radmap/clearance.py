@@ -27,6 +27,7 @@ from dataclasses import dataclass, field
 from typing import Any, Literal
 
 import numpy as np
+from numpy.typing import NDArray
 
 from radmap.detector import Decay, Detector
 from radmap.errors import InputError
@@ -68,7 +69,7 @@ class Verdict:
     fit: SourceFit
     x: FloatArray
     y: FloatArray
-    cleared: NDArrayBool = field(repr=False)
+    cleared: NDArray[np.bool_] = field(repr=False)
     decision_threshold: FloatArray = field(repr=False)
     detection_limit: FloatArray = field(repr=False)
 
@@ -94,8 +95,6 @@ class Verdict:
             "max_detection_limit": float(np.max(self.detection_limit)),
         }
 
-
-NDArrayBool = np.ndarray
 
 
 def _mu(base: FloatArray, e: FloatArray, a: FloatArray, beta: FloatArray, s: FloatArray
@@ -145,7 +144,7 @@ def _maximise(base: FloatArray, e: FloatArray, a: FloatArray, c: FloatArray, s: 
 
 
 def _place_tests(lik: Likelihood, theta: FloatArray, px: FloatArray, py: FloatArray,
-                 trigger: float) -> tuple[NDArrayBool, FloatArray, FloatArray]:
+                 trigger: float) -> tuple[NDArray[np.bool_], FloatArray, FloatArray]:
     """Per place: whether a trigger-level extra source is rejected, and Currie's S_C and S_D."""
     scan = lik.scan(theta, px, py)
     base, e, a, c = scan.mu, scan.jac[:, 0], scan.a, lik.counts
@@ -162,7 +161,7 @@ def _place_tests(lik: Likelihood, theta: FloatArray, px: FloatArray, py: FloatAr
     efficiency = scan.info / np.maximum(raw0, 1e-300)
     s_c = Z95 / np.sqrt(scan.info)
     s_d = 2.0 * s_c
-    for _ in range(10):  # a contraction: 10 steps settle S_D to well under 1e-3
+    for _ in range(10):  # fixed-point iteration; sigma(S) grows slower than S
         info_s = efficiency * np.einsum("ip,ip->p", a, a / (base[:, None] + s_d[None, :] * a))
         s_d = s_c + Z95 / np.sqrt(np.maximum(info_s, 1e-300))
     return cleared, s_c, s_d

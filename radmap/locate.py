@@ -125,8 +125,8 @@ def _refine(
         f, g = lik.nll_grad(z * scale)
         return f, g * scale
 
-    # one BLAS thread: L-BFGS-B's small dense steps ran 8x slower with OpenBLAS's threads on a
-    # loaded two-core machine (2.5 ms per iteration instead of 0.3)
+    # one BLAS thread: with OpenBLAS's threads, L-BFGS-B's small dense steps made ten small fits
+    # take 2.8 s instead of 0.33 s on the loaded two-core machine
     with _blas_controller().limit(limits=1, user_api="blas"):
         res = optimize.minimize(
             fun, theta0 / scale, jac=True, method="L-BFGS-B", bounds=box,

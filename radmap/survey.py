@@ -173,6 +173,7 @@ def plan_survey(
     grid_m: float = 0.1,
     n_sim: int = 300,
     rounds: int = 3,
+    places: tuple[ArrayLike, ArrayLike] | None = None,
     seed: int | np.random.Generator | None = 0,
 ) -> Survey:
     """Speeds along the route so that a ``trigger`` source anywhere in ``bounds`` is detected
@@ -201,6 +202,10 @@ def plan_survey(
         Simulated surveys per threshold calibration.
     rounds : int
         Plan / calibrate rounds.
+    places : (x, y) arrays, optional
+        Where detection is required (a second pass: the places the first left open); a lattice
+        over ``bounds`` of spacing ``lattice_m`` by default. The scan's look-elsewhere threshold
+        is still calibrated over all of ``bounds``.
     seed : int, Generator or None
         Seed of the calibration.
 
@@ -234,7 +239,12 @@ def plan_survey(
     limits = limits if limits is not None else Limits()
     rng = np.random.default_rng(seed)
     ends, lengths, corners = _pieces(route, piece_m)
-    px, py = place_lattice(b, lattice_m)
+    if places is None:
+        px, py = place_lattice(b, lattice_m)
+    else:
+        px, py = (np.asarray(v, dtype=float).reshape(-1) for v in places)
+        if px.size != py.size or px.size == 0 or not np.all(np.isfinite(np.r_[px, py])):
+            raise InputError("places must be two equal-length, non-empty arrays of finite values")
     g = _info_rates(ends, det, trigger, px, py)
     v_max = min(limits.v_max, limits.wheel_speed)
     z_beta = float(stats.norm.ppf(power))

@@ -129,3 +129,14 @@ def test_second_pass_routes_through_the_open_cells(det) -> None:
         left.remove(nxt)
     assert p.length_m <= nn_length + 1e-9
     assert p.cells[:, 1].min() > 0.5  # cells at the line were cleared
+
+
+def test_plan_survey_for_some_places_only(det) -> None:
+    route = [(0.4, 0.4), (1.6, 0.4)]
+    bounds = (0.2, 1.8, 0.2, 1.0)
+    full = radmap.plan_survey(route, det, bounds, trigger=0.1, n_sim=60, rounds=1)
+    part = radmap.plan_survey(route, det, bounds, trigger=0.1, n_sim=60, rounds=1,
+                              places=([0.4, 0.5], [0.4, 0.4]))
+    assert part.duration_s < full.duration_s
+    with pytest.raises(InputError, match="places"):
+        radmap.plan_survey(route, det, bounds, trigger=0.1, places=([0.4], []))
