@@ -95,6 +95,13 @@ class SimParams:
         Mean error and covariance of a UWB fix (eq. 3.8-3.10).
     uwb_outlier_prob, uwb_outlier_std_m : float
         Probability of a non-line-of-sight spike per fix and its standard deviation per axis.
+    uwb_noise_dof : float or None
+        Heavier tails: the fix noise is Student-t with this many degrees of freedom (> 2) and scale
+        matrix ``uwb_cov_m2`` (covariance ``dof / (dof - 2)`` times it); None: Gaussian.
+    uwb_turn_noise : float
+        Noise that grows with the turn rate, as the thesis observed on the real Pozyx: extra
+        Gaussian noise of standard deviation ``uwb_turn_noise * |w|`` metres per axis, ``w`` the
+        true turn rate in rad/s (0: none).
     anchors : dict
         Anchor id -> (x, y), metres (Table 5.11).
     range_std_m : float
@@ -125,6 +132,8 @@ class SimParams:
     uwb_cov_m2: tuple[tuple[float, float], tuple[float, float]] = THESIS_UWB_COV_M2
     uwb_outlier_prob: float = 0.0
     uwb_outlier_std_m: float = 0.5
+    uwb_noise_dof: float | None = None
+    uwb_turn_noise: float = 0.0
     anchors: dict[int, tuple[float, float]] = field(default_factory=lambda: dict(THESIS_ANCHORS))
     range_std_m: float = 0.05
     body_radius_m: float = 0.224
@@ -136,7 +145,15 @@ class SimParams:
             "max_wheel_speed_mps", "max_wheel_accel_mps2", "dt_s", "uwb_rate_hz", "range_max_m",
         ):
             _positive(name, getattr(self, name))
-        for name in ("slip_std", "uwb_outlier_std_m", "range_std_m", "body_radius_m"):
+        if self.uwb_noise_dof is not None and not (
+            math.isfinite(self.uwb_noise_dof) and self.uwb_noise_dof > 2
+        ):
+            raise SimConfigError(
+                f"uwb_noise_dof must be a finite number > 2 or None, got {self.uwb_noise_dof!r}"
+            )
+        for name in (
+            "slip_std", "uwb_outlier_std_m", "range_std_m", "body_radius_m", "uwb_turn_noise",
+        ):
             _non_negative(name, getattr(self, name))
         if self.true_track_width_m is not None:
             _positive("true_track_width_m", self.true_track_width_m)
@@ -376,6 +393,12 @@ class SimRobot(Robot):
     def _measure(self) -> None:
         p, t = self.params, self.time()
         noise = self._chol @ self._rng.standard_normal(2)
+        # the extra draws happen only when a knob is set, so default runs keep their numbers
+        if p.uwb_noise_dof is not None:
+            noise = noise * math.sqrt(p.uwb_noise_dof / self._rng.chisquare(p.uwb_noise_dof))
+        if p.uwb_turn_noise > 0:
+            w = (self._right.speed - self._left.speed) / self._b_true
+            noise = noise + self._rng.normal(0.0, p.uwb_turn_noise * abs(w), 2)
         if p.uwb_outlier_prob > 0 and self._rng.random() < p.uwb_outlier_prob:
             noise = noise + self._rng.normal(0.0, p.uwb_outlier_std_m, 2)
         ex, ey = float(noise[0]), float(noise[1])

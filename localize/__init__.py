@@ -22,6 +22,8 @@ from localize.errors import GeometryError, InvalidInputError, LocalizeError
 from localize.gate import MedianGate
 from localize.laser import CircleFit, find_circle, fit_circle, simulate_scan, urg_angles
 from localize.metrics import (
+    UwbCalibration,
+    calibrate_uwb,
     calibrate_uwb_bias,
     chi2_band,
     nees,
@@ -58,6 +60,8 @@ __all__ = [
     "Odometry",
     "WheelGeometry",
     "body_velocity",
+    "UwbCalibration",
+    "calibrate_uwb",
     "calibrate_uwb_bias",
     "chi2_band",
     "find_circle",

@@ -63,6 +63,12 @@ class EkfConfig:
         Prior standard deviation of the estimated mean error, metres.
     bias_walk : float
         Random-walk intensity of the estimated mean error, m / sqrt(s).
+    estimate_wheel_ratio : bool
+        Append the odometry's systematic heading error to the state (last entry): ``e`` with
+        true turn rate ``w + e V / b``, so ``e`` is the right wheel's diameter error less the
+        left's (unequal wheels turn a straight drive into an arc); it starts at 0.
+    wheel_ratio_sigma0 : float
+        Prior standard deviation of ``e`` (dimensionless; 0.01: wheels 1 % apart).
     gate_probability : float or None
         Reject an observation whose NIS exceeds this chi-square quantile; None keeps all.
     model : {"euler", "arc"}
@@ -77,12 +83,14 @@ class EkfConfig:
     estimate_bias: bool = False
     bias_sigma0: float = 0.1
     bias_walk: float = 0.0
+    estimate_wheel_ratio: bool = False
+    wheel_ratio_sigma0: float = 0.01
     gate_probability: float | None = None
     model: str = "euler"
     _R: NDArray[np.float64] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        for name in ("sigma_o", "sigma_n", "bias_sigma0", "bias_walk"):
+        for name in ("sigma_o", "sigma_n", "bias_sigma0", "bias_walk", "wheel_ratio_sigma0"):
             value = getattr(self, name)
             if not (np.isfinite(value) and value >= 0):
                 raise InvalidInputError(f"{name} must be finite and >= 0, got {value!r}")
@@ -134,18 +142,36 @@ def _two_finite(name: str, value: object) -> tuple[float, float]:
 @njit(cache=True)
 def _predict(
     x: _Arr, P: _Arr, v: float, w: float, dt: float, qv: float, qn: float, qw: float, qb: float,
-    arc: bool,
+    arc: bool, nb: int, k: int, b: float,
 ) -> None:
-    """x, P <- f(x, u), F P F^T + Q in place (eq. 4.8, 4.15)."""
+    """x, P <- f(x, u), F P F^T + Q in place (eq. 4.8, 4.15); ``nb`` bias states follow the
+    pose, ``k`` is the index of the wheel-ratio state (-1: none), ``b`` the track width."""
+    g = 0.0
+    if k >= 0:  # true turn rate w + e V / b
+        g = v * dt / b
+        w += x[k] * v / b
     dx, dy, heading = _chord(x[2], v, w, dt, arc)
     n = x.shape[0]
-    # F = I except F[0, 2] = -dy, F[1, 2] = dx: only rows/cols 0 and 1 change.
+    # F = I except F[0, 2] = -dy, F[1, 2] = dx and, with the ratio state, F[2, k] = g and, on
+    # the arc, F[0, k], F[1, k] = (g / 2) (L dx - dy), (g / 2) (L dy + dx): the chord turns by
+    # half the extra heading and its length scales by sinc, L = d ln(sinc(h)) / dh, h = w dt / 2.
+    # Only rows/cols 0-2 change; rows 0 and 1 go first, they read row 2 before it changes.
+    a0 = a1 = 0.0
+    if k >= 0 and arc:
+        h = 0.5 * w * dt
+        dlog = -h / 3.0 if abs(h) < 1e-4 else 1.0 / math.tan(h) - 1.0 / h
+        a0, a1 = 0.5 * g * (dlog * dx - dy), 0.5 * g * (dlog * dy + dx)
+    gk = k if k >= 0 else 0
     for j in range(n):
-        P[0, j] -= dy * P[2, j]
-        P[1, j] += dx * P[2, j]
+        pk = P[gk, j] if k >= 0 else 0.0
+        P[0, j] += a0 * pk - dy * P[2, j]
+        P[1, j] += a1 * pk + dx * P[2, j]
+        P[2, j] += g * pk
     for i in range(n):
-        P[i, 0] -= dy * P[i, 2]
-        P[i, 1] += dx * P[i, 2]
+        pk = P[i, gk] if k >= 0 else 0.0
+        P[i, 0] += a0 * pk - dy * P[i, 2]
+        P[i, 1] += a1 * pk + dx * P[i, 2]
+        P[i, 2] += g * pk
     c, s = math.cos(heading), math.sin(heading)
     d2 = dt * dt
     P[0, 0] += d2 * (c * c * qv + s * s * qn)
@@ -154,7 +180,7 @@ def _predict(
     P[0, 1] += off
     P[1, 0] += off
     P[2, 2] += d2 * qw
-    for i in range(3, n):
+    for i in range(3, 3 + nb):
         P[i, i] += qb * dt
     x[0] += dx
     x[1] += dy
@@ -234,7 +260,7 @@ def _update_xy(
 ) -> float:
     y[0] = zx - bias[0] - x[0]
     y[1] = zy - bias[1] - x[1]
-    if x.shape[0] == 5:
+    if x.shape[0] >= 5:  # the mean error is estimated (entries 3-4)
         y[0] -= x[3]
         y[1] -= x[4]
     return _correct(x, P, y, H, R, S, K, W, gate)
@@ -294,7 +320,9 @@ class Ekf:
         x = np.asarray(x0, dtype=float)
         if x.shape != (3,) or not np.all(np.isfinite(x)):
             raise InvalidInputError(f"x0 must be 3 finite numbers [x, y, theta], got {x0!r}")
-        n = 5 if cfg.estimate_bias else 3
+        n = 3 + 2 * cfg.estimate_bias + cfg.estimate_wheel_ratio
+        self._nb = 2 if cfg.estimate_bias else 0
+        self._k = n - 1 if cfg.estimate_wheel_ratio else -1
         self._x = np.zeros(n)
         self._x[:3] = x
         self._x[2] = _wrap(x[2])
@@ -302,9 +330,11 @@ class Ekf:
         self._P[:3, :3] = _spd("P0", P0, 3)
         self._bias = np.array(cfg.uwb_bias, dtype=float)
         if cfg.estimate_bias:
-            self._x[3:] = self._bias
+            self._x[3:5] = self._bias
             self._bias[:] = 0.0
-            self._P[3:, 3:] = np.eye(2) * cfg.bias_sigma0**2
+            self._P[3:5, 3:5] = np.eye(2) * cfg.bias_sigma0**2
+        if cfg.estimate_wheel_ratio:
+            self._P[-1, -1] = cfg.wheel_ratio_sigma0**2
         self._q = (*cfg.velocity_variances(), cfg.bias_walk**2)
         self._arc = _model_flag(cfg.model)
         self._gate = (cfg.gate_threshold(1), cfg.gate_threshold(2))
@@ -340,13 +370,19 @@ class Ekf:
         """The UWB mean error in use: estimated (state entries 3-4) or the calibrated constant."""
         return self._x[3:5].copy() if self.config.estimate_bias else self._bias.copy()
 
+    @property
+    def wheel_ratio(self) -> float:
+        """The estimated systematic heading error ``e`` of the odometry (0 when not estimated)."""
+        return float(self._x[self._k]) if self._k >= 0 else 0.0
+
     # -- filter --------------------------------------------------------------------------------
     def predict(self, u: ArrayLike, dt: float) -> None:
         """Propagate by the input ``u = [V, w]`` held for ``dt`` seconds (eq. 4.8, 4.15)."""
         v, w = _two_finite("u", u)
         if not dt >= 0:
             raise InvalidInputError(f"dt must be >= 0, got {dt!r}")
-        _predict(self._x, self._P, v, w, float(dt), *self._q, self._arc)
+        _predict(self._x, self._P, v, w, float(dt), *self._q, self._arc, self._nb, self._k,
+                 self.config.track_width)
         self._x_prior[:] = self._x
         self._P_prior[:] = self._P
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -185,7 +187,7 @@ def calibrate_uwb_bias(fixes: ArrayLike, truth: ArrayLike) -> tuple[float, float
     """Mean error of UWB fixes against ground truth (laser), as eq. 3.8-3.9 were obtained.
 
     The median per axis, so outliers among the fixes do not move it. Pass it as
-    ``EkfConfig(uwb_bias=...)``.
+    ``EkfConfig(uwb_bias=...)``; :func:`calibrate_uwb` also gives its uncertainty.
 
     Examples
     --------
@@ -196,3 +198,76 @@ def calibrate_uwb_bias(fixes: ArrayLike, truth: ArrayLike) -> tuple[float, float
     f, t = _paired_points("fixes", fixes, "truth", truth)
     bx, by = np.median(f - t, axis=0)
     return float(bx), float(by)
+
+
+REJECT_SIGMAS = 3.5
+"""Fixes farther than this many robust standard deviations (1.4826 MAD) from the median error, on
+either axis, are outliers to :func:`calibrate_uwb`."""
+
+
+@dataclass(frozen=True)
+class UwbCalibration:
+    """What :func:`calibrate_uwb` measured.
+
+    Attributes
+    ----------
+    bias : (float, float)
+        Mean error of a fix (fix minus truth), metres.
+    bias_cov : ndarray, shape (2, 2)
+        Covariance of that estimate, m^2 (the fixes' covariance over their number).
+    noise_cov : ndarray, shape (2, 2)
+        Covariance of one fix about the mean error, m^2: the EKF's ``uwb_R``.
+    used, rejected : int
+        Fixes averaged and fixes dropped as outliers.
+    """
+
+    bias: tuple[float, float]
+    bias_cov: NDArray[np.float64]
+    noise_cov: NDArray[np.float64]
+    used: int
+    rejected: int
+
+
+def calibrate_uwb(fixes: ArrayLike, truth: ArrayLike) -> UwbCalibration:
+    """Mean error and noise of UWB fixes against known positions, robust to outliers.
+
+    The truth is a known pose (the robot standing at its start) or the laser's; fixes whose error
+    lies more than :data:`REJECT_SIGMAS` robust standard deviations from the median error are
+    dropped, the rest averaged (a mean: about 1.6 times as efficient as the median on Gaussian
+    noise), so the bias comes with a covariance an EKF can carry.
+
+    Raises
+    ------
+    InvalidInputError
+        Fewer than 3 fixes left after the outliers.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> rng = np.random.default_rng(0)
+    >>> fixes = np.array([1.0, 2.0]) + [0.05, -0.02] + rng.normal(0, 0.03, (200, 2))
+    >>> fixes[:5] += 2.0                                    # five outliers
+    >>> cal = calibrate_uwb(fixes, np.tile([1.0, 2.0], (200, 1)))
+    >>> np.round(cal.bias, 2).tolist(), cal.rejected, bool(cal.bias_cov[0, 0] < 1e-5)
+    ([0.05, -0.02], 6, True)
+
+    (The five outliers and one fix of the 200 Gaussian ones beyond 3.5 sigmas.)
+    """
+    f, t = _paired_points("fixes", fixes, "truth", truth)
+    err = f - t
+    median = np.median(err, axis=0)
+    scale = np.maximum(1.4826 * np.median(np.abs(err - median), axis=0), 1e-4)
+    keep = np.all(np.abs(err - median) <= REJECT_SIGMAS * scale, axis=1)
+    inliers = err[keep]
+    if len(inliers) < 3:
+        raise InvalidInputError(
+            f"fixes must hold at least 3 fixes that are not outliers, got {len(inliers)}"
+        )
+    noise = np.atleast_2d(np.cov(inliers.T))
+    return UwbCalibration(
+        bias=(float(inliers[:, 0].mean()), float(inliers[:, 1].mean())),
+        bias_cov=noise / len(inliers),
+        noise_cov=noise,
+        used=len(inliers),
+        rejected=int((~keep).sum()),
+    )

@@ -114,3 +114,13 @@ def test_quiet_silences_progress(tmp_path: Path, capsys: pytest.CaptureFixture[s
     assert capsys.readouterr().err == ""
     run_suite(tmp_path, "hwio", "--repeats", "5", "--batch", "1")
     assert "[hwio] GD full (682 steps) ..." in capsys.readouterr().err
+
+
+def test_mismatch_suite_one_seed(tmp_path: Path) -> None:
+    report, printed = run_suite(tmp_path, "mismatch", "--seeds", "1", "--scenarios", "bias")
+    rows = {s["source"]: s for s in report["summary"]}
+    assert set(rows) == {"shipped", "robust", "robust, no calibration"}
+    # the shipped filter subtracts the wrong mean error; the calibrated one finds it
+    assert rows["robust"]["error_median"] < rows["shipped"]["error_median"]
+    assert rows["shipped"]["covariance_scale_needed"] > 5  # over-confident about the bias
+    assert "robust, no calibration" in printed

@@ -200,6 +200,8 @@ def test_same_seed_same_run() -> None:
         ({"uwb_outlier_prob": 1.5}, r"uwb_outlier_prob must lie in \[0, 1\], got 1.5"),
         ({"uwb_cov_m2": ((1.0, 2.0), (2.0, 1.0))}, "uwb_cov_m2 must be a symmetric positive"),
         ({"true_track_width_m": -1.0}, "true_track_width_m must be a positive"),
+        ({"uwb_noise_dof": 2.0}, "uwb_noise_dof must be a finite number > 2 or None, got 2.0"),
+        ({"uwb_turn_noise": -0.1}, "uwb_turn_noise must be a non-negative finite number"),
     ],
 )
 def test_bad_params_are_refused(kwargs: dict, message: str) -> None:
@@ -219,3 +221,45 @@ def test_bad_arguments_are_refused() -> None:
         robot.add_obstacle((1.0, 0.0, 0.0, 1.0))
     with pytest.raises(ValueError):
         SimParams(dt_s=math.inf)
+
+
+def test_non_finite_speed_stops_the_wheels() -> None:
+    robot = SimRobot(start=(0.0, 0.0, 0.0))
+    robot.set_wheel_speeds(0.1, 0.1)
+    robot.sleep(1.0)
+    with pytest.raises(SimConfigError, match="right_mps must be finite, got inf"):
+        robot.set_wheel_speeds(0.1, math.inf)
+    robot.sleep(1.0)  # decelerates to rest
+    x = robot.true_pose[0]
+    robot.sleep(0.5)
+    assert robot.true_pose[0] == x
+
+
+def _fix_errors(params: SimParams, left: float, right: float, seconds: float = 300.0) -> np.ndarray:
+    robot = SimRobot(params, start=(2.0, 2.0, 0.0), seed=3)
+    robot.set_wheel_speeds(left, right)
+    robot.sleep(1.0)  # up to speed
+    errors = []
+    for _ in range(round(seconds * params.uwb_rate_hz)):
+        robot.sleep(1.0 / params.uwb_rate_hz)
+        fix = robot.read_uwb()
+        assert fix is not None
+        errors.append(np.array([fix.x, fix.y]) - robot.true_pose[:2])
+    return np.array(errors) - params.uwb_bias_m
+
+
+def test_heavy_tails_and_turn_rate_noise() -> None:
+    cov = np.array(THESIS_UWB_COV_M2)
+    # Student-t with 4 dof: covariance dof / (dof - 2) = 2 times the scale, kurtosis above 3
+    tails = _fix_errors(SimParams(uwb_noise_dof=4.0), 0.0, 0.0)
+    assert np.cov(tails.T)[0, 0] == pytest.approx(2 * cov[0, 0], rel=0.25)
+    z = tails[:, 0] / tails[:, 0].std()
+    assert np.mean(z**4) > 4.0  # Gaussian: 3
+    # spinning at w = 0.78 rad/s adds 0.1 * 0.78 m of noise per axis; standing still adds none
+    turning = SimParams(uwb_turn_noise=0.1)
+    w = 2 * 0.1 / turning.track_width_m
+    spin = _fix_errors(turning, -0.1, 0.1, seconds=60.0)
+    assert np.cov(spin.T)[1, 1] == pytest.approx(cov[1, 1] + (0.1 * w) ** 2, rel=0.25)
+    still = _fix_errors(turning, 0.0, 0.0, seconds=60.0)
+    assert np.cov(still.T)[1, 1] == pytest.approx(cov[1, 1], rel=0.25)
+

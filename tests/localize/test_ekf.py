@@ -33,11 +33,11 @@ def test_jacobian_includes_speed():
 
 
 @settings(max_examples=30, deadline=None)
-@given(st.integers(0, 2**31), st.sampled_from(["euler", "arc"]), st.booleans())
-def test_covariance_stays_symmetric_positive_definite(seed, model, bias):
+@given(st.integers(0, 2**31), st.sampled_from(["euler", "arc"]), st.booleans(), st.booleans())
+def test_covariance_stays_symmetric_positive_definite(seed, model, bias, ratio):
     rng = np.random.default_rng(seed)
     cfg = EkfConfig(sigma_o=rng.uniform(0, 0.1), sigma_n=rng.uniform(0, 0.1), model=model,
-                    estimate_bias=bias)
+                    estimate_bias=bias, estimate_wheel_ratio=ratio)
     ekf = Ekf(rng.uniform(-5, 5, 3), P0, cfg)
     anchors = thesis_anchor_array()
     for _ in range(60):
@@ -245,3 +245,42 @@ def test_errors():
     with pytest.raises(InvalidInputError, match="range_m must be a finite distance >= 0, got -5.0"):
         ekf.update_range([0, 0], -5.0, 0.05)
     assert np.array_equal(ekf.x, x_before)  # refused before it could pull the state
+
+
+def test_ratio_state_jacobian_matches_finite_differences():
+    # F P F^T from a P that is zero except on the ratio entry: the column of F for the ratio
+    # state times its variance, against the change of the predicted pose for a small change of e
+    cfg = EkfConfig(sigma_o=0, sigma_n=0, model="arc", estimate_wheel_ratio=True)
+    u, dt, var = (0.3, 0.4), 0.5, 1e-6
+    ekf = Ekf([0.2, 0.1, 0.7], np.eye(3) * 1e-30, cfg)
+    ekf._P[3, 3] = var
+    ekf.predict(u, dt)
+
+    def moved(e):
+        other = Ekf([0.2, 0.1, 0.7], np.eye(3) * 1e-30, cfg)
+        other._x[3] = e
+        other.predict(u, dt)
+        return other.x[:3]
+
+    column = (moved(1e-6) - moved(-1e-6)) / 2e-6
+    assert ekf.P[:3, 3] == pytest.approx(column * var, rel=1e-3, abs=1e-15)
+    assert ekf.P[2, 2] == pytest.approx(column[2] ** 2 * var, rel=1e-3)
+
+
+def test_unequal_wheels_are_estimated_as_the_ratio_state():
+    # truth: the wheels' diameters differ by e = -1 %, so a straight command drives an arc of
+    # turn rate e V / b; the filter sees straight odometry and noisy fixes, and finds e
+    rng = np.random.default_rng(5)
+    e_true, v, b, dt = -0.01, 0.05, 0.255, 0.1
+    cfg = EkfConfig(sigma_o=0.002, sigma_n=0.001, model="arc", estimate_wheel_ratio=True,
+                    wheel_ratio_sigma0=0.02, uwb_R=((4e-4, 0), (0, 4e-4)))
+    ekf = Ekf([1.0, 1.0, 0.0], np.eye(3) * 1e-6, cfg)
+    x, y, th = 1.0, 1.0, 0.0
+    for _ in range(1500):
+        th += e_true * v / b * dt
+        x, y = x + v * dt * np.cos(th), y + v * dt * np.sin(th)
+        ekf.predict((v, 0.0), dt)
+        ekf.update((x + rng.normal(0, 0.02), y + rng.normal(0, 0.02)))
+    sd = float(np.sqrt(ekf.P[3, 3]))
+    assert abs(ekf.wheel_ratio - e_true) < 3 * sd and sd < 0.002
+    assert Ekf([0, 0, 0], P0).wheel_ratio == 0.0  # not estimated: 0

@@ -1,6 +1,7 @@
 import numpy as np
 import pytest
 
+import localize
 from localize import InvalidInputError
 from localize.metrics import path_error
 
@@ -62,3 +63,18 @@ def test_paired_positions_must_have_equal_shapes():
         rmse([[0, 0], [1, 1]], [[0, 0]])
     with pytest.raises(InvalidInputError, match=r"fixes and truth must have equal shapes"):
         calibrate_uwb_bias([[0, 0]], [[0, 0], [1, 1]])
+
+
+def test_calibrate_uwb_gives_bias_noise_and_their_uncertainty():
+    rng = np.random.default_rng(1)
+    truth = np.tile([2.0, 1.0], (400, 1))
+    cov = np.array([[0.006, 0.0008], [0.0008, 0.002]])
+    fixes = truth + [-0.024, -0.013] + rng.multivariate_normal([0, 0], cov, 400)
+    fixes[::20] += rng.normal(0, 0.5, (20, 2))  # 5 % outliers
+    cal = localize.calibrate_uwb(fixes, truth)
+    assert cal.rejected >= 15 and cal.used + cal.rejected == 400
+    sd = np.sqrt(np.diag(cal.bias_cov))
+    assert np.all(np.abs(np.array(cal.bias) - [-0.024, -0.013]) < 3 * sd)
+    assert cal.noise_cov == pytest.approx(cov, rel=0.2, abs=2e-4)
+    with pytest.raises(localize.InvalidInputError, match="at least 3 fixes that are not outliers"):
+        localize.calibrate_uwb([[0.0, 0.0], [5.0, 5.0]], [[0.0, 0.0], [0.0, 0.0]])

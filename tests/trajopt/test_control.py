@@ -272,3 +272,47 @@ def test_closed_loop_stops_the_robot_when_the_estimate_fails() -> None:
     x = robot.true_pose[0]
     robot.sleep(1.0)
     assert robot.true_pose[0] == x
+
+
+def test_robust_ekf_calibrates_an_unknown_bias_at_the_start() -> None:
+    from localize.ekf import THESIS_UWB_BIAS
+
+    off = (THESIS_UWB_BIAS[0] + 0.05, THESIS_UWB_BIAS[1])  # 5 cm from what the filter assumes
+    params = SimParams(uwb_bias_m=off, left_diameter_scale=1.005, right_diameter_scale=0.995)
+    ref = Reference.from_points([[0.67, 0.67], [0.67, 1.6], [1.3, 1.6]], speed=0.05)
+    source = EkfPose.robust(calibrate_s=10.0)
+    robot = SimRobot(params, start=START, seed=4)
+    res = run_closed_loop(robot, KanayamaTracker(), ref, source, START)
+    cal = source.calibration
+    assert cal is not None and cal.used >= 90  # 10 s of fixes at 10 Hz, standing still
+    sd = np.sqrt(np.diag(cal.bias_cov))
+    assert np.all(np.abs(np.array(cal.bias) - off) < 4 * sd)
+    assert np.all(np.abs(source.ekf.uwb_bias - off) < 0.02)  # carried as a state
+    assert source.ekf.wheel_ratio < 0  # right wheel smaller: e = -1 %, heading drifts right
+    assert res.true_pose is not None
+    err = np.linalg.norm(res.estimate[-50:, :2] - res.true_pose[-50:, :2], axis=1)
+    assert err.max() < 0.05
+    robot = SimRobot(params, start=START, seed=4)
+    naive = run_closed_loop(robot, KanayamaTracker(), ref, EkfPose(), START)
+    assert naive.true_pose is not None  # the shipped filter's estimate is off by the bias
+    off_x = naive.estimate[-50:, 0] - naive.true_pose[-50:, 0]
+    assert abs(np.mean(off_x) - 0.05) < 0.02
+    with pytest.raises(ControlError, match="calibrate_s must be a finite number >= 0, got -1"):
+        EkfPose(calibrate_s=-1)
+
+
+def test_pozyx_pose_gate_holds_through_an_outlier() -> None:
+    from hwio.robot import UwbFix
+
+    class Scripted(SimRobot):
+        fixes = [(0.67, 0.67), (0.68, 0.67), (0.67, 0.68), (2.5, 2.5), (0.68, 0.68)]
+
+        def read_uwb(self):  # type: ignore[no-untyped-def]
+            x, y = self.fixes.pop(0)
+            return UwbFix(self.time(), x, y)
+
+    robot = Scripted(start=START)
+    source = PozyxPose(gate_m=0.3)
+    source.reset(robot, START)
+    xy = [tuple(source.pose(robot)[:2]) for _ in range(5)]
+    assert xy[3] == xy[2] == (0.67, 0.68) and xy[4] == (0.68, 0.68)
