@@ -37,8 +37,9 @@ from benchmarks.common import progress, table, tracked
 from benchmarks.control import START, tour_waypoints
 from hwio import SimRobot
 from hwio.sim import THESIS_UWB_BIAS_M, THESIS_UWB_COV_M2, SimParams
+from localize import EkfPose
 from trajopt import THESIS_SPEED_MPS, thesis_spline
-from trajopt.control import EkfPose, KanayamaTracker, PoseSource, Reference, run_closed_loop
+from trajopt.control import KanayamaTracker, Reference, run_closed_loop
 
 GOAL = 0.02
 """The issue's target for eq. 5.1 of the robust filter in the all-mismatch case."""
@@ -61,9 +62,9 @@ SCENARIOS: dict[str, SimParams] = {
     "all + tails + turns": _all(SimParams(uwb_noise_dof=4.0, uwb_turn_noise=0.1)),
 }
 SOURCES = {
-    "shipped": lambda: EkfPose(),
-    "robust": lambda: EkfPose.robust(),
-    "robust, no calibration": lambda: EkfPose.robust(calibrate_s=0.0),
+    "shipped": lambda: EkfPose(record=True),
+    "robust": lambda: EkfPose.robust(record=True),
+    "robust, no calibration": lambda: EkfPose.robust(calibrate_s=0.0, record=True),
 }
 
 
@@ -73,37 +74,21 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="scenarios to run (default all)")
 
 
-class _Logged(PoseSource):
-    """Wraps an EkfPose and keeps the pose covariance it reports each control period."""
-
-    def __init__(self, inner: EkfPose) -> None:
-        self.inner, self.name = inner, inner.name
-        self.covariances: list[np.ndarray] = []
-
-    def reset(self, robot: Any, pose0: Any) -> None:
-        self.inner.reset(robot, pose0)
-
-    def pose(self, robot: Any) -> np.ndarray:
-        out = self.inner.pose(robot)
-        self.covariances.append(self.inner.ekf.P[:3, :3])
-        return out
-
-
 def _run(params: SimParams, source: str, seed: int, ref: Reference, samples: np.ndarray
          ) -> dict[str, Any]:
-    logged = _Logged(SOURCES[source]())
+    pose = SOURCES[source]()
     robot = SimRobot(params, start=START, seed=seed)
-    res = run_closed_loop(robot, KanayamaTracker(), ref, logged, pose0=START)
+    res = run_closed_loop(robot, KanayamaTracker(), ref, pose, pose0=START)
     assert res.true_pose is not None, "SimRobot reports its true pose"
-    cal = logged.inner.calibration
+    cal = pose.calibration
     return {
         "seed": seed,
         "finished": res.finished,
         "error": localize.path_error(samples, res.driven),
         "rmse_m": localize.rmse(res.estimate[:, :2], res.true_pose[:, :2]),
-        "nees": localize.nees(res.estimate, res.true_pose, np.array(logged.covariances)),
-        "bias_estimate": logged.inner.ekf.uwb_bias.tolist(),
-        "wheel_ratio_estimate": logged.inner.ekf.wheel_ratio,
+        "nees": localize.nees(res.estimate, res.true_pose, np.array(pose.covariances)),
+        "bias_estimate": pose.ekf.uwb_bias.tolist(),
+        "wheel_ratio_estimate": pose.ekf.wheel_ratio,
         "calibrated_bias": None if cal is None else list(cal.bias),
     }
 

@@ -124,3 +124,12 @@ def test_mismatch_suite_one_seed(tmp_path: Path) -> None:
     assert rows["robust"]["error_median"] < rows["shipped"]["error_median"]
     assert rows["shipped"]["covariance_scale_needed"] > 5  # over-confident about the bias
     assert "robust, no calibration" in printed
+
+
+def test_localize_gauss_newton_agrees_with_least_squares() -> None:
+    from benchmarks.localize import least_squares_side_by_side
+
+    rows, figures = least_squares_side_by_side(n=20)
+    assert [row[0] for row in rows] == ["multilaterate", "fit_circle"]
+    for name in ("multilaterate", "fit_circle"):
+        assert figures[name]["max_abs_difference"] < 1e-5  # same optimum, LM's default tolerances
