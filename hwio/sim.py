@@ -56,6 +56,9 @@ THESIS_UWB_BIAS_M = (-0.074, -0.013)
 THESIS_UWB_COV_M2 = ((0.0015, 0.0002), (0.0002, 0.0005))
 
 Box = tuple[float, float, float, float]
+FAULT_KINDS = ("uwb_outage", "uwb_outliers", "board_reset", "link_loss", "gm_silent")
+WATCHDOG_S = 0.5
+"""The motor board's watchdog (HARDWARE.md): with no command for this long, the wheels stop."""
 
 
 class SimConfigError(ConfigError):
@@ -70,6 +73,41 @@ def _positive(name: str, value: float) -> None:
 def _non_negative(name: str, value: float) -> None:
     if not (math.isfinite(value) and value >= 0):
         raise SimConfigError(f"{name} must be a non-negative finite number, got {value!r}")
+
+
+@dataclass(frozen=True)
+class Fault:
+    """A fault the simulated robot suffers from ``start_s`` for ``duration_s`` (simulated time).
+
+    ``kind`` is one of :data:`FAULT_KINDS`:
+
+    * ``uwb_outage``: no UWB fix and no anchor range;
+    * ``uwb_outliers``: every fix is a non-line-of-sight spike (``uwb_outlier_std_m``);
+    * ``board_reset``: the motor board restarts at ``start_s``: the wheels stop, its step counts
+      start again from 0, and commands are lost while it boots (``duration_s``);
+    * ``link_loss``: no command reaches the board; its watchdog stops the wheels after
+      :data:`WATCHDOG_S`;
+    * ``gm_silent``: the Geiger-Muller tube gives no counts.
+
+    Examples
+    --------
+    >>> Fault("uwb_outage", start_s=30.0, duration_s=10.0).active(35.0)
+    True
+    """
+
+    kind: str
+    start_s: float
+    duration_s: float
+
+    def __post_init__(self) -> None:
+        if self.kind not in FAULT_KINDS:
+            raise SimConfigError(f"fault kind must be one of {FAULT_KINDS}, got {self.kind!r}")
+        _non_negative("start_s", self.start_s)
+        _positive("duration_s", self.duration_s)
+
+    def active(self, t: float) -> bool:
+        """True at time ``t`` while the fault lasts."""
+        return self.start_s <= t < self.start_s + self.duration_s
 
 
 @dataclass(frozen=True)
@@ -223,6 +261,9 @@ class SimRobot(Robot):
         The counter's dead time, seconds.
     paralysable : bool
         Paralysable dead time instead of the non-paralysable default.
+    faults : sequence of Fault
+        Faults injected on a schedule (UWB outages and outlier bursts, a motor-board reset, a
+        link loss, a silent counter).
 
     Examples
     --------
@@ -246,8 +287,13 @@ class SimRobot(Robot):
         count_rate: Callable[[float, float], float] | None = None,
         dead_time_s: float = 0.0,
         paralysable: bool = False,
+        faults: list[Fault] | tuple[Fault, ...] = (),
     ) -> None:
         _non_negative("dead_time_s", dead_time_s)
+        if not all(isinstance(f, Fault) for f in faults):
+            raise SimConfigError(f"faults must be Fault records, got {faults!r}")
+        self.faults = tuple(faults)
+        self._resets_done = 0
         self.params = params if params is not None else SimParams()
         p = self.params
         pose = np.asarray(start, dtype=float)
@@ -285,6 +331,8 @@ class SimRobot(Robot):
             if not math.isfinite(value):
                 self._left.command = self._right.command = 0.0
                 raise SimConfigError(f"{name} must be finite, got {value!r}")
+        if self._faulty("board_reset", "link_loss"):
+            return  # the command never reaches a working board
         vmax = self.params.max_wheel_speed_mps
         self._left.command = max(-vmax, min(vmax, float(left_mps)))
         self._right.command = max(-vmax, min(vmax, float(right_mps)))
@@ -307,6 +355,8 @@ class SimRobot(Robot):
         """Cumulative counts since the start, or None without a ``count_rate``."""
         if self._count_rate is None:
             return None
+        if self._faulty("gm_silent"):
+            self._expected_counts = 0.0
         self._counts += int(self._rng.poisson(self._expected_counts))
         self._expected_counts = 0.0
         return GeigerReading(self.time(), self._counts)
@@ -346,8 +396,26 @@ class SimRobot(Robot):
         return best if best <= self.params.range_max_m else math.inf
 
     # --- internals ----------------------------------------------------------------------------
+    def _faulty(self, *kinds: str) -> bool:
+        t = self.time()
+        return any(f.kind in kinds and f.active(t) for f in self.faults)
+
+    def _apply_faults(self) -> None:
+        t = self.time()
+        resets = [f for f in self.faults if f.kind == "board_reset" and f.start_s <= t]
+        if len(resets) > self._resets_done:  # the board restarts: wheels stop, counts from 0
+            self._resets_done = len(resets)
+            for wheel in (self._left, self._right):
+                wheel.command = wheel.speed = wheel.phase = 0.0
+                wheel.steps = 0
+        for f in self.faults:
+            if f.kind == "link_loss" and f.active(t) and t - f.start_s >= WATCHDOG_S:
+                self._left.command = self._right.command = 0.0
+
     def _step(self) -> None:
         p = self.params
+        if self.faults:
+            self._apply_faults()
         dl = self._left.advance(p.dt_s, p.max_wheel_accel_mps2, p.step_m) * self._left.step_true_m
         dr = self._right.advance(p.dt_s, p.max_wheel_accel_mps2, p.step_m) * self._right.step_true_m
         if p.slip_std > 0 and (dl or dr):
@@ -394,6 +462,8 @@ class SimRobot(Robot):
 
     def _measure(self) -> None:
         p, t = self.params, self.time()
+        if self._faulty("uwb_outage"):
+            return
         noise = self._chol @ self._rng.standard_normal(2)
         # the extra draws happen only when a knob is set, so default runs keep their numbers
         if p.uwb_noise_dof is not None:
@@ -401,7 +471,9 @@ class SimRobot(Robot):
         if p.uwb_turn_noise > 0:
             w = (self._right.speed - self._left.speed) / self._b_true
             noise = noise + self._rng.normal(0.0, p.uwb_turn_noise * abs(w), 2)
-        if p.uwb_outlier_prob > 0 and self._rng.random() < p.uwb_outlier_prob:
+        if self._faulty("uwb_outliers") or (
+            p.uwb_outlier_prob > 0 and self._rng.random() < p.uwb_outlier_prob
+        ):
             noise = noise + self._rng.normal(0.0, p.uwb_outlier_std_m, 2)
         ex, ey = float(noise[0]), float(noise[1])
         self._uwb = UwbFix(t, self._x + p.uwb_bias_m[0] + ex, self._y + p.uwb_bias_m[1] + ey)

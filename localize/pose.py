@@ -8,6 +8,7 @@ reads any robot with the methods of :class:`SensorRobot` (``hwio.Robot`` fits).
 from __future__ import annotations
 
 import dataclasses
+import logging
 import math
 from typing import Protocol
 
@@ -19,6 +20,12 @@ from localize.errors import InvalidInputError
 from localize.gate import MedianGate
 from localize.metrics import UwbCalibration, calibrate_uwb
 from localize.odometry import Odometry, WheelGeometry
+
+log = logging.getLogger(__name__)
+
+MAX_WHEEL_SPEED_MPS = 1.0
+"""A step-count change faster than this (five times the thesis robot's top speed) is a jump: the
+motor board restarted and counts from 0 again."""
 
 
 class _Steps(Protocol):
@@ -150,11 +157,13 @@ class EkfPose:
                 bias_sigma0=math.sqrt(float(np.linalg.eigvalsh(cal.bias_cov)[-1])),
             )
         geometry = WheelGeometry(robot.track_width_m, robot.wheel_diameter_m, robot.steps_per_rev)
-        self._odometry = Odometry(pose0, geometry, model="arc")
-        odo = robot.read_odometry()
-        self._odometry.update(odo.t_s, odo.left_steps, odo.right_steps)
-        self._t = odo.t_s
+        self._geometry = geometry
         self.ekf = Ekf(pose0, np.eye(3) * self.sigma0**2, config)
+        self._t: float = 0.0
+        self._steps: tuple[int, int] = (0, 0)
+        self.resyncs = 0
+        """Times the step counts jumped (a motor-board restart) and the odometry re-synchronised."""
+        self._resync(robot.read_odometry())
         if self.gate is not None:
             self.gate.reset()
         self.fixes.clear()
@@ -163,11 +172,17 @@ class EkfPose:
     def pose(self, robot: SensorRobot) -> NDArray[np.float64]:
         """Predict with the wheel speeds since the last call, correct with a new fix."""
         odo = robot.read_odometry()
-        if odo.t_s > self._t:  # the wheel speeds of the interval drive the prediction
+        if odo.t_s > self._t and self._jumped(odo):
+            log.warning("step counts jumped to (%d, %d) at t = %.2f s: the motor board restarted? "
+                        "odometry re-synchronised", odo.left_steps, odo.right_steps, odo.t_s)
+            self.resyncs += 1
+            self._resync(odo)
+        elif odo.t_s > self._t:  # the wheel speeds of the interval drive the prediction
             vw = self._odometry.update(odo.t_s, odo.left_steps, odo.right_steps)
             if vw is not None:
                 self.ekf.predict(vw, dt=odo.t_s - self._t)
             self._t = odo.t_s
+            self._steps = (odo.left_steps, odo.right_steps)
         fix = robot.read_uwb()
         if fix is not None and (self.gate is None or self.gate((fix.x, fix.y))):
             self.ekf.update([fix.x, fix.y])
@@ -175,6 +190,19 @@ class EkfPose:
             self.fixes.append(None if fix is None else (fix.x, fix.y))
             self.covariances.append(self.ekf.P[:3, :3])
         return self.ekf.x[:3]
+
+
+    def _jumped(self, odo: _Steps) -> bool:
+        """Steps that no wheel can make in the time: the board restarted and counts from 0."""
+        limit = MAX_WHEEL_SPEED_MPS * (odo.t_s - self._t) / self._geometry.metres_per_step + 2
+        jump = max(abs(odo.left_steps - self._steps[0]), abs(odo.right_steps - self._steps[1]))
+        return jump > limit
+
+    def _resync(self, odo: _Steps) -> None:
+        """Take the step counts as they are now, from the filter's pose, without moving."""
+        self._odometry = Odometry(self.ekf.x[:3], self._geometry, model="arc")
+        self._odometry.update(odo.t_s, odo.left_steps, odo.right_steps)
+        self._t, self._steps = odo.t_s, (odo.left_steps, odo.right_steps)
 
 
 def _calibrate(robot: SensorRobot, pose0: ArrayLike, seconds: float) -> UwbCalibration:
@@ -189,3 +217,4 @@ def _calibrate(robot: SensorRobot, pose0: ArrayLike, seconds: float) -> UwbCalib
             fixes.append((fix.x, fix.y))
     truth = np.tile(np.asarray(pose0, dtype=float)[:2], (len(fixes), 1))
     return calibrate_uwb(np.array(fixes).reshape(-1, 2), truth)
+

@@ -140,7 +140,7 @@ def build_report(mission: Mission, outcome: Phase) -> dict[str, Any]:
     s, p = mission.scenario, mission._p
     room, grid = s.room, s.room.grid
     n_rows = p.rows
-    verdict = clearance(mission) if n_rows >= 2 else None
+    verdict = clearance(mission) if n_rows >= 2 and p.fault is None else None
     info = read_json(mission.out_dir / "mission.json")
     legs = [mission._leg_file(i) for i in range(p.legs)]
     report: dict[str, Any] = {
@@ -176,9 +176,10 @@ def build_report(mission: Mission, outcome: Phase) -> dict[str, Any]:
         "measurements": {"file": "measurements.csv", "rows": n_rows, "counts": p.counts},
         "timing_s": dict(p.wall),
         "collisions": p.collisions,
+        "incidents": {"stalls_s": [list(span) for span in p.stall.stalls], "fault": p.fault},
         "simulation": {"sources": [vars(src) for src in s.sources], "driven_true": p.truth},
     }
-    report.update(_verdict_part(verdict, s))
+    report.update(_verdict_part(verdict, s, p.fault or "fewer than 2 counting intervals"))
     if verdict is not None:
         report["dose_map"] = dose_map(verdict.fit, s)
     return report
@@ -198,9 +199,9 @@ def dose_map(fit: Any, s: Scenario, spacing_m: float = 0.1) -> dict[str, Any]:
     return {"x": _rounded(gx), "y": _rounded(gy), "dose_usv_h": _rounded(np.array(dose))}
 
 
-def _verdict_part(verdict: Any, s: Scenario) -> dict[str, Any]:
+def _verdict_part(verdict: Any, s: Scenario, reason: str) -> dict[str, Any]:
     if verdict is None:
-        return {"verdict": {"status": "undetermined", "reason": "fewer than 2 counting intervals"},
+        return {"verdict": {"status": "undetermined", "reason": reason},
                 "sources": [], "background": {"expected_usv_h": s.detector["background_usv_h"]},
                 "places": None}
     fit = verdict.fit

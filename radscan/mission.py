@@ -54,6 +54,7 @@ from localize import EkfPose
 from radscan import assess
 from radscan.db import SurveyDB
 from radscan.errors import MissionError, ResumeError
+from radscan.faults import CounterWatch, StallWatch
 from radscan.files import MeasurementLog, Row, read_json, write_atomic, write_json
 from radscan.motion import Leg, Move, make_leg
 from radscan.robots import RobotFactory, sim_robot
@@ -188,6 +189,9 @@ class _Progress:
     extra_passes: list[list[list[int]]] = field(default_factory=list)  # cells of passes 2, 3..
     replans: list[dict[str, Any]] = field(default_factory=list)
     message: str = ""
+    stall: StallWatch = field(default_factory=StallWatch)  # the wheels stopped (board, link)
+    silence: CounterWatch | None = None  # the counter stays at zero (a broken tube)
+    fault: str | None = None  # why the mission aborted on a robot fault
 
 
 class _Abort(Exception):
@@ -411,8 +415,8 @@ class Mission:
                 else:
                     self._add_leg(leg)
                     self._transition(Phase.SECOND_PASS)
-            elif p.phase is Phase.DECIDE:
-                self._finish(Phase.DONE)
+            elif p.phase is Phase.DECIDE:  # a fault in the last interval still aborts
+                self._finish(Phase.DONE if p.fault is None else Phase.ABORTED)
 
     # --- set-up and tear-down -------------------------------------------------------------------
     def _open(self) -> None:
@@ -434,6 +438,8 @@ class Mission:
             self._source.reset(self._robot, self._pose0())
             self._p.t_start = self._p.t_last = self._robot.time()
             self._p.next_boundary = self._p.t_start
+            det = s.detector
+            self._p.silence = CounterWatch(det["cps_per_usv_h"] * det["background_usv_h"])
         else:
             saved = pickle.loads(checkpoint.read_bytes())
             self._p, self._robot, self._source = saved["progress"], saved["robot"], saved["source"]
@@ -633,10 +639,17 @@ class Mission:
         if now >= self._state_due - 1e-9:  # the live state between counting intervals
             self._publish()
         dt, p.t_last = now - p.t_last, now
+        odo = robot.read_odometry()
+        was_stalled = p.stall.stalled
+        stalled = p.stall.update(now, p.command, (odo.left_steps, odo.right_steps))
+        if stalled != was_stalled:
+            log.warning("wheels %s at t = %.1f s", "stalled (motor board restarted or link down)"
+                        if stalled else "turn again", now)
         if self._paused.is_set():
             command = (0.0, 0.0)
         else:
-            p.t_move += dt
+            if not stalled:  # a stalled robot holds its move's clock and is commanded on
+                p.t_move += dt
             command = self._command(pose)
         self._send(command)
         robot.sleep(PERIOD_S)
@@ -762,6 +775,11 @@ class Mission:
             self._db.add_measurement(self.id, p.rows, row)
         p.rows += 1
         seconds, counts = row[1] - row[0], row[6]
+        fault = None if p.silence is None or p.fault is not None else p.silence.add(seconds, counts)
+        if fault is not None:
+            p.fault = p.message = fault
+            log.error("mission %s: %s; aborting", self.id, fault)
+            self._abort.set()
         p.counts += counts
         p.rate_cps = counts / seconds
         det = self.scenario.detector

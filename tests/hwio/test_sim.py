@@ -263,3 +263,56 @@ def test_heavy_tails_and_turn_rate_noise() -> None:
     still = _fix_errors(turning, 0.0, 0.0, seconds=60.0)
     assert np.cov(still.T)[1, 1] == pytest.approx(cov[1, 1], rel=0.25)
 
+
+
+def test_faults_on_a_schedule() -> None:
+    from hwio.sim import Fault
+
+    faults = (Fault("uwb_outage", 1.05, 1.0), Fault("uwb_outliers", 3.05, 1.0),
+              Fault("board_reset", 5.05, 1.0), Fault("link_loss", 8.05, 2.0),
+              Fault("gm_silent", 11.05, 2.0))
+    robot = SimRobot(start=(1.0, 1.0, 0.0), seed=2, count_rate=lambda x, y: 100.0, faults=faults)
+
+    def fixes(seconds: float) -> list:
+        out = []
+        for _ in range(round(seconds * 10)):
+            robot.sleep(0.1)
+            out.append(robot.read_uwb())
+        return out
+
+    robot.set_wheel_speeds(0.1, 0.1)
+    assert all(f is not None for f in fixes(1.0))
+    robot.read_ranges()
+    assert all(f is None for f in fixes(1.0))  # outage: no fix, no range
+    assert robot.read_ranges() == []
+    fixes(1.0)
+    burst = fixes(1.0)  # every fix a spike of 0.5 m per axis
+    errors = [np.hypot(f.x - robot.true_pose[0], f.y - robot.true_pose[1]) for f in burst]
+    assert np.median(errors) > 0.2
+    fixes(1.0)
+    robot.sleep(0.1)  # t = 5.1: the board restarted, counts from 0, drops commands as it boots
+    assert robot.read_odometry().left_steps == 0
+    robot.set_wheel_speeds(0.1, 0.1)
+    robot.sleep(0.5)
+    assert robot.read_odometry().left_steps == 0
+    robot.sleep(0.6)  # booted
+    robot.set_wheel_speeds(0.1, 0.1)
+    robot.sleep(1.8)  # t = 8.0; the link goes down at 8.05, the watchdog stops the wheels at 8.55
+    robot.sleep(0.4)
+    moving = robot.read_odometry().left_steps
+    robot.sleep(0.3)
+    assert robot.read_odometry().left_steps > moving  # still the last command
+    robot.sleep(0.5)
+    stopped = robot.read_odometry().left_steps
+    robot.sleep(0.5)
+    assert robot.read_odometry().left_steps == stopped
+    robot.sleep(2.0)  # t = 11.7: the tube has been silent since 11.05
+    before = robot.read_geiger().counts
+    robot.sleep(1.2)
+    assert robot.read_geiger().counts == before
+    robot.sleep(1.0)
+    assert robot.read_geiger().counts > before  # working again
+    with pytest.raises(SimConfigError, match="fault kind must be one of"):
+        Fault("meteor", 0.0, 1.0)
+    with pytest.raises(SimConfigError, match="faults must be Fault records"):
+        SimRobot(faults=("uwb_outage",))  # type: ignore[arg-type]

@@ -41,3 +41,17 @@ def test_robust_ekf_calibrates_an_unknown_bias_at_the_start() -> None:
     with pytest.raises(InvalidInputError, match="calibrate_s must be a finite number >= 0, got -1"):
         EkfPose(calibrate_s=-1)
 
+
+
+def test_a_board_restart_resynchronises_the_odometry() -> None:
+    from hwio.sim import Fault
+
+    robot = SimRobot(start=START, seed=1, faults=(Fault("board_reset", 6.0, 0.5),))
+    source = EkfPose()
+    source.reset(robot, START)
+    for _ in range(250):  # 10 s at 25 Hz; the board restarts at 6 s and boots for 0.5 s
+        robot.set_wheel_speeds(0.1, 0.1)
+        robot.sleep(0.04)
+        pose = source.pose(robot)
+    assert source.resyncs == 1
+    assert np.hypot(*(pose[:2] - robot.true_pose[:2])) < 0.05  # no jump back towards the start
