@@ -5,9 +5,11 @@ from ``covplan.solve(load_instance("thesis-5x5"), method="exact")``; the thesis 
 driven at 0.05 m/s on ``hwio.SimRobot``; eq. 5.1 (``localize.path_error``) over the 240 spline
 samples against the true driven path. Pose sources: ``pozyx`` is the thesis simulation (raw fixes
 with the eq. 3.8-3.10 error, exact heading), ``pozyx-debiased`` subtracts the known mean error,
-``ekf`` fuses step-count odometry with the debiased fixes (``localize.Ekf``) and uses no true
-heading. The ``odometry`` column says whether the simulated robot has systematic odometry errors
-(0.5 % larger right wheel, true b 0.26 m instead of 0.255 m, 1 % slip).
+``ekf`` fuses step-count odometry with the debiased fixes (``localize.Ekf``, its chi-square gate)
+and uses no true heading; ``ekf+gate`` puts the median gate of Figure 4.1 in front of it
+(``localize.MedianGate(window=5, threshold=0.3)``: our numbers, the thesis gives none), as the
+localize suite does. The ``odometry`` column says whether the simulated robot has systematic
+odometry errors (0.5 % larger right wheel, true b 0.26 m instead of 0.255 m, 1 % slip).
 """
 
 from __future__ import annotations
@@ -25,7 +27,7 @@ import covplan
 from benchmarks.common import progress, pyplot, table, tracked
 from hwio import SimRobot
 from hwio.sim import SimParams
-from localize import EkfPose, path_error
+from localize import EkfPose, MedianGate, path_error
 from localize.ekf import THESIS_UWB_BIAS
 from localize.metrics import point_to_polyline_sq
 from trajopt import THESIS_SPEED_MPS, thesis_spline
@@ -59,6 +61,8 @@ class Case:
     def source(self) -> PoseSource:
         if self.pose_source == "ekf":
             return EkfPose()
+        if self.pose_source == "ekf+gate":
+            return EkfPose(gate=MedianGate(window=5, threshold=0.3))
         return PozyxPose(THESIS_UWB_BIAS if self.pose_source == "pozyx-debiased" else (0.0, 0.0))
 
 
@@ -73,6 +77,8 @@ CASES = [
     Case(PurePursuit, "ekf"),
     Case(KanayamaTracker, "ekf", odometry_errors=True),
     Case(PurePursuit, "ekf", odometry_errors=True),
+    Case(KanayamaTracker, "ekf+gate"),
+    Case(KanayamaTracker, "ekf+gate", odometry_errors=True),
 ]
 
 
