@@ -15,13 +15,15 @@ from datetime import datetime, timezone
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from numpy.typing import NDArray
 from scipy import stats
 
 import trajopt
 from radscan.files import read_json, read_measurements, write_atomic, write_json
-from radscan.motion import TimeLaw
+from radscan.motion import WHEEL_HEADROOM, TimeLaw
 from radscan.scenario import Cell, Scenario
 from radscan.version import __version__
+from trajopt.robot_model import WHEEL_SPEED_MAX_MPS
 
 if TYPE_CHECKING:
     import radmap
@@ -51,14 +53,16 @@ def detector(scenario: Scenario) -> radmap.Detector:
                            background_usv_h=d["background_usv_h"], height_m=d["height_m"])
 
 
-def survey_timing(scenario: Scenario, pass_no: int, track_width_m: float) -> TimeLaw:
+def survey_timing(scenario: Scenario, pass_no: int, track_width_m: float,
+                  speed_mps: float | None = None) -> TimeLaw:
     """The time law of pass ``pass_no`` (1, 2, ...) for a robot of that track width.
 
-    The first pass drives at the scenario's speed; each later one over the places still
-    undetermined drives slower and stops at every cell, twice as long as the pass before.
+    The first pass drives at ``speed_mps`` (the scenario's speed by default; after a re-plan,
+    the survey's median speed); each later one over the places still undetermined drives slower
+    and stops at every cell, twice as long as the pass before.
     """
     if pass_no == 1:
-        return TimeLaw(scenario.speed_mps, track_width_m)
+        return TimeLaw(scenario.speed_mps if speed_mps is None else speed_mps, track_width_m)
     stop = SECOND_PASS_STOP_S * 2.0 ** (pass_no - 2)
     return TimeLaw(scenario.speed_mps / SECOND_PASS_SLOWDOWN, track_width_m,
                    dwell=trajopt.Dwell(stop_s=stop))
@@ -72,6 +76,19 @@ def decay(mission: Mission) -> radmap.Decay | None:
     if mission.scenario.isotope not in radmap.HALF_LIFE_S:
         return None
     return radmap.Decay(mission.scenario.isotope, reference_time_s=mission._p.t_start)
+
+
+def plan_survey(mission: Mission, cells: NDArray[np.int64]) -> radmap.Survey:
+    """The first pass's timing along the cells (straight lines, turns on the spot) such that a
+    trigger-level source anywhere in the room is detected with 95 % probability
+    (:func:`radmap.plan_survey`), within the robot's wheel limits and the scenario's speed."""
+    import radmap
+
+    s = mission.scenario
+    limits = trajopt.Limits(v_max=s.speed_mps, wheel_speed=WHEEL_HEADROOM * WHEEL_SPEED_MAX_MPS,
+                            track_width=mission._robot.track_width_m)
+    return radmap.plan_survey(s.room.grid.to_world(cells), detector(s), s.room.bounds, s.trigger,
+                              limits=limits, lattice_m=s.detector["height_m"])
 
 
 def far_above(counts: int, expected: float) -> bool:
@@ -168,6 +185,7 @@ def build_report(mission: Mission, outcome: Phase) -> dict[str, Any]:
             "cells_unreachable": [list(c) for c in p.unreachable],
         },
         "plan": p.plan,
+        "survey": p.survey,
         "replans": p.replans,
         "extra_passes": p.extra_passes,
         "route": {"planned": [leg.waypoints.tolist() for leg in legs],

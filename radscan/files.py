@@ -1,6 +1,11 @@
 """What a mission keeps in its folder, written so that a kill at any moment loses nothing.
 
-* ``measurements.csv``: one line per counting interval, appended, flushed and synced as it is made;
+* ``measurements.csv``: one line per counting interval, appended and flushed as it is made (a
+  killed process loses none: the kernel holds them) and synced to the disk at most
+  at the first row written ``SYNC_PERIOD_S`` after the last sync, and on close (a power cut loses
+  at most the rows of that much wall-clock time: on the real robot about one interval; a
+  simulation faster than real time syncs once every many rows, which would otherwise dominate
+  its run time);
 * JSON files (``mission.json``, ``state.json``, ``report.json``) and the checkpoint are written to a
   temporary file and renamed over the old one, so a reader sees the old or the new, never half.
 """
@@ -9,6 +14,7 @@ from __future__ import annotations
 
 import json
 import os
+import time
 from pathlib import Path
 from typing import Any
 
@@ -19,6 +25,8 @@ COLUMNS = ("t0", "t1", "x0", "y0", "x1", "y1", "counts")
 HEADER = ",".join(COLUMNS) + "\n"
 
 Row = tuple[float, float, float, float, float, float, int]
+#: Longest wall-clock time a written row waits for its sync to the disk, s.
+SYNC_PERIOD_S = 1.0
 
 
 def write_atomic(path: Path, data: bytes, sync: bool = True) -> None:
@@ -81,19 +89,24 @@ class MeasurementLog:
         write_atomic(path, (HEADER + "".join(lines)).encode())
         self.rows = len(lines)
         self._file = open(path, "a", encoding="utf-8")
+        self._synced = time.monotonic()
 
     def append(self, row: Row) -> None:
-        """Write one interval and sync it to disk."""
+        """Write one interval: flushed now, synced to the disk every ``SYNC_PERIOD_S``."""
         self._file.write(format_row(row))
+        self._file.flush()
         self.rows += 1
-        self._sync()
+        if time.monotonic() - self._synced >= SYNC_PERIOD_S:
+            self._sync()
 
     def _sync(self) -> None:
-        self._file.flush()
         os.fsync(self._file.fileno())
+        self._synced = time.monotonic()
 
     def close(self) -> None:
-        """Close the file."""
+        """Sync and close the file."""
+        self._file.flush()
+        self._sync()
         self._file.close()
 
 

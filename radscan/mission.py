@@ -55,7 +55,7 @@ from radscan import assess
 from radscan.db import SurveyDB
 from radscan.errors import MissionError, ResumeError
 from radscan.files import MeasurementLog, Row, read_json, write_atomic, write_json
-from radscan.motion import Leg, Move, make_leg
+from radscan.motion import Leg, Move, make_leg, timed_leg
 from radscan.robots import RobotFactory, sim_robot
 from radscan.scenario import Cell, Scenario, load_scenario
 from trajopt.control import KanayamaTracker
@@ -185,6 +185,8 @@ class _Progress:
     collisions: int = 0
     wall: dict[str, float] = field(default_factory=dict)
     plan: dict[str, Any] = field(default_factory=dict)
+    survey: dict[str, Any] = field(default_factory=dict)  # radmap.plan_survey's summary
+    cruise_mps: float | None = None  # speed of re-planned first-pass legs
     extra_passes: list[list[list[int]]] = field(default_factory=list)  # cells of passes 2, 3..
     replans: list[dict[str, Any]] = field(default_factory=list)
     message: str = ""
@@ -233,9 +235,9 @@ class Mission:
     ('plan', 2, 0)
     >>> report = m.run()
     >>> m.phase.value, report["coverage"]["cells_visited"], report["verdict"]["status"]
-    ('done', 2, 'undetermined')
-
-    (3 s of counting over two cells, no second pass: too little to clear the room.)
+    ('done', 2, 'clean')
+    >>> report["duration_s"] > report["survey"]["duration_s"]  # timed to the detection limit
+    True
     """
 
     _robot: hwio.Robot  # made by the factory (or restored) when the mission starts
@@ -545,10 +547,22 @@ class Mission:
         log.info("plan: %d waypoints for %d cells (bound %d, %s) in %.3f s", result.cost,
                  problem.n_cells, result.lower_bound, result.status.value, result.runtime_s)
         self._p.visits[problem.start] += 1
-        self._add_leg(self._leg(1, result.path, self._pose0()))
+        if self.scenario.timing == "survey" and len(result.path) > 1:
+            survey = assess.plan_survey(self, result.path)
+            self._p.survey = {k: v for k, v in survey.to_dict().items() if k not in "txy"}
+            self._p.cruise_mps = float(np.median(survey.piece_speed_mps))
+            log.info("survey timed to the detection limit: %.0f s (constant speed: %.0f s)",
+                     survey.duration_s, survey.baseline_duration_s)
+            xy = np.column_stack([survey.x, survey.y])
+            law = assess.survey_timing(self.scenario, 1, self._robot.track_width_m)
+            self._add_leg(timed_leg(1, result.path, self._known_grid(), self._pose0(), survey.t,
+                                    xy, law))
+        else:
+            self._add_leg(self._leg(1, result.path, self._pose0()))
 
     def _leg(self, pass_no: int, cells: NDArray[np.int64], pose: Array) -> Leg:
-        law = assess.survey_timing(self.scenario, pass_no, self._robot.track_width_m)
+        law = assess.survey_timing(self.scenario, pass_no, self._robot.track_width_m,
+                                   self._p.cruise_mps)
         return make_leg(pass_no, cells, self._known_grid(), pose, law)
 
     def _add_leg(self, leg: Leg) -> None:
@@ -839,7 +853,8 @@ def run_scan(scenario: Scenario | str | Path | dict[str, Any] | None = None,
     >>> import tempfile
     >>> report = run_scan({"room": {"width_m": 2.0, "height_m": 2.0, "cell_m": 0.5},
     ...                    "sources": [{"x": 1.2, "y": 0.8, "strength": 0.3}], "trigger": 0.15,
-    ...                    "speed_mps": 0.2}, tempfile.mkdtemp(), db=False, seed=0)
+    ...                    "speed_mps": 0.2, "timing": "constant"}, tempfile.mkdtemp(),
+    ...                   db=False, seed=0)
     >>> report["verdict"]["status"], [round(s["x"], 1) for s in report["sources"]]
     ('contaminated', [1.2])
     >>> run_scan({"room": {"width_m": 1.5, "cell_m": 0.5}, "trigger": 0.15}, db=False)

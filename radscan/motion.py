@@ -134,6 +134,41 @@ def make_leg(pass_no: int, cells: NDArray[np.int64], grid: covplan.Grid, pose: A
     return Leg(pass_no, cells, waypoints, moves)
 
 
+def timed_leg(pass_no: int, cells: NDArray[np.int64], grid: covplan.Grid, pose: Array,
+              t: Array, xy: Array, law: TimeLaw) -> Leg:
+    """The leg through ``cells`` driven on a given timed track: straight lines between the
+    cells with turns on the spot, ``xy`` (n, 2) reached at times ``t`` (n,), constant speed in
+    between, a repeated point where the robot turns (a survey of :func:`radmap.plan_survey`).
+
+    Examples
+    --------
+    >>> grid = covplan.Grid.from_room(2.0, 2.0, 0.5, 0.5)
+    >>> cells = np.array([[0, 0], [0, 1], [1, 1]])
+    >>> t = np.array([0.0, 5.0, 10.0, 13.0, 18.0])
+    >>> xy = np.array([[0.5, 0.5], [0.75, 0.5], [1.0, 0.5], [1.0, 0.5], [1.0, 1.0]])
+    >>> leg = timed_leg(1, cells, grid, np.array([0.5, 0.5, 0.0]), t, xy, TimeLaw(0.1, 0.255))
+    >>> [m.kind for m in leg.moves], round(leg.duration_s, 6)
+    (['rotate', 'track', 'rotate', 'track'], 15.0)
+    """
+    cells = np.asarray(cells, dtype=np.int64)
+    xy = np.asarray(xy, dtype=float)
+    t = np.asarray(t, dtype=float)
+    first = math.atan2(*(xy[1] - xy[0])[::-1])
+    moves = approach(pose, xy[0], first, law)
+    # the track's straight runs: split where a point repeats (a turn on the spot)
+    cuts = [0, *np.flatnonzero(np.all(np.diff(xy, axis=0) == 0.0, axis=1)) + 1, len(xy)]
+    for a, b in zip(cuts[:-1], cuts[1:], strict=True):
+        if b - a < 2:
+            continue
+        run, times = xy[a:b], t[a:b] - t[a]
+        heading = math.atan2(*(run[-1] - run[0])[::-1])
+        if a > 0:
+            moves.append(Move("rotate", heading=heading))
+        ref = Reference(times, run, np.full(b - a, heading), turn_rate=np.zeros(b - a))
+        moves.append(_track(ref, route=True))
+    return Leg(pass_no, cells, grid.to_world(cells), moves)
+
+
 def approach(pose: Array, target: Array, heading: float, law: TimeLaw) -> list[Move]:
     """Moves from ``pose`` to the point ``target`` facing ``heading``: turn, straight, turn."""
     moves = []

@@ -11,6 +11,7 @@ one raises :class:`ScenarioError` naming the field, the rule and the value seen:
      "sources": [{"x": 2.95, "y": 1.15, "strength": 0.3}],
      "trigger": 0.15,
      "isotope": "F-18", "speed_mps": 0.05, "interval_s": 1.0, "second_pass": true,
+     "timing": "survey",
      "surveyor": "", "instrument": {"model": "...", "serial": "...", "calibrated": "2026-01-01"}}
 
 ``room`` is either a rectangle (``width_m``, ``height_m``, ``cell_m``: waypoints every ``cell_m``
@@ -51,7 +52,8 @@ DEFAULT_DETECTOR = {"cps_per_usv_h": 2.9, "dead_time_s": 0.00019, "background_us
 DEFAULT_SCENARIO = "thesis-room"
 
 _TOP = {"name", "room", "detector", "sources", "trigger", "isotope", "speed_mps", "interval_s",
-        "second_pass", "surveyor", "instrument"}
+        "second_pass", "surveyor", "instrument", "timing"}
+TIMINGS = ("survey", "constant")
 _ROOM_RECT = {"width_m", "height_m", "cell_m", "blocked", "hidden", "start", "goal"}
 _ROOM_MAP = {"map", "cell_m", "robot_radius_m", "blocked", "hidden", "start", "goal"}
 _INSTRUMENT = {"model", "serial", "calibrated", "calibration_factor"}
@@ -112,6 +114,10 @@ class Scenario:
         Cruise speed of the robot and length of a counting interval.
     second_pass : bool
         Revisit the places left undetermined by the first pass.
+    timing : {"survey", "constant"}
+        The first pass's time law: ``"survey"`` (the default) drives straight lines between the
+        cells at the speeds :func:`radmap.plan_survey` chooses to reach the detection limit
+        (``speed_mps`` the most); ``"constant"`` drives the thesis spline at ``speed_mps``.
     surveyor : str
     instrument : dict
     data : dict
@@ -127,6 +133,7 @@ class Scenario:
     speed_mps: float
     interval_s: float
     second_pass: bool
+    timing: str
     surveyor: str
     instrument: dict[str, Any]
     data: dict[str, Any]
@@ -248,6 +255,7 @@ def _parse(data: dict[str, Any], base: Path) -> Scenario:
         speed_mps=_number(data.get("speed_mps", DEFAULT_SPEED_MPS), "speed_mps", positive=True),
         interval_s=_number(data.get("interval_s", 1.0), "interval_s", positive=True),
         second_pass=_bool(data.get("second_pass", True), "second_pass"),
+        timing=_choice(data.get("timing", "survey"), "timing", TIMINGS),
         surveyor=_text(data.get("surveyor", ""), "surveyor"),
         instrument=instrument,
         data=data,
@@ -345,6 +353,12 @@ def _text(value: Any, name: str) -> str:
     if not isinstance(value, str):
         raise ScenarioError(f"{name} must be a string, got {value!r}")
     return value
+
+
+def _choice(value: Any, name: str, choices: tuple[str, ...]) -> str:
+    if value not in choices:
+        raise ScenarioError(f"{name} must be one of {', '.join(choices)}, got {value!r}")
+    return str(value)
 
 
 def _bool(value: Any, name: str) -> bool:

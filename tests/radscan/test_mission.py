@@ -48,6 +48,18 @@ def test_empty_room_is_cleared(tmp_path: Path, tiny: dict[str, Any]) -> None:
     assert report["verdict"]["places_cleared"] == report["verdict"]["places"]
 
 
+def test_survey_timed_to_the_detection_limit_clears_in_one_pass(tmp_path: Path,
+                                                                 tiny: dict[str, Any]) -> None:
+    tiny["timing"] = "survey"
+    report = _scan(tiny, tmp_path)
+    survey = report["survey"]
+    assert survey["status"] == "optimal"
+    assert survey["duration_s"] < survey["baseline_duration_s"]
+    assert report["duration_s"] >= survey["duration_s"]  # turns on the spot come on top
+    assert report["verdict"]["status"] == "clean" and report["extra_passes"] == []
+    assert report["coverage"]["cells_visited"] == 9
+
+
 def test_unknown_obstacle_is_met_and_driven_around(tmp_path: Path, tiny: dict[str, Any]) -> None:
     tiny["room"]["hidden"] = [[1, 1]]
     tiny["second_pass"] = False
