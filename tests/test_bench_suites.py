@@ -133,3 +133,11 @@ def test_localize_gauss_newton_agrees_with_least_squares() -> None:
     assert [row[0] for row in rows] == ["multilaterate", "fit_circle"]
     for name in ("multilaterate", "fit_circle"):
         assert figures[name]["max_abs_difference"] < 1e-5  # same optimum, LM's default tolerances
+
+
+def test_soak_suite_short(tmp_path: Path) -> None:
+    report, printed = run_suite(tmp_path, "soak", "--minutes", "1")
+    assert report["outcome"] == "done"
+    assert report["coverage"]["cells_visited"] == report["coverage"]["cells_required"]
+    assert report["rss_mib"]["peak"] >= report["rss_mib"]["end"] > 0
+    assert "RSS end MiB" in printed
