@@ -3,9 +3,9 @@
 One mission (``radscan.Mission``, simulated robot, as fast as the machine runs it) in a room large
 enough for about ``--minutes`` of robot time, with a fault of each kind that lets the survey go on
 (``hwio.sim.Fault``: UWB outages of 10 s, outlier bursts, motor-board resets, 5 s link losses)
-spread over it. The resident set size (``/proc/self/statm``) is sampled at every live-state snapshot; the
-table gives it after the first simulated minute and at the end, its peak, and the mission's outcome
-and coverage. Flat memory: the end within a few MiB of the first minute.
+spread over it. The resident set size (``/proc/self/statm``) is sampled at every live-state
+snapshot; the table gives it after the first simulated minute and at the end, its peak, and the
+mission's outcome and coverage. Flat memory: the end within a few MiB of the first minute.
 """
 
 from __future__ import annotations
