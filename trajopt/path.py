@@ -14,7 +14,12 @@ from trajopt.errors import InvalidWaypointsError
 FloatArray = NDArray[np.float64]
 
 MAX_TURN_RAD = 0.02
-"""Largest heading change between consecutive samples of the paths trajopt builds."""
+"""Largest heading change between consecutive samples of the paths trajopt builds, where the
+path bends gently enough for MAX_REFINE times the requested sampling to resolve it."""
+
+MAX_REFINE = 16
+"""At most this many times the samples the requested spacing gives (a near-cusp of a spline has
+unbounded curvature; its turn is then taken over steps ``ds / MAX_REFINE`` long)."""
 
 
 def wrap_angle(angle: ArrayLike) -> FloatArray:
@@ -178,8 +183,9 @@ def _spline_piece(pts: FloatArray, ds: float | None):
         d1, d2 = curve(probe, 1), curve(probe, 2)
         kappa = np.abs(d1[..., 0] * d2[..., 1] - d1[..., 1] * d2[..., 0]) / np.hypot(
             d1[..., 0], d1[..., 1]) ** 3
-        turn = kappa.max(axis=1) * np.diff(u) / MAX_TURN_RAD
-        steps = np.maximum(1, np.ceil(np.maximum(np.diff(u) / ds, turn))).astype(np.int64)
+        plain = np.ceil(np.diff(u) / ds)
+        turn = np.minimum(kappa.max(axis=1) * np.diff(u) / MAX_TURN_RAD, MAX_REFINE * plain)
+        steps = np.maximum(1, np.ceil(np.maximum(plain, turn))).astype(np.int64)
     fine = np.concatenate(
         [np.linspace(a, b, m, endpoint=False) for a, b, m in zip(u[:-1], u[1:], steps,
                                                                  strict=True)] + [u[-1:]]

@@ -25,7 +25,7 @@ from scipy.interpolate import CubicHermiteSpline, PPoly
 
 from trajopt._checks import as_waypoints, positive
 from trajopt.corridor import GridLike, on_free_cells
-from trajopt.path import MAX_TURN_RAD, Path, wrap_angle
+from trajopt.path import MAX_REFINE, MAX_TURN_RAD, Path, wrap_angle
 
 FloatArray = NDArray[np.float64]
 
@@ -154,7 +154,8 @@ class ThesisSpline:
 
         Where the spline bends tightly the pieces are shorter still, so that the heading turns by
         at most :data:`trajopt.path.MAX_TURN_RAD` from one sample to the next (the time
-        parametrisation's ``w = kappa v`` is then the heading's derivative to that accuracy).
+        parametrisation's ``w = kappa v`` is then the heading's derivative to that accuracy), down
+        to ``ds / MAX_REFINE``.
 
         Heading and curvature come from the spline's derivatives. The thesis spline is C1, not
         C2: its curvature jumps at waypoints; the path takes the jump linearly over the sample
@@ -176,7 +177,8 @@ class ThesisSpline:
         spin: list[FloatArray] = []
         index = [0]
         for n in range(self.n_segments):
-            m = max(2, int(np.ceil(self.arc_length(n) / ds)), self._turn_steps(n))
+            plain = max(2, int(np.ceil(self.arc_length(n) / ds)))
+            m = max(plain, min(self._turn_steps(n), MAX_REFINE * plain))
             u = self.arc_parameters(n, np.linspace(0.0, 1.0, m + 1))
             pts, d1, d2 = (self.evaluate(n, u, k) for k in range(3))
             speed = np.hypot(d1[:, 0], d1[:, 1])
