@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import logging
+import time
 from datetime import datetime, timezone
 from typing import TYPE_CHECKING, Any
 
@@ -154,6 +155,7 @@ def write_report(mission: Mission, outcome: Phase) -> dict[str, Any]:
 
 def build_report(mission: Mission, outcome: Phase) -> dict[str, Any]:
     """The report of a mission: what a technician signs (see :mod:`radscan.report`)."""
+    started = time.perf_counter()
     s, p = mission.scenario, mission._p
     room, grid = s.room, s.room.grid
     n_rows = p.rows
@@ -199,21 +201,19 @@ def build_report(mission: Mission, outcome: Phase) -> dict[str, Any]:
     report.update(_verdict_part(verdict, s))
     if verdict is not None:
         report["dose_map"] = dose_map(verdict.fit, s)
+    report["timing_s"]["decide"] = time.perf_counter() - started
     return report
 
 
 def dose_map(fit: Any, s: Scenario, spacing_m: float = 0.1) -> dict[str, Any]:
-    """The fitted model's dose rate (uSv/h) at detector height on a lattice over the room."""
+    """The fitted dose rate (uSv/h) at detector height over the room, with its standard
+    deviation (:func:`radmap.dose_map`), as flat lists of places."""
     import radmap
 
-    det = detector(s)
-    rate = radmap.count_rate_function(fit.sources, det, fit.background_usv_h)
-    xmin, xmax, ymin, ymax = s.room.bounds
-    xs = np.arange(xmin + spacing_m / 2, xmax, spacing_m)
-    ys = np.arange(ymin + spacing_m / 2, ymax, spacing_m)
-    gx, gy = (a.ravel() for a in np.meshgrid(xs, ys))
-    dose = [rate(float(x), float(y)) / det.cps_per_usv_h for x, y in zip(gx, gy, strict=True)]
-    return {"x": _rounded(gx), "y": _rounded(gy), "dose_usv_h": _rounded(np.array(dose))}
+    dmap = radmap.dose_map(fit, detector(s), s.room.bounds, spacing_m=spacing_m)
+    gx, gy = (a.ravel() for a in np.meshgrid(dmap.x, dmap.y))
+    return {"x": _rounded(gx), "y": _rounded(gy), "dose_usv_h": _rounded(dmap.dose.ravel()),
+            "std_usv_h": _rounded(dmap.std.ravel())}
 
 
 def _verdict_part(verdict: Any, s: Scenario) -> dict[str, Any]:

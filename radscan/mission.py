@@ -393,28 +393,22 @@ class Mission:
 
     def _step_phase(self) -> None:
         p = self._p
-        with self._timed(p.phase.value):
-            if p.phase is Phase.PLAN:
+        if p.phase is Phase.PLAN:
+            with self._timed("plan"):
                 self._plan()
-                self._transition(Phase.DRIVE)
-            elif p.phase is Phase.DRIVE:
+            self._transition(Phase.DRIVE)
+        elif p.phase in (Phase.DRIVE, Phase.SECOND_PASS):
+            with self._timed(p.phase.value):
                 self._drive()
+            with self._timed("assess"):  # the verdict so far: is another pass needed?
                 leg = self._second_pass_leg() if self.scenario.second_pass else None
-                if leg is None:
-                    self._transition(Phase.DECIDE)
-                else:
-                    self._add_leg(leg)
-                    self._transition(Phase.SECOND_PASS)
-            elif p.phase is Phase.SECOND_PASS:
-                self._drive()
-                leg = self._second_pass_leg()
-                if leg is None:
-                    self._transition(Phase.DECIDE)
-                else:
-                    self._add_leg(leg)
-                    self._transition(Phase.SECOND_PASS)
-            elif p.phase is Phase.DECIDE:
-                self._finish(Phase.DONE)
+            if leg is None:
+                self._transition(Phase.DECIDE)
+            else:
+                self._add_leg(leg)
+                self._transition(Phase.SECOND_PASS)
+        elif p.phase is Phase.DECIDE:
+            self._finish(Phase.DONE)
 
     # --- set-up and tear-down -------------------------------------------------------------------
     def _open(self) -> None:
