@@ -69,49 +69,56 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
 
 
 # --- part 1 ---------------------------------------------------------------------------------------
-def _scan_process(out: Path, cache: Path) -> tuple[float, dict[str, Any], str]:
+def _scan_process(out: Path, cache: Path) -> tuple[float, float, dict[str, Any], str]:
+    """Wall and CPU seconds (user + system) of one ``radscan scan`` process, its report, stdout."""
     env = dict(os.environ, NUMBA_CACHE_DIR=str(cache),
                PYTHONPATH=os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]))
-    t0 = time.perf_counter()
+    cpu0, t0 = os.times(), time.perf_counter()
     run = subprocess.run([sys.executable, "-m", "radscan", "scan", "--out", str(out), "--seed",
                           "0", "--no-db", "--quiet"], cwd=ROOT, env=env, capture_output=True,
                          text=True, check=True)
-    wall = time.perf_counter() - t0
-    return wall, json.loads((out / "report.json").read_text()), run.stdout
+    wall, cpu1 = time.perf_counter() - t0, os.times()
+    cpu = (cpu1.children_user - cpu0.children_user) + (cpu1.children_system
+                                                       - cpu0.children_system)
+    return wall, cpu, json.loads((out / "report.json").read_text()), run.stdout
 
 
 def _default_scans(repeats: int) -> dict[str, Any]:
     with tempfile.TemporaryDirectory() as folder:
         tmp = Path(folder)
         progress("mission", "default scan, cold compile caches ...")
-        cold_wall, cold, stdout = _scan_process(tmp / "cold", tmp / "numba-cache")
+        cold_wall, cold_cpu, cold, stdout = _scan_process(tmp / "cold", tmp / "numba-cache")
         runs = []
         for i in range(repeats):
             progress("mission", f"default scan, warm {i + 1}/{repeats} ...", transient=True)
             runs.append(_scan_process(tmp / f"warm{i}", tmp / "numba-cache"))
-    walls = [w for w, _, _ in runs]
+    walls, cpus, reports = [r[0] for r in runs], [r[1] for r in runs], [r[2] for r in runs]
     spill = cold["simulation"]["sources"][0]
     errors = [math.hypot(r["sources"][0]["x"] - spill["x"], r["sources"][0]["y"] - spill["y"])
-              if r["sources"] else math.inf for _, r, _ in runs]
+              if r["sources"] else math.inf for r in reports]
     return {
-        "cold_wall_s": cold_wall, "cold_timing_s": cold["timing_s"], "stdout": stdout,
+        "cold_wall_s": cold_wall, "cold_cpu_s": cold_cpu, "cold_timing_s": cold["timing_s"],
+        "stdout": stdout,
         "warm_wall_s": {"median": statistics.median(walls), "min": min(walls), "max": max(walls)},
-        "warm_timing_s": {k: statistics.median(r["timing_s"].get(k, 0.0) for _, r, _ in runs)
-                          for k in runs[0][1]["timing_s"]},
-        "verdicts": [r["verdict"]["status"] for _, r, _ in runs],
+        "warm_cpu_s": {"median": statistics.median(cpus), "min": min(cpus), "max": max(cpus)},
+        "warm_timing_s": {k: statistics.median(r["timing_s"].get(k, 0.0) for r in reports)
+                          for k in reports[0]["timing_s"]},
+        "verdicts": [r["verdict"]["status"] for r in reports],
         "cells": [(r["coverage"]["cells_visited"], r["coverage"]["cells_required"])
-                  for _, r, _ in runs],
-        "source_error_m": errors, "robot_time_s": runs[0][1]["duration_s"],
-        "sources": [r["sources"] for _, r, _ in runs],
+                  for r in reports],
+        "source_error_m": errors, "robot_time_s": reports[0]["duration_s"],
+        "sources": [r["sources"] for r in reports],
     }
 
 
 def _print_default(d: dict[str, Any]) -> None:
     print("default scan (thesis room, simulated F-18 spill), fresh process each, seed 0:")
-    rows = [["cold (empty numba cache)", d["cold_wall_s"], *_phases(d["cold_timing_s"])],
-            ["warm (median)", d["warm_wall_s"]["median"], *_phases(d["warm_timing_s"])]]
-    print(table(["run", "wall s", "plan s", "drive s", "later passes s", "assess s", "decide s"],
-                rows))
+    rows = [["cold (empty numba cache)", d["cold_wall_s"], d["cold_cpu_s"],
+             *_phases(d["cold_timing_s"])],
+            [f"warm (median of {len(d['verdicts'])})", d["warm_wall_s"]["median"],
+             d["warm_cpu_s"]["median"], *_phases(d["warm_timing_s"])]]
+    print(table(["run", "wall s", "CPU s", "plan s", "drive s", "later passes s", "assess s",
+                 "decide s"], rows))
     w = d["warm_wall_s"]
     print(f"warm wall min {w['min']:.1f} s, max {w['max']:.1f} s; robot time "
           f"{d['robot_time_s']:.0f} s; cells {d['cells'][0][0]}/{d['cells'][0][1]}; "

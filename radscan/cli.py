@@ -158,7 +158,7 @@ class _Progress:
 
             self._bar = tqdm(total=1, unit="cell", file=sys.stderr, dynamic_ncols=True,
                              bar_format="{desc} {n_fmt}/{total_fmt} cells |{bar}| "
-                                        "[{elapsed}<{remaining}] {postfix}")
+                                        "[{elapsed}<{remaining}]{postfix}")
         bar = self._bar
         bar.total = max(state.cells_required, 1)
         bar.n = state.cells_covered
