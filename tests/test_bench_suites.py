@@ -78,10 +78,11 @@ def test_replan_suite(tmp_path: Path) -> None:
 
 
 def test_maps_suite(tmp_path: Path) -> None:
-    report, printed = run_suite(tmp_path, "maps", "--repeats", "1", "--cells", "0.5")
+    report, printed = run_suite(tmp_path, "maps", "--repeats", "1", "--cells", "0.5", "--cold", "1")
     (entry,) = report["imports"]
     assert "ward 220x180 px" in printed and entry["shape"] == [18, 22]
     assert sum(map(sum, entry["free_mask"])) == entry["free"]
+    assert 0 < report["cold_first_import_s"]["median"] == report["cold_first_import_s"]["runs"][0]
 
 
 def test_thesis_suite_marks_missing_peers_and_plots(tmp_path: Path,
