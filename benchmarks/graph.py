@@ -1,4 +1,4 @@
-"""graph: covplan's breadth-first search and reachability beside scipy's (csgraph, ndimage)."""
+"""graph: covplan's breadth-first search, reachability and components beside scipy's."""
 
 from __future__ import annotations
 
@@ -13,6 +13,8 @@ from numpy.typing import NDArray
 from benchmarks.common import table, timed
 from covplan.generators import random_problem
 from covplan.graph import MOVES, GridGraph, bfs, distance_rows, reachable_mask
+from covplan.multigraph import components, multiplicity
+from covplan.walks import greedy_walk
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -67,6 +69,13 @@ def _case(side: int, args: argparse.Namespace, rows: list[list[Any]]) -> dict[st
     rows += [[f"{side}x{side}", f"distance rows x{len(sources)}", name, t["median"] * 1e3]
              for name, t in (("covplan.graph.bfs (used)", t_ours),
                              ("csgraph.shortest_path", t_scipy))]
+    # components of a walk's multigraph with some edges dropped (the large-grid windows label
+    # the whole walk for each result)
+    t_union, t_csgraph_c = _components(problem, args.repeats)
+    case["components"] = {"union_find": t_union, "csgraph_connected_components": t_csgraph_c}
+    rows += [[f"{side}x{side}", "multigraph components", name, t["median"] * 1e3]
+             for name, t in (("covplan.multigraph.components (used)", t_union),
+                             ("csgraph.connected_components", t_csgraph_c))]
     # searches that stop at the nearest of a few target cells (greedy walk, parity repair)
     t_stop, t_full = _nearest_searches(graph, adjacency, args.searches, args.repeats,
                                        breadth_first_order)
@@ -105,6 +114,26 @@ def _csgraph_reachable(free: NDArray[np.bool_], start: tuple[int, int]) -> NDArr
     cells = graph.cells[order]
     mask[cells[:, 0], cells[:, 1]] = True
     return mask
+
+
+def _components(problem: Any, repeats: int) -> tuple[dict[str, float], dict[str, float]]:
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    graph = problem.graph
+    x = multiplicity(graph, greedy_walk(graph.neighbor, problem.start_index, problem.goal_index))
+    x[::7] = 0  # a walk broken into pieces, as a window's trial leaves it
+
+    def theirs() -> NDArray[np.int64]:
+        used = graph.edges[x > 0]
+        matrix = coo_matrix((np.ones(len(used)), (used[:, 0], used[:, 1])),
+                            shape=(graph.n, graph.n))
+        return np.asarray(connected_components(matrix, directed=False)[1])
+
+    ours, t_ours = timed(lambda: components(graph, x), repeats)
+    labels, t_theirs = timed(theirs, repeats)
+    assert (ours == labels).all()
+    return t_ours, t_theirs
 
 
 def _nearest_searches(graph: GridGraph, adjacency: Any, searches: int, repeats: int,
