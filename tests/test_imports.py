@@ -34,7 +34,7 @@ COVPLAN_LAYERS: list[tuple[str, ...]] = [
     ("covplan.model", "covplan.walks"),
     ("covplan.bounds",),
     ("covplan.solvers",),
-    ("covplan.replan", "covplan.instances", "covplan.generators", "covplan.plotting",
+    ("covplan.replan", "covplan.catalog", "covplan.generators", "covplan.plotting",
      "covplan.peers"),
     ("covplan",),
 ]
@@ -137,7 +137,9 @@ def test_packages_import_only_what_the_design_allows(package: str) -> None:
 
 def _layer(module: str) -> int:
     for k, layer in enumerate(COVPLAN_LAYERS):
-        if any(module == m or module.startswith(m + ".") for m in layer):
+        # a package's layer holds its submodules; the top package ("covplan") only itself, so a
+        # new module must be given its layer here
+        if any(module == m or (module.startswith(m + ".") and m != "covplan") for m in layer):
             return k
     raise AssertionError(f"{module} has no layer in COVPLAN_LAYERS")
 
