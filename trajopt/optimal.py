@@ -138,8 +138,6 @@ def optimal_trajectory(
     >>> res.status, res.duration < 12
     ('Solve_Succeeded', True)
     """
-    import casadi as ca
-
     p = as_waypoints(waypoints)
     limits = Limits() if limits is None else limits
     if not isinstance(limits, Limits):
@@ -157,61 +155,10 @@ def optimal_trajectory(
     spline = thesis_spline(p, grid=grid)
     warm = time_parametrize(spline.path(), limits)
     heading0 = float(spline.heading_out[0] if start_heading is None else start_heading)
-    n, phases = intervals_per_segment, len(p) - 1
-    total = n * phases
+    n = intervals_per_segment
+    nlp = _Nlp(p, n, limits, heading0, tolerance, boxes, panels, jerk_weight)
+    states, controls, dts, stats = nlp.solve(warm, max_iter, time_limit)
     b = limits.track_width
-
-    opti = ca.Opti()
-    X = opti.variable(5, total + 1)
-    U = opti.variable(2, total)
-    dt = opti.variable(1, total)  # interval j lies in phase j // n; each has its own length
-    xk, yk, thk, vl, vr = (X[i, :-1] for i in range(5))
-    al, ar = U[0, :], U[1, :]
-    dx, dy, theta_end = _interval_motion(thk, vl, vr, al, ar, dt, b, panels, ca.cos, ca.sin)
-    opti.subject_to(X[0, 1:] == xk + dx)
-    opti.subject_to(X[1, 1:] == yk + dy)
-    opti.subject_to(X[2, 1:] == theta_end)
-    opti.subject_to(X[3, 1:] == vl + al * dt)
-    opti.subject_to(X[4, 1:] == vr + ar * dt)
-
-    opti.subject_to(X[:, 0] == ca.DM([p[0, 0], p[0, 1], heading0, 0.0, 0.0]))
-    opti.subject_to(X[3:, -1] == 0)
-    at_wp = X[:2, n::n]
-    # aim inside the tolerance by `slack`: the NLP's Simpson positions drift from the exact
-    # integral by well under a millimetre over a tour; the result is checked exactly below
-    slack = min(0.1 * tolerance, 0.005)
-    opti.subject_to(ca.sum1((at_wp - ca.DM(p[1:].T)) ** 2) <= (tolerance - slack) ** 2)
-    opti.subject_to(opti.bounded(-limits.wheel_speed, X[3:, :], limits.wheel_speed))
-    opti.subject_to(opti.bounded(-limits.wheel_accel, U, limits.wheel_accel))
-    if math.isfinite(limits.v_max):
-        opti.subject_to(opti.bounded(-limits.v_max, (X[3, :] + X[4, :]) / 2, limits.v_max))
-    if math.isfinite(limits.w_max):
-        opti.subject_to(opti.bounded(-limits.w_max, (X[4, :] - X[3, :]) / b, limits.w_max))
-    opti.subject_to(dt >= 1e-3)
-    if boxes is not None:
-        lo_x, hi_x, lo_y, hi_y = (np.repeat(boxes[:, i], n) for i in range(4))
-        for row, lo, hi in ((0, lo_x, hi_x), (1, lo_y, hi_y)):
-            opti.subject_to(opti.bounded(ca.DM(lo).T, X[row, 1:], ca.DM(hi).T))
-            opti.subject_to(opti.bounded(ca.DM(lo).T, X[row, :-1], ca.DM(hi).T))
-
-    cost = ca.sum2(dt)
-    if jerk_weight > 0 and total > 1:
-        cost += jerk_weight * ca.sumsqr(U[:, 1:] - U[:, :-1])
-    opti.minimize(cost)
-    _warm_start(opti, X, U, dt, warm, n)
-    ipopt: dict[str, Any] = {"print_level": 0, "sb": "yes", "max_iter": max_iter, "tol": 1e-8,
-             "constr_viol_tol": 1e-9, "mu_strategy": "adaptive"}
-    if time_limit is not None:
-        ipopt["max_wall_time"] = time_limit
-    opti.solver("ipopt", {"expand": True, "print_time": False}, ipopt)
-    try:
-        values = opti.solve().value
-    except RuntimeError:  # not converged: keep the last iterate if it passes every check
-        values = opti.debug.value
-    stats = opti.stats()
-    states = np.asarray(values(X)).T
-    controls = np.asarray(values(U)).reshape(2, total).T
-    dts = np.asarray(values(dt)).ravel()
     t_fine, fine = integrate_controls(states[0], controls, dts, b, substeps=_SUBSTEPS)
     problems = _violations(fine, controls, dts, p, n * _SUBSTEPS, tolerance, limits, grid)
     status = str(stats["return_status"])
@@ -240,6 +187,80 @@ def optimal_trajectory(
         solve_time_s=elapsed,
         warm_start=warm,
     )
+
+
+class _Nlp:
+    """The minimum-time NLP of :func:`optimal_trajectory` (CasADi Opti): per interval j (in phase
+    j // n) the state (x, y, theta, v_left, v_right) at its start, constant wheel accelerations
+    and its own length; waypoints reached within the tolerance at phase ends, limits, corridor
+    boxes, rest at both ends."""
+
+    def __init__(self, p: NDArray[np.float64], n: int, limits: Limits, heading0: float,
+                 tolerance: float, boxes: NDArray[np.float64] | None, panels: int,
+                 jerk_weight: float) -> None:
+        import casadi as ca
+
+        self.n = n
+        self.total = total = n * (len(p) - 1)
+        b = limits.track_width
+        self.opti = opti = ca.Opti()
+        self.X = X = opti.variable(5, total + 1)
+        self.U = U = opti.variable(2, total)
+        self.dt = dt = opti.variable(1, total)  # interval j lies in phase j // n
+        xk, yk, thk, vl, vr = (X[i, :-1] for i in range(5))
+        al, ar = U[0, :], U[1, :]
+        dx, dy, theta_end = _interval_motion(thk, vl, vr, al, ar, dt, b, panels, ca.cos, ca.sin)
+        opti.subject_to(X[0, 1:] == xk + dx)
+        opti.subject_to(X[1, 1:] == yk + dy)
+        opti.subject_to(X[2, 1:] == theta_end)
+        opti.subject_to(X[3, 1:] == vl + al * dt)
+        opti.subject_to(X[4, 1:] == vr + ar * dt)
+
+        opti.subject_to(X[:, 0] == ca.DM([p[0, 0], p[0, 1], heading0, 0.0, 0.0]))
+        opti.subject_to(X[3:, -1] == 0)
+        at_wp = X[:2, n::n]
+        # aim inside the tolerance by `slack`: the NLP's Simpson positions drift from the exact
+        # integral by well under a millimetre over a tour; the result is checked exactly after
+        slack = min(0.1 * tolerance, 0.005)
+        opti.subject_to(ca.sum1((at_wp - ca.DM(p[1:].T)) ** 2) <= (tolerance - slack) ** 2)
+        opti.subject_to(opti.bounded(-limits.wheel_speed, X[3:, :], limits.wheel_speed))
+        opti.subject_to(opti.bounded(-limits.wheel_accel, U, limits.wheel_accel))
+        if math.isfinite(limits.v_max):
+            opti.subject_to(opti.bounded(-limits.v_max, (X[3, :] + X[4, :]) / 2, limits.v_max))
+        if math.isfinite(limits.w_max):
+            opti.subject_to(opti.bounded(-limits.w_max, (X[4, :] - X[3, :]) / b, limits.w_max))
+        opti.subject_to(dt >= 1e-3)
+        if boxes is not None:
+            lo_x, hi_x, lo_y, hi_y = (np.repeat(boxes[:, i], n) for i in range(4))
+            for row, lo, hi in ((0, lo_x, hi_x), (1, lo_y, hi_y)):
+                opti.subject_to(opti.bounded(ca.DM(lo).T, X[row, 1:], ca.DM(hi).T))
+                opti.subject_to(opti.bounded(ca.DM(lo).T, X[row, :-1], ca.DM(hi).T))
+
+        cost = ca.sum2(dt)
+        if jerk_weight > 0 and total > 1:
+            cost += jerk_weight * ca.sumsqr(U[:, 1:] - U[:, :-1])
+        opti.minimize(cost)
+
+    def solve(self, warm: Trajectory, max_iter: int, time_limit: float | None
+              ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64],
+                         dict[str, Any]]:
+        """IPOPT from the warm start: states, controls, interval lengths and IPOPT's stats; on
+        a limit (not converged) the last iterate, which the caller checks."""
+        opti = self.opti
+        _warm_start(opti, self.X, self.U, self.dt, warm, self.n)
+        ipopt: dict[str, Any] = {"print_level": 0, "sb": "yes", "max_iter": max_iter,
+                                 "tol": 1e-8, "constr_viol_tol": 1e-9, "mu_strategy": "adaptive"}
+        if time_limit is not None:
+            ipopt["max_wall_time"] = time_limit
+        opti.solver("ipopt", {"expand": True, "print_time": False}, ipopt)
+        try:
+            values = opti.solve().value
+        except RuntimeError:  # not converged: keep the last iterate if it passes every check
+            values = opti.debug.value
+        states = np.asarray(values(self.X)).T
+        controls = np.asarray(values(self.U)).reshape(2, self.total).T
+        dts = np.asarray(values(self.dt)).ravel()
+        return states, controls, dts, opti.stats()
 
 
 def _fallback(warm: Trajectory, status: str, iterations: int, elapsed: float) -> OptimalResult:
