@@ -7,17 +7,15 @@ reachable; visited cells may be crossed but need not be (a Steiner-like cover wa
 strategies answer it:
 
 ``"fast"`` (the default)
-    The walk as an order of first visits of the required cells, joined by shortest paths.
-    Breadth-first distance rows from every required cell, a nearest-neighbour order (ties to the
-    cell with the fewest uncovered neighbours, Warnsdorff's rule), then 2-opt and Or-opt moves on
-    neighbour lists and random double-bridge kicks (iterated local search) while ``kicks`` and the
-    time limit allow; joining the order skips cells already crossed on the way. All compiled with
-    numba: milliseconds on a 32x32 grid.
+    The walk as an order of first visits of the required cells, joined by shortest paths, and
+    improved by local search and kicks (:mod:`covplan.solvers.tour`): milliseconds on a 32x32
+    grid.
 ``"thesis"``
     The thesis's rule: from the last visited waypoint (the current cell: the robot stops there
     when it sees the obstacle ahead), with the blocked waypoint deleted, run the least-visited walk
-    of section 4.2.3 again, every cell starting with the visits it already has, so the walk seeks
-    the unvisited ones; the shortest of the eight direction priorities is kept.
+    of section 4.2.3 again (:func:`covplan.solvers.heuristic.least_visited`), every cell starting
+    with the visits it already has, so the walk seeks the unvisited ones; the shortest of the
+    eight direction priorities is kept.
 
 Examples
 --------
