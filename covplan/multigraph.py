@@ -23,7 +23,7 @@ def components(graph: GridGraph, x: NDArray[np.int64]) -> NDArray[np.int64]:
 
     Union-find compiled with numba: the large-grid windows call it for every trial, and
     ``python -m benchmarks graph`` measured it 0.44 ms on a 200x200 walk where scipy's
-    ``csgraph.connected_components`` (the same labels) took 15 ms with its sparse matrix built.
+    ``csgraph.connected_components`` (the same labels) took 6.1 ms with its sparse matrix built.
     """
     return _label_kernel(graph.edges, np.asarray(x), graph.n)
 
