@@ -15,21 +15,25 @@ from datetime import datetime, timezone
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from numpy.typing import NDArray
 from scipy import stats
 
 import trajopt
 from radscan.files import read_json, read_measurements, write_atomic, write_json
-from radscan.motion import TimeLaw
+from radscan.motion import WHEEL_HEADROOM, TimeLaw
 from radscan.scenario import Cell, Scenario
 from radscan.version import __version__
+from trajopt.robot_model import WHEEL_SPEED_MAX_MPS
 
 if TYPE_CHECKING:
     import radmap
-
     from radscan.mission import Mission, Phase
 
 log = logging.getLogger(__name__)
 
+#: Dose-rate constants, uSv m^2 / (MBq h): a point source of A MBq gives A times this at 1 m.
+#: F-18: 0.143 (AAPM Task Group 108, Madsen et al., Med. Phys. 33 (2006) 4, Table I).
+DOSE_RATE_CONSTANTS = {"F-18": 0.143}
 #: p-value under background below which a counting interval raises the live alarm.
 ALARM_P = 1e-3
 #: Later passes drive this much slower than the first (longer counting per place).
@@ -49,17 +53,42 @@ def detector(scenario: Scenario) -> radmap.Detector:
                            background_usv_h=d["background_usv_h"], height_m=d["height_m"])
 
 
-def survey_timing(scenario: Scenario, pass_no: int, track_width_m: float) -> TimeLaw:
+def survey_timing(scenario: Scenario, pass_no: int, track_width_m: float,
+                  speed_mps: float | None = None) -> TimeLaw:
     """The time law of pass ``pass_no`` (1, 2, ...) for a robot of that track width.
 
-    The first pass drives at the scenario's speed; each later one over the places still
-    undetermined drives slower and stops at every cell, twice as long as the pass before.
+    The first pass drives at ``speed_mps`` (the scenario's speed by default; after a re-plan,
+    the survey's median speed); each later one over the places still undetermined drives slower
+    and stops at every cell, twice as long as the pass before.
     """
     if pass_no == 1:
-        return TimeLaw(scenario.speed_mps, track_width_m)
+        return TimeLaw(scenario.speed_mps if speed_mps is None else speed_mps, track_width_m)
     stop = SECOND_PASS_STOP_S * 2.0 ** (pass_no - 2)
     return TimeLaw(scenario.speed_mps / SECOND_PASS_SLOWDOWN, track_width_m,
                    dwell=trajopt.Dwell(stop_s=stop))
+
+
+def decay(mission: Mission) -> radmap.Decay | None:
+    """The decay of the scenario's isotope, strengths at the start of the scan (None: unknown
+    isotope, no decay)."""
+    import radmap
+
+    if mission.scenario.isotope not in radmap.HALF_LIFE_S:
+        return None
+    return radmap.Decay(mission.scenario.isotope, reference_time_s=mission._p.t_start)
+
+
+def plan_survey(mission: Mission, cells: NDArray[np.int64]) -> radmap.Survey:
+    """The first pass's timing along the cells (straight lines, turns on the spot) such that a
+    trigger-level source anywhere in the room is detected with 95 % probability
+    (:func:`radmap.plan_survey`), within the robot's wheel limits and the scenario's speed."""
+    import radmap
+
+    s = mission.scenario
+    limits = trajopt.Limits(v_max=s.speed_mps, wheel_speed=WHEEL_HEADROOM * WHEEL_SPEED_MAX_MPS,
+                            track_width=mission._robot.track_width_m)
+    return radmap.plan_survey(s.room.grid.to_world(cells), detector(s), s.room.bounds, s.trigger,
+                              limits=limits, lattice_m=s.detector["height_m"])
 
 
 def far_above(counts: int, expected: float) -> bool:
@@ -92,7 +121,7 @@ def clearance(mission: Mission) -> radmap.Verdict:
     s = mission.scenario
     # places tested every detector height: the width of the sharpest response (radmap's advice)
     verdict = radmap.clearance(measurements(mission), detector(s), s.room.bounds, s.trigger,
-                               lattice_m=s.detector["height_m"])
+                               lattice_m=s.detector["height_m"], decay=decay(mission))
     mission._verdict = (mission._p.rows, verdict)
     return verdict
 
@@ -143,6 +172,9 @@ def build_report(mission: Mission, outcome: Phase) -> dict[str, Any]:
                  "bounds": list(room.bounds)},
         "instrument": {**s.instrument, **s.detector},
         "isotope": s.isotope,
+        "decay_reference": (f"{info['created_at']} (start of the survey); strengths decay-"
+                            f"corrected to it" if decay(mission) is not None else
+                            "none: no decay correction"),
         "trigger": s.trigger,
         "duration_s": float(p.t_last - p.t_start),
         "seed": mission.seed,
@@ -153,6 +185,7 @@ def build_report(mission: Mission, outcome: Phase) -> dict[str, Any]:
             "cells_unreachable": [list(c) for c in p.unreachable],
         },
         "plan": p.plan,
+        "survey": p.survey,
         "replans": p.replans,
         "extra_passes": p.extra_passes,
         "route": {"planned": [leg.waypoints.tolist() for leg in legs],
@@ -192,9 +225,13 @@ def _verdict_part(verdict: Any, s: Scenario) -> dict[str, Any]:
     sources = []
     for src in fit.sources:
         sd = np.sqrt(np.clip(np.diag(src.cov), 0.0, None))
-        sources.append({"x": src.x, "y": src.y, "strength": src.strength,
-                        "sigma_x": float(sd[0]), "sigma_y": float(sd[1]),
-                        "sigma_strength": float(sd[2]), "cov": src.cov.tolist()})
+        entry = {"x": src.x, "y": src.y, "strength": src.strength, "sigma_x": float(sd[0]),
+                 "sigma_y": float(sd[1]), "sigma_strength": float(sd[2]), "cov": src.cov.tolist()}
+        gamma = DOSE_RATE_CONSTANTS.get(s.isotope)
+        if gamma is not None:  # the activity of a bare point source giving that dose rate
+            entry["activity_mbq"] = src.strength / gamma
+            entry["sigma_activity_mbq"] = float(sd[2]) / gamma
+        sources.append(entry)
     summary = verdict.to_dict()
     summary.pop("fit")
     return {

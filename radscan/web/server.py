@@ -7,13 +7,15 @@
 from __future__ import annotations
 
 import argparse
+import math
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 from fastapi import FastAPI
 
-from radscan.web.app import create_app
+from radscan.web.app import PUSH_HZ, create_app
 from radscan.web.auth import TOKEN_ENV, resolve_token
 from radscan.web.errors import WebConfigError
 from radscan.web.session import MissionSession
@@ -30,6 +32,7 @@ def build_app(
     scenario: str | Path | None = None,
     out: str | Path = "radscan-runs",
     seed: int | None = None,
+    robot_factory: Callable[..., Any] | None = None,
 ) -> FastAPI:
     """The web app driving ``radscan.Mission`` on the simulated robot.
 
@@ -50,32 +53,121 @@ def build_app(
         Each mission writes its report and measurements into a fresh folder below it.
     seed : int, optional
         Seed of the simulation.
+    robot_factory : callable, optional
+        ``radscan.Mission``'s ``robot_factory`` (the simulated thesis robot by default).
 
     Examples
     --------
     >>> build_app("0123456789abcdef", speedup=0)
     Traceback (most recent call last):
     ...
-    radscan.web.errors.WebConfigError: speedup: must be > 0, got 0
+    radscan.web.errors.WebConfigError: speedup: must be a positive number, got 0
     """
     if not sim:
         raise WebConfigError("sim: only the simulated robot can be served for now; pass --sim")
-    if not speedup > 0:
-        raise WebConfigError(f"speedup: must be > 0, got {speedup!r}")
+    if not (math.isfinite(speedup) and speedup > 0):
+        raise WebConfigError(f"speedup: must be a positive number, got {speedup!r}")
     from radscan import Mission, SurveyDB, load_scenario  # the mission runner, on top of it all
 
-    default = load_scenario(scenario).data
+    loaded = load_scenario(scenario)
+    default = loaded.data
     survey_db = SurveyDB(db)
+    room = {"room": room_view(loaded), "background": map_background(default)}
 
     def factory(data: dict[str, Any], out_dir: Path, on_state: Callable[[Any], None]) -> Any:
-        return Mission(data, out_dir=out_dir, db=survey_db, seed=seed, speedup=speedup,
-                       on_state=on_state)
+        points = data.pop("waypoints", None)
+        if points is not None:
+            data = clicked_room(data, points, load_scenario(data).room.grid)
+        # one state per push period of wall-clock time, whatever the speed-up
+        return Mission(data, out_dir, db=survey_db, seed=seed, speedup=speedup,
+                       on_state=on_state, state_period_s=speedup / PUSH_HZ,
+                       robot_factory=robot_factory)
 
     def surveys() -> list[dict[str, Any]]:
         return [dict(s, report_html=str(Path(s["out_dir"]) / "report.html"))
                 for s in reversed(survey_db.history())]
 
-    return create_app(MissionSession(factory, Path(out)), token, default, surveys)
+    return create_app(MissionSession(factory, Path(out), describe=describe), token, default,
+                      surveys, room=room)
+
+
+def describe(mission: Any) -> dict[str, Any]:
+    """What the page shows of a ``radscan.Mission`` that stays fixed while it runs."""
+    return {"room": room_view(mission.scenario), "name": mission.scenario.name,
+            "trigger": mission.scenario.trigger, "mission_id": mission.id}
+
+
+def room_view(scenario: Any) -> dict[str, Any]:
+    """A scenario's room as the page draws it: the grid, its extent, start and goal."""
+    room = scenario.room
+    grid = room.grid
+    return {"free": grid.free.tolist(), "dx": grid.dx, "dy": grid.dy, "origin": list(grid.origin),
+            "bounds": list(room.bounds), "start": list(room.start), "goal": list(room.goal),
+            "map": "map" in scenario.data["room"]}
+
+
+MAP_PIXELS = 400
+"""A ROS map is sent to the page thinned to at most this many pixels on its longer side."""
+
+
+def map_background(scenario: dict[str, Any]) -> dict[str, Any] | None:
+    """The free pixels of the scenario's ROS map, for the page's background (None without one).
+
+    Rows are strings of ``1`` (free) and ``0`` (occupied or unknown), top row first, covering
+    ``width_m`` x ``height_m`` from ``origin`` (the map's lower-left corner).
+    """
+    path = scenario.get("room", {}).get("map")
+    if path is None:
+        return None
+    from covplan.maps import known_free, read_image, read_map_yaml
+
+    meta = read_map_yaml(path)
+    pixels, white = read_image(meta.image)
+    free = known_free(pixels, white, meta)
+    stride = max(1, math.ceil(max(free.shape) / MAP_PIXELS))
+    rows = ["".join("1" if v else "0" for v in row) for row in free[::stride, ::stride]]
+    return {"origin": list(meta.origin), "width_m": free.shape[1] * meta.resolution,
+            "height_m": free.shape[0] * meta.resolution, "rows": rows}
+
+
+def clicked_room(
+    scenario: dict[str, Any], points: list[list[float]], grid: Any
+) -> dict[str, Any]:
+    """The scenario whose room keeps only the waypoints clicked on the page (Figure 3.2 B).
+
+    Each point must lie within half a cell of a free waypoint of ``grid``; the survey covers the
+    clicked waypoints only, from the first clicked to the last (every other cell counts as
+    blocked, so the clicked ones must join up in 4-adjacent steps).
+
+    Examples
+    --------
+    >>> import covplan
+    >>> grid = covplan.Grid.from_room(2.0, 2.0, 0.5, 0.5)
+    >>> room = clicked_room({"room": {"width_m": 2.0}}, [[0.5, 0.5], [1.0, 0.55]], grid)["room"]
+    >>> room["start"], room["goal"], len(room["blocked"])
+    ([0, 0], [0, 1], 7)
+    """
+    origin = np.asarray(grid.origin, dtype=float)
+    step = np.array([grid.dx, grid.dy])
+    cells: list[tuple[int, int]] = []
+    for i, point in enumerate(points):
+        col, row = np.rint((np.asarray(point, dtype=float) - origin) / step).astype(int)
+        near = np.abs(np.asarray(point) - (origin + step * (col, row))) <= step / 2
+        if not (0 <= row < grid.shape[0] and 0 <= col < grid.shape[1] and near.all()
+                and grid.free[row, col]):
+            raise WebConfigError(
+                f"waypoints[{i}]: {list(point)} is not within half a cell of a free waypoint"
+            )
+        if (row, col) not in cells:
+            cells.append((int(row), int(col)))
+    if len(cells) < 2:
+        raise WebConfigError("waypoints: at least two different waypoints must be clicked")
+    keep = set(cells)
+    blocked = [[r, c] for r in range(grid.shape[0]) for c in range(grid.shape[1])
+               if (r, c) not in keep]
+    room = {**scenario["room"], "blocked": blocked, "start": list(cells[0]),
+            "goal": list(cells[-1])}
+    return {**scenario, "room": room}
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
