@@ -88,7 +88,8 @@ def test_eq_4_21_probabilities(visits: list[int]) -> None:
 @settings(max_examples=15, deadline=None)
 @given(SMALL, st.integers(0, 1000), st.booleans())
 def test_same_seed_same_run(problem: covplan.CoverageProblem, seed: int, memetic: bool) -> None:
-    kwargs = {"seed": seed, "iterations": 15, "local_search": memetic}
+    # iterations, not the clock, end both runs: the first one may pay numba's compile time
+    kwargs = {"seed": seed, "iterations": 15, "local_search": memetic, "time_limit": 600.0}
     a = covplan.solve(problem, method="genetic", **kwargs)
     b = covplan.solve(problem, method="genetic", **kwargs)
     assert np.array_equal(a.path, b.path)

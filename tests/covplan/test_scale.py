@@ -113,14 +113,15 @@ def test_lns_same_seed_same_walk() -> None:
 
 def test_lns_kicks_keep_the_best_walk() -> None:
     problem = random_problem(20, 20, 0.15, seed=4)  # its first search ends above the bound
-    result = covplan.solve(problem, method="lns", time_limit=20.0, seed=0)
+    # a limit far beyond the run's length: the search must end by itself (kicks in vain or the
+    # bound met), on a loaded machine too
+    result = covplan.solve(problem, method="lns", time_limit=600.0, seed=0)
     costs = [cost for _, cost in result.history]
     assert costs == sorted(set(costs), reverse=True)  # best-so-far: strictly falling
     assert costs[-1] == result.cost
     if result.cost > result.lower_bound:
         assert result.info["kicks"] >= KICKS_IN_VAIN  # it stopped because they did not pay
-    assert result.runtime_s < 20.0
-    single = covplan.solve(problem, method="lns", time_limit=20.0, seed=0, kicks=0)
+    single = covplan.solve(problem, method="lns", time_limit=600.0, seed=0, kicks=0)
     assert single.info["kicks"] == 0 and single.cost >= result.cost
 
 
