@@ -4,8 +4,9 @@ One mission (``radscan.Mission``, simulated robot, as fast as the machine runs i
 enough for about ``--minutes`` of robot time, with a fault of each kind that lets the survey go on
 (``hwio.sim.Fault``: UWB outages of 10 s, outlier bursts, motor-board resets, 5 s link losses)
 spread over it. The resident set size (``/proc/self/statm``) is sampled at every live-state
-snapshot; the table gives it after the first simulated minute and at the end, its peak, and the
-mission's outcome and coverage. Flat memory: the end within a few MiB of the first minute.
+snapshot; the table gives it after the first simulated minute, at the end of the driving, at the
+very end (after the source fit and the report), its peak, and the mission's outcome and coverage.
+Flat memory: the end of the driving within a few MiB of the first minute.
 """
 
 from __future__ import annotations
@@ -44,16 +45,19 @@ def _faults(seconds: float) -> tuple[Fault, ...]:
 
 
 def run(args: argparse.Namespace) -> dict[str, Any]:
-    # about 20 s of robot time a cell (0.5 m at 0.05 m/s, its turns, the timing law's stops)
-    side = max(1.5, 0.5 * (math.ceil(math.sqrt(args.minutes * 60.0 / 20.0)) + 1))
+    # about 12 s of robot time a cell (0.5 m at 0.05 m/s, its turns, the timing law's stops)
+    side = max(1.5, 0.5 * (math.ceil(math.sqrt(args.minutes * 60.0 / 12.0)) + 1))
     scenario = {"name": "soak", "room": {"width_m": side, "height_m": side, "cell_m": 0.5},
                 "sources": [{"x": side / 3, "y": side / 2, "strength": 0.3}], "trigger": 0.15,
                 "second_pass": False}
     faults = _faults(args.minutes * 60.0)
     samples: list[tuple[float, float]] = []
+    driving: list[float] = []
 
     def on_state(state: MissionState) -> None:
         samples.append((state.t_s, _rss_mib()))
+        if state.phase.value in ("drive", "second_pass"):
+            driving.append(samples[-1][1])
 
     def factory(s: Any, pose0: Any, rng: Any) -> Any:
         robot = sim_robot(s, pose0, rng)
@@ -70,12 +74,13 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     progress("soak", f"{len(samples)} samples over {samples[-1][0] - t0:.0f} s of robot time")
     row = [f"{side:g} x {side:g} m", len(faults), report["duration_s"] / 60.0, report["outcome"],
            f"{report['coverage']['cells_visited']}/{report['coverage']['cells_required']}",
-           report["verdict"]["status"], first, end, peak]
+           report["verdict"]["status"], first, driving[-1], end, peak]
     print(table(["room", "faults", "robot min", "outcome", "cells", "verdict", "RSS 1 min MiB",
-                 "RSS end MiB", "RSS peak MiB"], [row]))
+                 "RSS drive end MiB", "RSS end MiB", "RSS peak MiB"], [row]))
     return {"suite": "soak", "room_m": side, "faults": [vars(f) for f in faults],
             "duration_s": report["duration_s"], "outcome": report["outcome"],
             "coverage": report["coverage"], "verdict": report["verdict"]["status"],
-            "incidents": report["incidents"], "rss_mib": {"first_minute": first, "end": end,
-                                                          "peak": peak},
+            "incidents": report["incidents"], "rss_mib": {"first_minute": first,
+                                                          "end_of_driving": driving[-1],
+                                                          "end": end, "peak": peak},
             "rss_samples": samples}
