@@ -6,7 +6,9 @@ in ``# -> VALUE`` is checked: the ``repr`` of its value must match ``VALUE`` as 
 it (``...`` matches anything, runs of whitespace are equal); a further `` # note`` after the
 value is not part of it. Round floats in the example itself
 (``round(err, 3)  # -> 0.005``) so that what the reader sees is what is checked. Lines that need
-hardware or a network belong in ```text blocks.
+hardware or a network belong in ```text blocks. A time-limited call whose printed value depends on
+finishing must leave room for numba's first compile (a fresh checkout compiles the kernels inside
+the first call; give such calls ``time_limit=60`` or more: they return at once when done).
 """
 
 from __future__ import annotations
