@@ -277,7 +277,7 @@ class Mission:
         self._robot_lock = threading.Lock()
         self._state_lock = threading.Lock()
         self._snapshot: MissionState | None = None
-        self._state_due = 0.0  # robot time of the next on_state call
+        self._state_slot = -1  # robot time // state_period_s of the last on_state call
         self._cache: tuple[int, int, Any] = (-1, -1, None)
         self._legs: dict[int, Leg] = {}
         self.report: dict[str, Any] | None = None
@@ -630,7 +630,7 @@ class Mission:
         pose = self._source.pose(robot)
         if now >= p.next_boundary - 1e-9:
             self._record(pose)
-        if now >= self._state_due - 1e-9:  # the live state between counting intervals
+        if self._slot(now) > self._state_slot:  # the live state between counting intervals
             self._publish()
         dt, p.t_last = now - p.t_last, now
         if self._paused.is_set():
@@ -785,11 +785,16 @@ class Mission:
         if getattr(self, "_robot", None) is None:
             return
         snapshot = self._make_snapshot()
-        self._state_due = self._robot.time() + self.state_period_s
+        self._state_slot = self._slot(self._robot.time())
         with self._state_lock:
             self._snapshot = snapshot
         if self.on_state is not None:
             self.on_state(snapshot)
+
+    def _slot(self, t: float) -> int:
+        # one state per slot of state_period_s on the robot's clock: the control period does
+        # not divide it, and a time-since-last rule would drift to the next tick each time
+        return math.floor(t / self.state_period_s + 1e-9)
 
     def _make_snapshot(self) -> MissionState:
         p, grid = self._p, self.scenario.room.grid
