@@ -9,7 +9,8 @@ Routes (all under ``/api`` need ``Authorization: Bearer <token>``, see :mod:`rad
 - ``POST /api/mission/start`` (a scenario, or ``{}`` for the default), ``/stop`` (abort: the
   measurements and a partial report stay on disk), ``/pause``, ``/resume``, ``/estop``;
 - ``GET /api/surveys`` and ``GET /api/surveys/{id}/report``: past surveys and their reports;
-- ``WS /api/ws``: the live state pushed at up to :data:`PUSH_HZ` per second, on every change.
+- ``WS /api/ws``: the live state pushed on every change: :data:`PUSH_HZ` per second from the
+  mission, never two less than :data:`MIN_PUSH_GAP_S` apart.
 """
 
 from __future__ import annotations
@@ -34,7 +35,11 @@ from radscan.web.session import MissionSession
 logger = logging.getLogger(__name__)
 
 PUSH_HZ = 10.0
-"""Most states pushed per second to each socket."""
+"""Live states per second of wall-clock time that the mission is asked for."""
+
+MIN_PUSH_GAP_S = 0.08
+"""The hub's guard against a faster source: the mission's 0.04 s control period puts its states
+80 or 120 ms apart, so a 100 ms gap would hold every other one back (and add latency)."""
 
 KEEPALIVE_S = 2.0
 """A socket with nothing new gets the state again after this long (and a dead one is noticed)."""
@@ -47,8 +52,8 @@ class Hub:
     """Pushes the session's state to every connected socket, encoded once per push.
 
     The mission's thread only sets an event (thread-safe, through the event loop); the hub then
-    waits out the rest of the push period, reads the newest state and hands it to each client's
-    one-slot queue, so a slow client only skips states and never holds up the others.
+    waits out the rest of :data:`MIN_PUSH_GAP_S`, reads the newest state and hands it to each
+    client's one-slot queue, so a slow client only skips states and never holds up the others.
     """
 
     def __init__(self, session: MissionSession) -> None:
@@ -74,17 +79,14 @@ class Hub:
         self._clients.discard(queue)
 
     async def run(self) -> None:
-        period = 1.0 / PUSH_HZ
         due = self._loop.time()  # the earliest time of the next push
         while True:
             await self._wake.wait()
             self._wake.clear()
-            # the rate limit is waited out before reading the state, so what goes out is fresh
+            # the gap is waited out before reading the state, so what goes out is fresh
             await asyncio.sleep(max(0.0, due - self._loop.time()))
             self._pending = False
-            # keep the cadence while states come faster than PUSH_HZ (sleep overshoots would
-            # slow it down), but never push two states less than half a period apart
-            due = max(due + period, self._loop.time() + period / 2)
+            due = self._loop.time() + MIN_PUSH_GAP_S
             text = self._session.state_json()
             for queue in self._clients:
                 if queue.full():
