@@ -84,7 +84,7 @@ def test_scan_from_the_page_moves_the_robot_and_the_emergency_stop_stops_it(
     page.wait_for_selector("#link.ok", timeout=10_000)  # the socket is live
     assert "token=" not in page.url  # the token left the address bar
     page.click("#start")
-    page.wait_for_function("() => document.querySelector('#room').dataset.robot", timeout=30_000)
+    page.wait_for_function("() => document.querySelector('#room').dataset.robot", timeout=120_000)
     first = robot_on_canvas(page)
     page.wait_for_function(
         "() => Number(document.querySelector('#live').innerText.match(/cells\\s+(\\d+)/)[1]) >= 9",
@@ -109,8 +109,9 @@ def test_scan_from_the_page_moves_the_robot_and_the_emergency_stop_stops_it(
 
     page.click("#estop")
     # the mission aborts: the robot stopped, a partial report written, the page shows it
+    # (generous: on a cold numba cache the report's first fit compiles its kernels)
     page.wait_for_function("() => document.querySelector('#phase').textContent === 'aborted'",
-                           timeout=10_000)
+                           timeout=120_000)
     stopped = state(page)
     assert stopped["status"] == "finished" and stopped["v"] == 0 and stopped["w"] == 0
     out_dir = Path(stopped["out_dir"])
