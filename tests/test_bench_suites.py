@@ -78,10 +78,11 @@ def test_replan_suite(tmp_path: Path) -> None:
 
 
 def test_maps_suite(tmp_path: Path) -> None:
-    report, printed = run_suite(tmp_path, "maps", "--repeats", "1", "--cells", "0.5")
+    report, printed = run_suite(tmp_path, "maps", "--repeats", "1", "--cells", "0.5", "--cold", "1")
     (entry,) = report["imports"]
     assert "ward 220x180 px" in printed and entry["shape"] == [18, 22]
     assert sum(map(sum, entry["free_mask"])) == entry["free"]
+    assert 0 < report["cold_first_import_s"]["median"] == report["cold_first_import_s"]["runs"][0]
 
 
 def test_thesis_suite_marks_missing_peers_and_plots(tmp_path: Path,
@@ -116,6 +117,16 @@ def test_quiet_silences_progress(tmp_path: Path, capsys: pytest.CaptureFixture[s
     assert "[hwio] GD full (682 steps) ..." in capsys.readouterr().err
 
 
+def test_mismatch_suite_one_seed(tmp_path: Path) -> None:
+    report, printed = run_suite(tmp_path, "mismatch", "--seeds", "1", "--scenarios", "bias")
+    rows = {s["source"]: s for s in report["summary"]}
+    assert set(rows) == {"shipped", "robust", "robust, no calibration"}
+    # the shipped filter subtracts the wrong mean error; the calibrated one finds it
+    assert rows["robust"]["error_median"] < rows["shipped"]["error_median"]
+    assert rows["shipped"]["covariance_scale_needed"] > 5  # over-confident about the bias
+    assert "robust, no calibration" in printed
+
+
 def test_localize_gauss_newton_agrees_with_least_squares() -> None:
     from benchmarks.localize import least_squares_side_by_side
 
@@ -123,3 +134,11 @@ def test_localize_gauss_newton_agrees_with_least_squares() -> None:
     assert [row[0] for row in rows] == ["multilaterate", "fit_circle"]
     for name in ("multilaterate", "fit_circle"):
         assert figures[name]["max_abs_difference"] < 1e-5  # same optimum, LM's default tolerances
+
+
+def test_soak_suite_short(tmp_path: Path) -> None:
+    report, printed = run_suite(tmp_path, "soak", "--minutes", "1")
+    assert report["outcome"] == "done"
+    assert report["coverage"]["cells_visited"] == report["coverage"]["cells_required"]
+    assert report["rss_mib"]["peak"] >= report["rss_mib"]["end"] > 0
+    assert "RSS end MiB" in printed

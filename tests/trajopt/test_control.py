@@ -271,3 +271,4 @@ def test_closed_loop_stops_the_robot_when_the_estimate_fails() -> None:
     x = robot.true_pose[0]
     robot.sleep(1.0)
     assert robot.true_pose[0] == x
+
