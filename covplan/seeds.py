@@ -8,9 +8,10 @@ import numbers
 import numpy as np
 
 from covplan.errors import InvalidSeedError
+from covplan.types import Seed
 
 
-def generator(seed: int | np.random.Generator | None) -> np.random.Generator:
+def generator(seed: Seed) -> np.random.Generator:
     """The generator for ``seed``: a Generator passes through, an int seeds a new one.
 
     Examples

@@ -50,6 +50,7 @@ from numpy.typing import NDArray
 
 import covplan
 import hwio
+from covplan.types import Seed
 from localize import EkfPose
 from radscan import assess
 from radscan.db import SurveyDB
@@ -64,7 +65,6 @@ from trajopt.path import wrap
 log = logging.getLogger(__name__)
 
 Array = NDArray[np.float64]
-Seed = int | np.random.Generator | None
 
 #: Control period of the drive, s (trajopt's closed loop default).
 PERIOD_S = 0.04

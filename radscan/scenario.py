@@ -38,9 +38,8 @@ import numpy as np
 import tomllib
 
 import covplan
+from covplan.types import Cell
 from radscan.errors import ScenarioError
-
-Cell = tuple[int, int]
 
 #: The thesis robot's cruise speed (section 5.3), m/s.
 DEFAULT_SPEED_MPS = 0.05
