@@ -55,6 +55,7 @@ from localize import EkfPose
 from radscan import assess
 from radscan.db import SurveyDB
 from radscan.errors import MissionError, ResumeError
+from radscan.faults import CounterWatch, StallWatch
 from radscan.files import MeasurementLog, Row, read_json, write_atomic, write_json
 from radscan.motion import Leg, Move, make_leg, timed_leg
 from radscan.robots import RobotFactory, sim_robot
@@ -190,6 +191,9 @@ class _Progress:
     extra_passes: list[list[list[int]]] = field(default_factory=list)  # cells of passes 2, 3..
     replans: list[dict[str, Any]] = field(default_factory=list)
     message: str = ""
+    stall: StallWatch = field(default_factory=StallWatch)  # the wheels stopped (board, link)
+    silence: CounterWatch | None = None  # the counter stays at zero (a broken tube)
+    fault: str | None = None  # why the mission aborted on a robot fault
 
 
 class _Abort(Exception):
@@ -393,28 +397,22 @@ class Mission:
 
     def _step_phase(self) -> None:
         p = self._p
-        with self._timed(p.phase.value):
-            if p.phase is Phase.PLAN:
+        if p.phase is Phase.PLAN:
+            with self._timed("plan"):
                 self._plan()
-                self._transition(Phase.DRIVE)
-            elif p.phase is Phase.DRIVE:
+            self._transition(Phase.DRIVE)
+        elif p.phase in (Phase.DRIVE, Phase.SECOND_PASS):
+            with self._timed(p.phase.value):
                 self._drive()
+            with self._timed("assess"):  # the verdict so far: is another pass needed?
                 leg = self._second_pass_leg() if self.scenario.second_pass else None
-                if leg is None:
-                    self._transition(Phase.DECIDE)
-                else:
-                    self._add_leg(leg)
-                    self._transition(Phase.SECOND_PASS)
-            elif p.phase is Phase.SECOND_PASS:
-                self._drive()
-                leg = self._second_pass_leg()
-                if leg is None:
-                    self._transition(Phase.DECIDE)
-                else:
-                    self._add_leg(leg)
-                    self._transition(Phase.SECOND_PASS)
-            elif p.phase is Phase.DECIDE:
-                self._finish(Phase.DONE)
+            if leg is None:
+                self._transition(Phase.DECIDE)
+            else:
+                self._add_leg(leg)
+                self._transition(Phase.SECOND_PASS)
+        elif p.phase is Phase.DECIDE:  # a fault in the last interval still aborts
+            self._finish(Phase.DONE if p.fault is None else Phase.ABORTED)
 
     # --- set-up and tear-down -------------------------------------------------------------------
     def _open(self) -> None:
@@ -436,6 +434,8 @@ class Mission:
             self._source.reset(self._robot, self._pose0())
             self._p.t_start = self._p.t_last = self._robot.time()
             self._p.next_boundary = self._p.t_start
+            det = s.detector
+            self._p.silence = CounterWatch(det["cps_per_usv_h"] * det["background_usv_h"])
         else:
             saved = pickle.loads(checkpoint.read_bytes())
             self._p, self._robot, self._source = saved["progress"], saved["robot"], saved["source"]
@@ -647,10 +647,17 @@ class Mission:
         if now >= self._state_due - 1e-9:  # the live state between counting intervals
             self._publish()
         dt, p.t_last = now - p.t_last, now
+        odo = robot.read_odometry()
+        was_stalled = p.stall.stalled
+        stalled = p.stall.update(now, p.command, (odo.left_steps, odo.right_steps))
+        if stalled != was_stalled:
+            log.warning("wheels %s at t = %.1f s", "stalled (motor board restarted or link down)"
+                        if stalled else "turn again", now)
         if self._paused.is_set():
             command = (0.0, 0.0)
         else:
-            p.t_move += dt
+            if not stalled:  # a stalled robot holds its move's clock and is commanded on
+                p.t_move += dt
             command = self._command(pose)
         self._send(command)
         robot.sleep(PERIOD_S)
@@ -776,6 +783,11 @@ class Mission:
             self._db.add_measurement(self.id, p.rows, row)
         p.rows += 1
         seconds, counts = row[1] - row[0], row[6]
+        fault = None if p.silence is None or p.fault is not None else p.silence.add(seconds, counts)
+        if fault is not None:
+            p.fault = p.message = fault
+            log.error("mission %s: %s; aborting", self.id, fault)
+            self._abort.set()
         p.counts += counts
         p.rate_cps = counts / seconds
         det = self.scenario.detector

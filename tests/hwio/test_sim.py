@@ -200,6 +200,8 @@ def test_same_seed_same_run() -> None:
         ({"uwb_outlier_prob": 1.5}, r"uwb_outlier_prob must lie in \[0, 1\], got 1.5"),
         ({"uwb_cov_m2": ((1.0, 2.0), (2.0, 1.0))}, "uwb_cov_m2 must be a symmetric positive"),
         ({"true_track_width_m": -1.0}, "true_track_width_m must be a positive"),
+        ({"uwb_noise_dof": 2.0}, "uwb_noise_dof must be a finite number > 2 or None, got 2.0"),
+        ({"uwb_turn_noise": -0.1}, "uwb_turn_noise must be a non-negative finite number"),
     ],
 )
 def test_bad_params_are_refused(kwargs: dict, message: str) -> None:
@@ -219,3 +221,98 @@ def test_bad_arguments_are_refused() -> None:
         robot.add_obstacle((1.0, 0.0, 0.0, 1.0))
     with pytest.raises(ValueError):
         SimParams(dt_s=math.inf)
+
+
+def test_non_finite_speed_stops_the_wheels() -> None:
+    robot = SimRobot(start=(0.0, 0.0, 0.0))
+    robot.set_wheel_speeds(0.1, 0.1)
+    robot.sleep(1.0)
+    with pytest.raises(SimConfigError, match="right_mps must be finite, got inf"):
+        robot.set_wheel_speeds(0.1, math.inf)
+    robot.sleep(1.0)  # decelerates to rest
+    x = robot.true_pose[0]
+    robot.sleep(0.5)
+    assert robot.true_pose[0] == x
+
+
+def _fix_errors(params: SimParams, left: float, right: float, seconds: float = 300.0) -> np.ndarray:
+    robot = SimRobot(params, start=(2.0, 2.0, 0.0), seed=3)
+    robot.set_wheel_speeds(left, right)
+    robot.sleep(1.0)  # up to speed
+    errors = []
+    for _ in range(round(seconds * params.uwb_rate_hz)):
+        robot.sleep(1.0 / params.uwb_rate_hz)
+        fix = robot.read_uwb()
+        assert fix is not None
+        errors.append(np.array([fix.x, fix.y]) - robot.true_pose[:2])
+    return np.array(errors) - params.uwb_bias_m
+
+
+def test_heavy_tails_and_turn_rate_noise() -> None:
+    cov = np.array(THESIS_UWB_COV_M2)
+    # Student-t with 4 dof: covariance dof / (dof - 2) = 2 times the scale, kurtosis above 3
+    tails = _fix_errors(SimParams(uwb_noise_dof=4.0), 0.0, 0.0)
+    assert np.cov(tails.T)[0, 0] == pytest.approx(2 * cov[0, 0], rel=0.25)
+    z = tails[:, 0] / tails[:, 0].std()
+    assert np.mean(z**4) > 4.0  # Gaussian: 3
+    # spinning at w = 0.78 rad/s adds 0.1 * 0.78 m of noise per axis; standing still adds none
+    turning = SimParams(uwb_turn_noise=0.1)
+    w = 2 * 0.1 / turning.track_width_m
+    spin = _fix_errors(turning, -0.1, 0.1, seconds=60.0)
+    assert np.cov(spin.T)[1, 1] == pytest.approx(cov[1, 1] + (0.1 * w) ** 2, rel=0.25)
+    still = _fix_errors(turning, 0.0, 0.0, seconds=60.0)
+    assert np.cov(still.T)[1, 1] == pytest.approx(cov[1, 1], rel=0.25)
+
+
+
+def test_faults_on_a_schedule() -> None:
+    from hwio.sim import Fault
+
+    faults = (Fault("uwb_outage", 1.05, 1.0), Fault("uwb_outliers", 3.05, 1.0),
+              Fault("board_reset", 5.05, 1.0), Fault("link_loss", 8.05, 2.0),
+              Fault("gm_silent", 11.05, 2.0))
+    robot = SimRobot(start=(1.0, 1.0, 0.0), seed=2, count_rate=lambda x, y: 100.0, faults=faults)
+
+    def fixes(seconds: float) -> list:
+        out = []
+        for _ in range(round(seconds * 10)):
+            robot.sleep(0.1)
+            out.append(robot.read_uwb())
+        return out
+
+    robot.set_wheel_speeds(0.1, 0.1)
+    assert all(f is not None for f in fixes(1.0))
+    robot.read_ranges()
+    assert all(f is None for f in fixes(1.0))  # outage: no fix, no range
+    assert robot.read_ranges() == []
+    fixes(1.0)
+    burst = fixes(1.0)  # every fix a spike of 0.5 m per axis
+    errors = [np.hypot(f.x - robot.true_pose[0], f.y - robot.true_pose[1]) for f in burst]
+    assert np.median(errors) > 0.2
+    fixes(1.0)
+    robot.sleep(0.1)  # t = 5.1: the board restarted, counts from 0, drops commands as it boots
+    assert robot.read_odometry().left_steps == 0
+    robot.set_wheel_speeds(0.1, 0.1)
+    robot.sleep(0.5)
+    assert robot.read_odometry().left_steps == 0
+    robot.sleep(0.6)  # booted
+    robot.set_wheel_speeds(0.1, 0.1)
+    robot.sleep(1.8)  # t = 8.0; the link goes down at 8.05, the watchdog stops the wheels at 8.55
+    robot.sleep(0.4)
+    moving = robot.read_odometry().left_steps
+    robot.sleep(0.3)
+    assert robot.read_odometry().left_steps > moving  # still the last command
+    robot.sleep(0.5)
+    stopped = robot.read_odometry().left_steps
+    robot.sleep(0.5)
+    assert robot.read_odometry().left_steps == stopped
+    robot.sleep(2.0)  # t = 11.7: the tube has been silent since 11.05
+    before = robot.read_geiger().counts
+    robot.sleep(1.2)
+    assert robot.read_geiger().counts == before
+    robot.sleep(1.0)
+    assert robot.read_geiger().counts > before  # working again
+    with pytest.raises(SimConfigError, match="fault kind must be one of"):
+        Fault("meteor", 0.0, 1.0)
+    with pytest.raises(SimConfigError, match="faults must be Fault records"):
+        SimRobot(faults=("uwb_outage",))  # type: ignore[arg-type]
