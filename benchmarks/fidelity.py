@@ -25,6 +25,7 @@ from __future__ import annotations
 import argparse
 import math
 import statistics
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -174,34 +175,28 @@ def ga_readings(seeds: int) -> tuple[list[list[Any]], list[dict[str, Any]]]:
 # --- closed loops -------------------------------------------------------------------------------
 
 
-class TurnAndCentreNoise:
-    """A SimRobot whose Pozyx fixes get extra noise with the turn rate and near the centre.
+class CentreNoise:
+    """A SimRobot whose Pozyx fixes get extra noise near the room's centre, as the thesis saw.
 
-    The thesis saw both on the real robot (section 5.4.3); the sizes are the module constants.
-    Everything else is the wrapped robot's.
+    The turn-rate noise is the simulator's own (``SimParams.uwb_turn_noise``); the sizes are the
+    module constants. Everything else is the wrapped robot's.
     """
 
     def __init__(self, robot: SimRobot, seed: int) -> None:
         self._robot = robot
         self._rng = np.random.default_rng(seed + 7919)
-        self._w = 0.0
 
     def __getattr__(self, name: str) -> Any:
         return getattr(self._robot, name)
 
-    def set_wheel_speeds(self, left: float, right: float) -> None:
-        self._w = (right - left) / self._robot.params.track_width_m
-        self._robot.set_wheel_speeds(left, right)
-
-    def read_uwb(self):
+    def read_uwb(self) -> Any:
         fix = self._robot.read_uwb()
         if fix is None:
             return None
         x, y = self._robot.true_pose[:2]
         near = math.exp(-((x - CENTRE_M[0]) ** 2 + (y - CENTRE_M[1]) ** 2)
                         / (2 * CENTRE_RADIUS_M**2))
-        std = TURN_NOISE_M_PER_RAD_S * abs(self._w) + CENTRE_NOISE_M * near
-        dx, dy = self._rng.normal(0.0, std, 2)
+        dx, dy = self._rng.normal(0.0, CENTRE_NOISE_M * near, 2)
         return type(fix)(**{**fix.__dict__, "x": fix.x + dx, "y": fix.y + dy})
 
 
@@ -278,8 +273,9 @@ def room(seeds: int) -> tuple[list[list[Any]], list[dict[str, Any]]]:
                    "segment-following": lambda: SegmentFollower(k_theta=6.0, k_error=22.0)}
     robots = {
         "thesis Pozyx model": lambda seed: SimRobot(REAL_ROOM, start=START, seed=seed),
-        "+ turn-rate and centre noise": lambda seed: TurnAndCentreNoise(
-            SimRobot(REAL_ROOM, start=START, seed=seed), seed),
+        "+ turn-rate and centre noise": lambda seed: CentreNoise(
+            SimRobot(replace(REAL_ROOM, uwb_turn_noise=TURN_NOISE_M_PER_RAD_S), start=START,
+                     seed=seed), seed),
     }
     rows, out = [], []
     for pozyx, make_robot in robots.items():

@@ -8,6 +8,7 @@ import pytest
 import covplan
 from benchmarks import fidelity
 from hwio import SimRobot
+from hwio.sim import SimParams
 
 
 @pytest.mark.parametrize("reading", list(fidelity.READINGS))
@@ -29,7 +30,8 @@ def test_least_visited_reading_starts_near_the_heuristic_and_eq_4_21_far_above()
 
 def test_pozyx_noise_grows_with_turn_rate_and_near_the_centre():
     def spread(start, left, right):
-        robot = fidelity.TurnAndCentreNoise(SimRobot(start=start, seed=3), seed=3)
+        params = SimParams(uwb_turn_noise=fidelity.TURN_NOISE_M_PER_RAD_S)
+        robot = fidelity.CentreNoise(SimRobot(params, start=start, seed=3), seed=3)
         robot.set_wheel_speeds(left, right)
         err = []
         for _ in range(200):
