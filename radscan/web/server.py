@@ -7,6 +7,7 @@
 from __future__ import annotations
 
 import argparse
+import logging
 import math
 from collections.abc import Callable
 from pathlib import Path
@@ -189,6 +190,9 @@ def main(args: argparse.Namespace) -> int:
     """Run ``radscan serve`` with parsed ``args``; prints the page's address (and a new token)."""
     import uvicorn
 
+    # the operator's console shows refused requests, mission events and emergency stops
+    logging.basicConfig(level=logging.INFO,
+                        format="%(asctime)s %(levelname)s %(name)s: %(message)s")
     if not 0 < args.port < 65536:
         raise WebConfigError(f"port: must be in 1..65535, got {args.port}")
     token, generated = resolve_token(args.host)
