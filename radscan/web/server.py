@@ -190,9 +190,6 @@ def main(args: argparse.Namespace) -> int:
     """Run ``radscan serve`` with parsed ``args``; prints the page's address (and a new token)."""
     import uvicorn
 
-    # the operator's console shows refused requests, mission events and emergency stops
-    logging.basicConfig(level=logging.INFO,
-                        format="%(asctime)s %(levelname)s %(name)s: %(message)s")
     if not 0 < args.port < 65536:
         raise WebConfigError(f"port: must be in 1..65535, got {args.port}")
     token, generated = resolve_token(args.host)
@@ -204,5 +201,8 @@ def main(args: argparse.Namespace) -> int:
         print(f"open http://{host}:{args.port}/#token={token}", flush=True)
     else:
         print(f"open http://{host}:{args.port}/ and give the token from {TOKEN_ENV}", flush=True)
+    # the operator's console shows refused requests, mission events and emergency stops
+    logging.basicConfig(level=logging.INFO,
+                        format="%(asctime)s %(levelname)s %(name)s: %(message)s")
     uvicorn.run(app, host=args.host, port=args.port, log_level="info")
     return 0

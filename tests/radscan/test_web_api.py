@@ -281,3 +281,21 @@ def test_clicked_waypoints_must_sit_on_free_waypoints() -> None:
         clicked_room({"room": {}}, [[0.2, 0.5], [1.0, 0.5]], grid)  # off the grid
     with pytest.raises(WebConfigError, match="at least two different"):
         clicked_room({"room": {}}, [[0.5, 0.5], [0.55, 0.5]], grid)
+
+
+def test_serve_refuses_a_bad_host_port_or_robot_before_listening(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    import argparse
+
+    from radscan.web import server
+
+    parser = argparse.ArgumentParser()
+    server.add_arguments(parser)
+    monkeypatch.delenv("RADSCAN_TOKEN", raising=False)
+    with pytest.raises(WebConfigError, match="host: '10.0.0.7' is not a loopback address"):
+        server.main(parser.parse_args(["--sim", "--host", "10.0.0.7"]))
+    with pytest.raises(WebConfigError, match="port: must be in 1..65535, got 70000"):
+        server.main(parser.parse_args(["--sim", "--port", "70000"]))
+    with pytest.raises(WebConfigError, match="sim: only the simulated robot"):
+        server.main(parser.parse_args([]))
