@@ -9,6 +9,7 @@ browser tests run the real mission.
 from __future__ import annotations
 
 import logging
+import math
 import threading
 import time
 from pathlib import Path
@@ -299,3 +300,46 @@ def test_serve_refuses_a_bad_host_port_or_robot_before_listening(
         server.main(parser.parse_args(["--sim", "--port", "70000"]))
     with pytest.raises(WebConfigError, match="sim: only the simulated robot"):
         server.main(parser.parse_args([]))
+
+
+def test_the_real_mission_pauses_and_an_abort_leaves_measurements_and_a_partial_report(
+    tmp_path: Path,
+) -> None:
+    pytest.importorskip("radmap")
+    import json
+
+    from radscan.web.server import build_app
+
+    scenario = tmp_path / "room.json"
+    scenario.write_text(json.dumps({"room": {"width_m": 3.0, "height_m": 3.0, "cell_m": 0.5},
+                                    "trigger": 0.15, "speed_mps": 0.2}))
+    app = build_app(TOKEN, db=tmp_path / "s.sqlite", out=tmp_path / "runs", speedup=20.0,
+                    scenario=scenario, seed=0)
+    with TestClient(app) as client:
+        def state() -> dict[str, Any]:
+            return client.get("/api/state", headers=AUTH).json()
+
+        assert client.post("/api/mission/start", json={}, headers=AUTH).status_code == 200
+        wait_for(lambda: state().get("phase") == "drive" and state()["t_s"] > 3, 60)
+        assert client.post("/api/mission/pause", headers=AUTH).status_code == 200
+        wait_for(lambda: state()["paused"] and state()["v"] == 0, 10)
+        held = state()["pose"]
+        time.sleep(0.5)  # 10 s of robot time: driving, 2 m; paused, the UWB fixes jitter the EKF
+        now = state()["pose"]
+        assert math.dist((now["x"], now["y"]), (held["x"], held["y"])) < 0.05
+        assert client.post("/api/mission/resume", headers=AUTH).status_code == 200
+        assert client.post("/api/mission/stop", headers=AUTH).status_code == 200
+        wait_for(lambda: state()["status"] == "finished", 60)
+        final = state()
+        assert final["phase"] == "aborted"
+        out_dir = Path(final["out_dir"])
+        rows = (out_dir / "measurements.csv").read_text().strip().splitlines()
+        assert rows[0] == "t0,t1,x0,y0,x1,y1,counts" and len(rows) > 3
+        report = json.loads((out_dir / "report.json").read_text())
+        assert report["outcome"] == "aborted"
+        assert report["coverage"]["cells_visited"] < report["coverage"]["cells_required"]
+        (survey,) = client.get("/api/surveys", headers=AUTH).json()
+        assert survey["id"] == final["mission_id"] and survey["outcome"] == "aborted"
+        assert "out_dir" not in survey
+        page = client.get(f"/api/surveys/{survey['id']}/report", headers=AUTH)
+        assert page.status_code == 200 and final["mission_id"] in page.text
