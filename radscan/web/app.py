@@ -44,6 +44,15 @@ MIN_PUSH_GAP_S = 0.08
 KEEPALIVE_S = 2.0
 """A socket with nothing new gets the state again after this long (and a dead one is noticed)."""
 
+PAGE_HEADERS = {
+    "Cache-Control": "no-store",
+    # the page loads nothing from elsewhere and may not be framed (no click-jacked e-stop)
+    "Content-Security-Policy": "default-src 'none'; script-src 'unsafe-inline'; "
+    "style-src 'unsafe-inline'; img-src data:; connect-src 'self'; frame-ancestors 'none'",
+    "X-Frame-Options": "DENY",
+    "X-Content-Type-Options": "nosniff",
+}
+
 SurveyLister = Callable[[], list[dict[str, Any]]]
 """Returns the past surveys, newest first; each a dict with ``id`` and ``report_html`` (a path)."""
 
@@ -146,7 +155,7 @@ def create_app(
     @app.get("/", response_class=HTMLResponse, include_in_schema=False)
     def page() -> HTMLResponse:
         html = resources.files("radscan.web").joinpath("static/index.html").read_text("utf-8")
-        return HTMLResponse(html, headers={"Cache-Control": "no-store"})
+        return HTMLResponse(html, headers=PAGE_HEADERS)
 
     @api.get("/state")
     def get_state() -> Response:

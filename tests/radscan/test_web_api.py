@@ -103,6 +103,7 @@ def test_page_is_served_without_token_and_loads_nothing_from_the_network(client:
     page = client.get("/")
     assert page.status_code == 200 and "<canvas" in page.text
     assert "http://" not in page.text and "https://" not in page.text
+    assert "default-src 'none'" in page.headers["content-security-policy"]
 
 
 def test_every_api_route_refuses_without_the_right_token(
