@@ -49,6 +49,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="speed-up of the whole scans timed with and without watchers")
     parser.add_argument("--repeats", type=int, default=5, help="whole scans per watcher count")
     parser.add_argument("--watchers", type=int, default=5, help="watchers of the loaded runs")
+    parser.add_argument("--scenario", help="scenario file or shipped name (the thesis room)")
 
 
 class _StopClockRobot(hwio.SimRobot):
@@ -70,13 +71,13 @@ def _stop_clock_robot(*args: Any) -> hwio.SimRobot:
 class Served:
     """The app of ``radscan serve --sim`` on uvicorn in a thread, on a free loopback port."""
 
-    def __init__(self, root: Path, speedup: float) -> None:
+    def __init__(self, root: Path, speedup: float, scenario: str | None) -> None:
         import uvicorn  # the web extra, imported only when this suite runs
 
         from radscan.web.server import build_app
 
         app = build_app(TOKEN, db=root / "surveys.sqlite", out=root / "runs", speedup=speedup,
-                        seed=0, robot_factory=_stop_clock_robot)
+                        scenario=scenario, seed=0, robot_factory=_stop_clock_robot)
         self._sock = socket.socket()
         self._sock.bind(("127.0.0.1", 0))
         self.port = self._sock.getsockname()[1]
@@ -149,10 +150,11 @@ def _watchers(port: int, count: int, seconds: float) -> tuple[Any, Any]:
     return proc, out
 
 
-def watched_run(root: Path, watchers: int, seconds: float, speedup: float) -> dict[str, Any]:
+def watched_run(root: Path, watchers: int, seconds: float, speedup: float,
+                scenario: str | None) -> dict[str, Any]:
     """Rate and latency seen by ``watchers`` sockets during ``seconds`` of a scan, then the
     emergency stop's reply time."""
-    with Served(root, speedup) as srv:
+    with Served(root, speedup, scenario) as srv:
         proc, out = _watchers(srv.port, watchers, seconds)
         srv.http.post("/api/mission/start", json={}).raise_for_status()
         streams = out.get(timeout=seconds + 60)
@@ -188,9 +190,10 @@ def _driving(rows: list[tuple[float, float, int, str]]) -> list[tuple[float, flo
     return out
 
 
-def scan_duration(root: Path, watchers: int, speedup: float) -> dict[str, Any]:
+def scan_duration(root: Path, watchers: int, speedup: float,
+                  scenario: str | None) -> dict[str, Any]:
     """Wall time of one whole scan of the default scenario with ``watchers`` watching."""
-    with Served(root, speedup) as srv:
+    with Served(root, speedup, scenario) as srv:
         proc = None
         if watchers:
             proc, out = _watchers(srv.port, watchers, 600.0)
@@ -217,12 +220,14 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         watched = []
         for n in (1, args.watchers):
             progress("web", f"{n} watcher(s), {args.seconds:g} s at speed-up {args.speedup:g}")
-            watched.append(watched_run(root / f"watch{n}", n, args.seconds, args.speedup))
+            watched.append(watched_run(root / f"watch{n}", n, args.seconds, args.speedup,
+                                       args.scenario))
         scans: dict[int, list[dict[str, Any]]] = {0: [], args.watchers: []}
         for i in range(args.repeats):  # alternated, so drift of the shared machine hits both
             for n in scans:
                 progress("web", f"whole scan {i + 1}/{args.repeats} with {n} watcher(s)")
-                scans[n].append(scan_duration(root / f"scan{n}-{i}", n, args.fast_speedup))
+                scans[n].append(scan_duration(root / f"scan{n}-{i}", n, args.fast_speedup,
+                                              args.scenario))
     walls = {n: [s["wall_s"] for s in runs] for n, runs in scans.items()}
     median = {n: statistics.median(w) for n, w in walls.items()}
     slowdown = median[args.watchers] / median[0] - 1.0
