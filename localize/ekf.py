@@ -2,8 +2,8 @@
 
 State ``[x, y, theta]`` (plus the UWB mean error ``[b_x, b_y]`` when it is estimated, and last
 the odometry's heading error ``e`` of unequal wheels, true turn rate ``w + e V / b``, when that
-is), input ``u = [V, w]`` from the wheel speeds (eq. 3.5-3.6), observation the UWB fix ``[x_p, y_p]`` (eq. 4.7)
-or a single anchor range. Corrections to the printed text:
+is), input ``u = [V, w]`` from the wheel speeds (eq. 3.5-3.6), observation the UWB fix
+``[x_p, y_p]`` (eq. 4.7) or a single anchor range. Corrections to the printed text:
 
 * The transition Jacobian (eq. 4.5) lacks the speed: ``d x / d theta = -V dt sin(theta)``, not
   ``-dt sin(theta)``; with the exact arc model it is ``-dy`` and ``dx`` of the step.
