@@ -11,17 +11,20 @@ from __future__ import annotations
 
 import json
 import logging
+import time
 from datetime import datetime, timezone
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from numpy.typing import NDArray
 from scipy import stats
 
 import trajopt
 from radscan.files import read_json, read_measurements, write_atomic, write_json
-from radscan.motion import TimeLaw
+from radscan.motion import WHEEL_HEADROOM, TimeLaw
 from radscan.scenario import Cell, Scenario
 from radscan.version import __version__
+from trajopt.robot_model import WHEEL_SPEED_MAX_MPS
 
 if TYPE_CHECKING:
     import radmap
@@ -51,14 +54,16 @@ def detector(scenario: Scenario) -> radmap.Detector:
                            background_usv_h=d["background_usv_h"], height_m=d["height_m"])
 
 
-def survey_timing(scenario: Scenario, pass_no: int, track_width_m: float) -> TimeLaw:
+def survey_timing(scenario: Scenario, pass_no: int, track_width_m: float,
+                  speed_mps: float | None = None) -> TimeLaw:
     """The time law of pass ``pass_no`` (1, 2, ...) for a robot of that track width.
 
-    The first pass drives at the scenario's speed; each later one over the places still
-    undetermined drives slower and stops at every cell, twice as long as the pass before.
+    The first pass drives at ``speed_mps`` (the scenario's speed by default; after a re-plan,
+    the survey's median speed); each later one over the places still undetermined drives slower
+    and stops at every cell, twice as long as the pass before.
     """
     if pass_no == 1:
-        return TimeLaw(scenario.speed_mps, track_width_m)
+        return TimeLaw(scenario.speed_mps if speed_mps is None else speed_mps, track_width_m)
     stop = SECOND_PASS_STOP_S * 2.0 ** (pass_no - 2)
     return TimeLaw(scenario.speed_mps / SECOND_PASS_SLOWDOWN, track_width_m,
                    dwell=trajopt.Dwell(stop_s=stop))
@@ -72,6 +77,19 @@ def decay(mission: Mission) -> radmap.Decay | None:
     if mission.scenario.isotope not in radmap.HALF_LIFE_S:
         return None
     return radmap.Decay(mission.scenario.isotope, reference_time_s=mission._p.t_start)
+
+
+def plan_survey(mission: Mission, cells: NDArray[np.int64]) -> radmap.Survey:
+    """The first pass's timing along the cells (straight lines, turns on the spot) such that a
+    trigger-level source anywhere in the room is detected with 95 % probability
+    (:func:`radmap.plan_survey`), within the robot's wheel limits and the scenario's speed."""
+    import radmap
+
+    s = mission.scenario
+    limits = trajopt.Limits(v_max=s.speed_mps, wheel_speed=WHEEL_HEADROOM * WHEEL_SPEED_MAX_MPS,
+                            track_width=mission._robot.track_width_m)
+    return radmap.plan_survey(s.room.grid.to_world(cells), detector(s), s.room.bounds, s.trigger,
+                              limits=limits, lattice_m=s.detector["height_m"])
 
 
 def far_above(counts: int, expected: float) -> bool:
@@ -137,10 +155,11 @@ def write_report(mission: Mission, outcome: Phase) -> dict[str, Any]:
 
 def build_report(mission: Mission, outcome: Phase) -> dict[str, Any]:
     """The report of a mission: what a technician signs (see :mod:`radscan.report`)."""
+    started = time.perf_counter()
     s, p = mission.scenario, mission._p
     room, grid = s.room, s.room.grid
     n_rows = p.rows
-    verdict = clearance(mission) if n_rows >= 2 else None
+    verdict = clearance(mission) if n_rows >= 2 and p.fault is None else None
     info = read_json(mission.out_dir / "mission.json")
     legs = [mission._leg_file(i) for i in range(p.legs)]
     report: dict[str, Any] = {
@@ -168,6 +187,7 @@ def build_report(mission: Mission, outcome: Phase) -> dict[str, Any]:
             "cells_unreachable": [list(c) for c in p.unreachable],
         },
         "plan": p.plan,
+        "survey": p.survey,
         "replans": p.replans,
         "extra_passes": p.extra_passes,
         "route": {"planned": [leg.waypoints.tolist() for leg in legs],
@@ -176,31 +196,30 @@ def build_report(mission: Mission, outcome: Phase) -> dict[str, Any]:
         "measurements": {"file": "measurements.csv", "rows": n_rows, "counts": p.counts},
         "timing_s": dict(p.wall),
         "collisions": p.collisions,
+        "incidents": {"stalls_s": [list(span) for span in p.stall.stalls], "fault": p.fault},
         "simulation": {"sources": [vars(src) for src in s.sources], "driven_true": p.truth},
     }
-    report.update(_verdict_part(verdict, s))
+    report.update(_verdict_part(verdict, s, p.fault or "fewer than 2 counting intervals"))
     if verdict is not None:
         report["dose_map"] = dose_map(verdict.fit, s)
+    report["timing_s"]["decide"] = time.perf_counter() - started
     return report
 
 
 def dose_map(fit: Any, s: Scenario, spacing_m: float = 0.1) -> dict[str, Any]:
-    """The fitted model's dose rate (uSv/h) at detector height on a lattice over the room."""
+    """The fitted dose rate (uSv/h) at detector height over the room, with its standard
+    deviation (:func:`radmap.dose_map`), as flat lists of places."""
     import radmap
 
-    det = detector(s)
-    rate = radmap.count_rate_function(fit.sources, det, fit.background_usv_h)
-    xmin, xmax, ymin, ymax = s.room.bounds
-    xs = np.arange(xmin + spacing_m / 2, xmax, spacing_m)
-    ys = np.arange(ymin + spacing_m / 2, ymax, spacing_m)
-    gx, gy = (a.ravel() for a in np.meshgrid(xs, ys))
-    dose = [rate(float(x), float(y)) / det.cps_per_usv_h for x, y in zip(gx, gy, strict=True)]
-    return {"x": _rounded(gx), "y": _rounded(gy), "dose_usv_h": _rounded(np.array(dose))}
+    dmap = radmap.dose_map(fit, detector(s), s.room.bounds, spacing_m=spacing_m)
+    gx, gy = (a.ravel() for a in np.meshgrid(dmap.x, dmap.y))
+    return {"x": _rounded(gx), "y": _rounded(gy), "dose_usv_h": _rounded(dmap.dose.ravel()),
+            "std_usv_h": _rounded(dmap.std.ravel())}
 
 
-def _verdict_part(verdict: Any, s: Scenario) -> dict[str, Any]:
+def _verdict_part(verdict: Any, s: Scenario, reason: str) -> dict[str, Any]:
     if verdict is None:
-        return {"verdict": {"status": "undetermined", "reason": "fewer than 2 counting intervals"},
+        return {"verdict": {"status": "undetermined", "reason": reason},
                 "sources": [], "background": {"expected_usv_h": s.detector["background_usv_h"]},
                 "places": None}
     fit = verdict.fit

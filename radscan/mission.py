@@ -50,12 +50,14 @@ from numpy.typing import NDArray
 
 import covplan
 import hwio
+from covplan.types import Seed
 from localize import EkfPose
 from radscan import assess
 from radscan.db import SurveyDB
 from radscan.errors import MissionError, ResumeError
+from radscan.faults import CounterWatch, StallWatch
 from radscan.files import MeasurementLog, Row, read_json, write_atomic, write_json
-from radscan.motion import Leg, Move, make_leg
+from radscan.motion import Leg, Move, make_leg, timed_leg
 from radscan.robots import RobotFactory, sim_robot
 from radscan.scenario import Cell, Scenario, load_scenario
 from trajopt.control import KanayamaTracker
@@ -64,7 +66,6 @@ from trajopt.path import wrap
 log = logging.getLogger(__name__)
 
 Array = NDArray[np.float64]
-Seed = int | np.random.Generator | None
 
 #: Control period of the drive, s (trajopt's closed loop default).
 PERIOD_S = 0.04
@@ -185,9 +186,14 @@ class _Progress:
     collisions: int = 0
     wall: dict[str, float] = field(default_factory=dict)
     plan: dict[str, Any] = field(default_factory=dict)
+    survey: dict[str, Any] = field(default_factory=dict)  # radmap.plan_survey's summary
+    cruise_mps: float | None = None  # speed of re-planned first-pass legs
     extra_passes: list[list[list[int]]] = field(default_factory=list)  # cells of passes 2, 3..
     replans: list[dict[str, Any]] = field(default_factory=list)
     message: str = ""
+    stall: StallWatch = field(default_factory=StallWatch)  # the wheels stopped (board, link)
+    silence: CounterWatch | None = None  # the counter stays at zero (a broken tube)
+    fault: str | None = None  # why the mission aborted on a robot fault
 
 
 class _Abort(Exception):
@@ -233,9 +239,9 @@ class Mission:
     ('plan', 2, 0)
     >>> report = m.run()
     >>> m.phase.value, report["coverage"]["cells_visited"], report["verdict"]["status"]
-    ('done', 2, 'undetermined')
-
-    (3 s of counting over two cells, no second pass: too little to clear the room.)
+    ('done', 2, 'clean')
+    >>> report["duration_s"] > report["survey"]["duration_s"]  # timed to the detection limit
+    True
     """
 
     _robot: hwio.Robot  # made by the factory (or restored) when the mission starts
@@ -277,7 +283,7 @@ class Mission:
         self._robot_lock = threading.Lock()
         self._state_lock = threading.Lock()
         self._snapshot: MissionState | None = None
-        self._state_due = 0.0  # robot time of the next on_state call
+        self._state_slot = -1  # robot time // state_period_s of the last on_state call
         self._cache: tuple[int, int, Any] = (-1, -1, None)
         self._legs: dict[int, Leg] = {}
         self.report: dict[str, Any] | None = None
@@ -391,28 +397,22 @@ class Mission:
 
     def _step_phase(self) -> None:
         p = self._p
-        with self._timed(p.phase.value):
-            if p.phase is Phase.PLAN:
+        if p.phase is Phase.PLAN:
+            with self._timed("plan"):
                 self._plan()
-                self._transition(Phase.DRIVE)
-            elif p.phase is Phase.DRIVE:
+            self._transition(Phase.DRIVE)
+        elif p.phase in (Phase.DRIVE, Phase.SECOND_PASS):
+            with self._timed(p.phase.value):
                 self._drive()
+            with self._timed("assess"):  # the verdict so far: is another pass needed?
                 leg = self._second_pass_leg() if self.scenario.second_pass else None
-                if leg is None:
-                    self._transition(Phase.DECIDE)
-                else:
-                    self._add_leg(leg)
-                    self._transition(Phase.SECOND_PASS)
-            elif p.phase is Phase.SECOND_PASS:
-                self._drive()
-                leg = self._second_pass_leg()
-                if leg is None:
-                    self._transition(Phase.DECIDE)
-                else:
-                    self._add_leg(leg)
-                    self._transition(Phase.SECOND_PASS)
-            elif p.phase is Phase.DECIDE:
-                self._finish(Phase.DONE)
+            if leg is None:
+                self._transition(Phase.DECIDE)
+            else:
+                self._add_leg(leg)
+                self._transition(Phase.SECOND_PASS)
+        elif p.phase is Phase.DECIDE:  # a fault in the last interval still aborts
+            self._finish(Phase.DONE if p.fault is None else Phase.ABORTED)
 
     # --- set-up and tear-down -------------------------------------------------------------------
     def _open(self) -> None:
@@ -434,6 +434,8 @@ class Mission:
             self._source.reset(self._robot, self._pose0())
             self._p.t_start = self._p.t_last = self._robot.time()
             self._p.next_boundary = self._p.t_start
+            det = s.detector
+            self._p.silence = CounterWatch(det["cps_per_usv_h"] * det["background_usv_h"])
         else:
             saved = pickle.loads(checkpoint.read_bytes())
             self._p, self._robot, self._source = saved["progress"], saved["robot"], saved["source"]
@@ -546,10 +548,22 @@ class Mission:
         log.info("plan: %d waypoints for %d cells (bound %d, %s) in %.3f s", result.cost,
                  problem.n_cells, result.lower_bound, result.status.value, result.runtime_s)
         self._p.visits[problem.start] += 1
-        self._add_leg(self._leg(1, result.path, self._pose0()))
+        if self.scenario.timing == "survey" and len(result.path) > 1:
+            survey = assess.plan_survey(self, result.path)
+            self._p.survey = {k: v for k, v in survey.to_dict().items() if k not in "txy"}
+            self._p.cruise_mps = float(np.median(survey.piece_speed_mps))
+            log.info("survey timed to the detection limit: %.0f s (constant speed: %.0f s)",
+                     survey.duration_s, survey.baseline_duration_s)
+            xy = np.column_stack([survey.x, survey.y])
+            law = assess.survey_timing(self.scenario, 1, self._robot.track_width_m)
+            self._add_leg(timed_leg(1, result.path, self._known_grid(), self._pose0(), survey.t,
+                                    xy, law))
+        else:
+            self._add_leg(self._leg(1, result.path, self._pose0()))
 
     def _leg(self, pass_no: int, cells: NDArray[np.int64], pose: Array) -> Leg:
-        law = assess.survey_timing(self.scenario, pass_no, self._robot.track_width_m)
+        law = assess.survey_timing(self.scenario, pass_no, self._robot.track_width_m,
+                                   self._p.cruise_mps)
         return make_leg(pass_no, cells, self._known_grid(), pose, law)
 
     def _add_leg(self, leg: Leg) -> None:
@@ -630,13 +644,20 @@ class Mission:
         pose = self._source.pose(robot)
         if now >= p.next_boundary - 1e-9:
             self._record(pose)
-        if now >= self._state_due - 1e-9:  # the live state between counting intervals
+        if self._slot(now) > self._state_slot:  # the live state between counting intervals
             self._publish()
         dt, p.t_last = now - p.t_last, now
+        odo = robot.read_odometry()
+        was_stalled = p.stall.stalled
+        stalled = p.stall.update(now, p.command, (odo.left_steps, odo.right_steps))
+        if stalled != was_stalled:
+            log.warning("wheels %s at t = %.1f s", "stalled (motor board restarted or link down)"
+                        if stalled else "turn again", now)
         if self._paused.is_set():
             command = (0.0, 0.0)
         else:
-            p.t_move += dt
+            if not stalled:  # a stalled robot holds its move's clock and is commanded on
+                p.t_move += dt
             command = self._command(pose)
         self._send(command)
         robot.sleep(PERIOD_S)
@@ -762,6 +783,11 @@ class Mission:
             self._db.add_measurement(self.id, p.rows, row)
         p.rows += 1
         seconds, counts = row[1] - row[0], row[6]
+        fault = None if p.silence is None or p.fault is not None else p.silence.add(seconds, counts)
+        if fault is not None:
+            p.fault = p.message = fault
+            log.error("mission %s: %s; aborting", self.id, fault)
+            self._abort.set()
         p.counts += counts
         p.rate_cps = counts / seconds
         det = self.scenario.detector
@@ -785,11 +811,16 @@ class Mission:
         if getattr(self, "_robot", None) is None:
             return
         snapshot = self._make_snapshot()
-        self._state_due = self._robot.time() + self.state_period_s
+        self._state_slot = self._slot(self._robot.time())
         with self._state_lock:
             self._snapshot = snapshot
         if self.on_state is not None:
             self.on_state(snapshot)
+
+    def _slot(self, t: float) -> int:
+        # one state per slot of state_period_s on the robot's clock: the control period does
+        # not divide it, and a time-since-last rule would drift to the next tick each time
+        return math.floor(t / self.state_period_s + 1e-9)
 
     def _make_snapshot(self) -> MissionState:
         p, grid = self._p, self.scenario.room.grid
@@ -844,7 +875,8 @@ def run_scan(scenario: Scenario | str | Path | dict[str, Any] | None = None,
     >>> import tempfile
     >>> report = run_scan({"room": {"width_m": 2.0, "height_m": 2.0, "cell_m": 0.5},
     ...                    "sources": [{"x": 1.2, "y": 0.8, "strength": 0.3}], "trigger": 0.15,
-    ...                    "speed_mps": 0.2}, tempfile.mkdtemp(), db=False, seed=0)
+    ...                    "speed_mps": 0.2, "timing": "constant"}, tempfile.mkdtemp(),
+    ...                   db=False, seed=0)
     >>> report["verdict"]["status"], [round(s["x"], 1) for s in report["sources"]]
     ('contaminated', [1.2])
     >>> run_scan({"room": {"width_m": 1.5, "cell_m": 0.5}, "trigger": 0.15}, db=False)

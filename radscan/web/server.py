@@ -7,6 +7,7 @@
 from __future__ import annotations
 
 import argparse
+import logging
 import math
 from collections.abc import Callable
 from pathlib import Path
@@ -200,5 +201,8 @@ def main(args: argparse.Namespace) -> int:
         print(f"open http://{host}:{args.port}/#token={token}", flush=True)
     else:
         print(f"open http://{host}:{args.port}/ and give the token from {TOKEN_ENV}", flush=True)
+    # the operator's console shows refused requests, mission events and emergency stops
+    logging.basicConfig(level=logging.INFO,
+                        format="%(asctime)s %(levelname)s %(name)s: %(message)s")
     uvicorn.run(app, host=args.host, port=args.port, log_level="info")
     return 0
