@@ -73,6 +73,9 @@ class Hub:
         self._pending = False
         session.add_listener(self._notify)
 
+    def close(self) -> None:
+        self._session.remove_listener(self._notify)
+
     def _notify(self) -> None:  # mission thread
         if not self._pending:
             self._pending = True
@@ -147,6 +150,7 @@ def create_app(
             yield
         finally:
             task.cancel()
+            hub[0].close()
             await asyncio.to_thread(session.shutdown)
 
     app = FastAPI(title="radscan", lifespan=lifespan, docs_url=None, redoc_url=None)

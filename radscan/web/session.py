@@ -114,6 +114,11 @@ class MissionSession:
         with self._lock:
             self._listeners.append(wake)
 
+    def remove_listener(self, wake: Callable[[], None]) -> None:
+        """Stop calling ``wake`` (its event loop is closing)."""
+        with self._lock:
+            self._listeners.remove(wake)
+
     def start(self, scenario: dict[str, Any]) -> Path:
         """Start a mission on ``scenario``; returns its output folder.
 
@@ -177,18 +182,6 @@ class MissionSession:
             mission.abort()
         if thread is not None:
             thread.join(timeout_s)
-
-    def wait(self, timeout_s: float | None = None) -> bool:
-        """Wait for the mission's thread to end; True when none is left running."""
-        thread = self._thread
-        if thread is not None:
-            thread.join(timeout_s)
-        return thread is None or not thread.is_alive()
-
-    @property
-    def seq(self) -> int:
-        """Counts state changes; the hub pushes when it moved."""
-        return self._seq
 
     def state(self) -> dict[str, Any]:
         """The latest state as a JSON-ready dict (see :func:`encode_snapshot`)."""
