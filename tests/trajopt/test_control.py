@@ -28,6 +28,7 @@ from trajopt.control import (
     run_closed_loop,
     saturate,
 )
+from trajopt.control.base import MAX_POSITION_M
 from trajopt.errors import InvalidLimitsError, InvalidTimeError, InvalidWaypointsError
 
 START = (0.67, 0.67, math.pi / 2)
@@ -224,7 +225,12 @@ def test_true_pose_sources_need_a_simulator() -> None:
 ANY_FLOAT = st.floats(allow_nan=True, allow_infinity=True)
 
 
-@settings(max_examples=60, deadline=None)
+def _sane(pose: tuple[float, float, float], t: float) -> bool:
+    return (all(math.isfinite(v) for v in (*pose, t))
+            and max(abs(pose[0]), abs(pose[1])) <= MAX_POSITION_M)
+
+
+@settings(max_examples=300, deadline=None)
 @given(
     cls=st.sampled_from(CONTROLLERS),
     pose=st.tuples(ANY_FLOAT, st.floats(-1e9, 1e9), ANY_FLOAT),
@@ -238,9 +244,9 @@ def test_fuzz_controllers_emit_finite_limited_speeds_or_refuse(cls, pose, t) -> 
     try:
         left, right = ctrl.command(pose, t)
     except (InvalidPoseError, InvalidTimeError, ControlError):
-        assert not all(math.isfinite(v) for v in (*pose, t))  # refused only what was bad
+        assert not _sane(pose, t)  # refused only what was bad
         return
-    assert all(math.isfinite(v) for v in (*pose, t))
+    assert _sane(pose, t)
     assert max(abs(left), abs(right)) <= ctrl.limits.wheel_speed * (1 + 1e-12)
 
 

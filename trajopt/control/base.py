@@ -18,6 +18,10 @@ class ControlError(TrajoptError, RuntimeError):
     a speed that is not finite."""
 
 
+#: Largest |x| or |y| a controller accepts in a pose, metres.
+MAX_POSITION_M = 1e6
+
+
 class InvalidPoseError(TrajoptError, ValueError):
     """A pose handed to a controller is not three finite numbers ``[x, y, theta]``."""
 
@@ -100,6 +104,11 @@ class Controller(abc.ABC):
         p = np.asarray(pose, dtype=float)
         if p.shape != (3,) or not np.all(np.isfinite(p)):
             raise InvalidPoseError(f"pose must be three finite numbers [x, y, theta], got {pose!r}")
+        if max(abs(p[0]), abs(p[1])) > MAX_POSITION_M:
+            # no estimate of a robot in a room lies this far out; the gains times such an error
+            # overflow to an infinite speed
+            raise InvalidPoseError(
+                f"pose x and y must be within +-{MAX_POSITION_M:g} m, got {pose!r}")
         if not math.isfinite(t):
             raise InvalidTimeError(f"t must be a finite time in seconds, got {t!r}")
         if not self.finished:
