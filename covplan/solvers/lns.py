@@ -22,9 +22,10 @@ Works on the sparse grid graph only (memory linear in the cells), in three steps
    neighbourhood search with the relaxation as its "recreate" step.
 
 From ``PARALLEL_CELLS`` cells on, wide windows are searched two at a time in threads (HiGHS
-releases the GIL), on windows that share no cell. On the 48x48 benchmark grid in
-3 s (seeds 100-119) that reached LKH-3's 2023 in 11 of 20 runs (mean 2024.5), two independent
-searches in threads in 7 (mean 2025.0).
+releases the GIL), on windows that share no cell. On the 48x48 benchmark grid (grid seed 0) in
+3 s (solver seeds 100-119) that reached LKH-3's 2023 in 11 of 20 runs (mean 2024.5), two
+independent searches in threads in 7 (mean 2025.0). The constants were tuned on that grid and the
+32x32 one; ``python -m benchmarks generalise`` measures them on held-out grids.
 """
 
 from __future__ import annotations
