@@ -46,6 +46,7 @@ TRIGGER = 0.15
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--repeats", type=int, default=5, help="warm default scans (median)")
     parser.add_argument("--rooms", type=int, default=10, help="seeded rooms per size")
+    parser.add_argument("--first-seed", type=int, default=0, help="seed of the first room")
     parser.add_argument("--sizes", nargs="+", default=list(SIZES), choices=list(SIZES),
                         help="room sizes of part 2")
     parser.add_argument("--speed", type=float, default=0.1,
@@ -60,7 +61,8 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     if not args.skip_default:
         report["default_scan"] = _default_scans(args.repeats)
         _print_default(report["default_scan"])
-    report["rooms"] = _seeded_rooms(args.rooms, args.sizes, args.speed)
+    report["rooms"] = _seeded_rooms(range(args.first_seed, args.first_seed + args.rooms),
+                                    args.sizes, args.speed)
     _print_rooms(report["rooms"])
     if not args.skip_thesis:
         report["thesis_vs_planned"] = _thesis_vs_planned()
@@ -166,13 +168,13 @@ def seeded_room(size: str, seed: int, speed: float) -> dict[str, Any]:
     return scenario
 
 
-def _seeded_rooms(n: int, sizes: list[str], speed: float) -> list[dict[str, Any]]:
+def _seeded_rooms(seeds: range, sizes: list[str], speed: float) -> list[dict[str, Any]]:
     from radscan import run_scan
 
     out = []
     with tempfile.TemporaryDirectory() as folder:
         for size in sizes:
-            for seed in range(n):
+            for seed in seeds:
                 progress("mission", f"room {size} seed {seed} ...", transient=True)
                 scenario = seeded_room(size, seed, speed)
                 t0 = time.perf_counter()

@@ -727,7 +727,11 @@ class Mission:
             self._p.command = (0.0, 0.0)  # what the live state reports as v and w
 
     def _pace(self) -> None:
-        if self.speedup is None or isinstance(self._robot, hwio.HardwareRobot):
+        if isinstance(self._robot, hwio.HardwareRobot):
+            return
+        if self.speedup is None:
+            if self._paused.is_set():  # a paused simulation waits in real time, not flat out
+                time.sleep(PERIOD_S)
             return
         ahead = (self._robot.time() - self._sim0) / self.speedup - (time.perf_counter()
                                                                     - self._wall0)
