@@ -125,8 +125,8 @@ def _refine(
         f, g = lik.nll_grad(z * scale)
         return f, g * scale
 
-    # one BLAS thread: L-BFGS-B's small dense steps ran 8x slower with OpenBLAS's threads on a
-    # loaded two-core machine (2.5 ms per iteration instead of 0.3)
+    # one BLAS thread: with OpenBLAS's threads, L-BFGS-B's small dense steps made ten small fits
+    # take 2.8 s instead of 0.33 s on the loaded two-core machine
     with _blas_controller().limit(limits=1, user_api="blas"):
         res = optimize.minimize(
             fun, theta0 / scale, jac=True, method="L-BFGS-B", bounds=box,
@@ -194,7 +194,7 @@ def fit_order(
         score = scan.score(lik.counts)
         candidates = []
         for c in _starts(px, py, t):
-            s0 = max(score[c] / scan.info[c], 1e-3)
+            s0 = max(score[c] * scan.inv_info[c], 1e-3)
             candidates.append(_refine(lik, np.concatenate([theta, [px[c], py[c], s0]]), bounds))
         nlls = [lik.nll(c[0]) for c in candidates]
         theta, step_ok = candidates[int(np.argmin(nlls))]
@@ -210,7 +210,7 @@ def locate_sources(
     *,
     alpha: float = 0.05,
     grid_m: float = 0.1,
-    n_sim: int = 500,
+    n_sim: int = 200,
     decay: Decay | None = None,
     seed: int | np.random.Generator | None = 0,
 ) -> SourceFit:
@@ -241,7 +241,9 @@ def locate_sources(
     grid_m : float
         Spacing of the places scanned for a new source, metres.
     n_sim : int
-        Simulated surveys per threshold.
+        Simulated surveys per test. A Monte Carlo test has its stated level for any number of
+        replicates (Barnard 1963; the p-value ``(1 + k) / (n_sim + 1)`` is exact); more only add
+        power, and 200 lose little (Hope, JRSS B 30 (1968) 582).
     decay : Decay, optional
         Decay of the strengths from their reference time.
     seed : int, Generator or None
