@@ -20,7 +20,14 @@ from radmap.dose import DoseMap, dose_map, plot_dose_map
 from radmap.errors import InputError, RadmapError
 from radmap.locate import SourceFit, locate_sources
 from radmap.measurements import Measurements
-from radmap.model import Source, count_rate_function, expected_counts, simulate, track_intervals
+from radmap.model import (
+    CountRate,
+    Source,
+    count_rate_function,
+    expected_counts,
+    simulate,
+    track_intervals,
+)
 from radmap.spill import LatticeFit, fit_lattice
 from radmap.survey import SecondPass, Survey, plan_survey, second_pass
 
@@ -42,6 +49,7 @@ __all__ = [
     "Survey",
     "Verdict",
     "clearance",
+    "CountRate",
     "count_rate_function",
     "dose_map",
     "expected_counts",

@@ -265,14 +265,54 @@ def simulate(
     return rows.with_counts(rng.poisson(expected_counts(rows, det, sources, decay=decay)))
 
 
+@dataclass
+class CountRate:
+    """The true count rate (counts/s, before dead-time losses) of the tube over the floor.
+
+    A plain class, not a closure, so a simulated robot holding it pickles (a mission's checkpoint
+    holds its robot). With ``half_life_s`` and ``clock`` set, each source decays from time 0 of
+    ``clock`` (the robot's, set once the robot exists); the background does not decay.
+
+    Examples
+    --------
+    >>> rate = CountRate((1.0,), (1.0,), (0.3,), cps_per_usv_h=2.9, background_usv_h=0.1,
+    ...                  height_m=0.1)
+    >>> round(rate(1.0, 1.0), 2)
+    87.29
+    >>> rate.half_life_s, rate.clock = 60.0, lambda: 60.0   # one half-life later
+    >>> round(rate(1.0, 1.0), 2)
+    43.79
+    """
+
+    xs: tuple[float, ...]
+    ys: tuple[float, ...]
+    strengths: tuple[float, ...]
+    cps_per_usv_h: float
+    background_usv_h: float
+    height_m: float
+    half_life_s: float | None = None
+    clock: Callable[[], float] | None = None
+
+    def __call__(self, x: float, y: float) -> float:
+        h2 = self.height_m * self.height_m
+        dose = 0.0
+        for sx, sy, s in zip(self.xs, self.ys, self.strengths, strict=True):
+            dose += s / ((x - sx) ** 2 + (y - sy) ** 2 + h2)
+        if self.half_life_s is not None and self.clock is not None:
+            dose *= 2.0 ** (-self.clock() / self.half_life_s)
+        return self.cps_per_usv_h * (self.background_usv_h + dose)
+
+
 def count_rate_function(
     sources: Sequence[Source] | Sequence[Sequence[float]],
     det: Detector,
     background_usv_h: float | None = None,
-) -> Callable[[float, float], float]:
+    half_life_s: float | None = None,
+) -> CountRate:
     """The true count rate (counts/s) at a detector position, for ``hwio.SimRobot(count_rate=)``.
 
-    Dead time is not applied: the simulated robot applies it with its own ``dead_time_s``.
+    Dead time is not applied: the simulated robot applies it with its own ``dead_time_s``. With
+    ``half_life_s`` the sources decay once the returned rate's ``clock`` is set.
 
     Examples
     --------
@@ -282,13 +322,5 @@ def count_rate_function(
     """
     src = source_array(as_sources(sources))
     bg = det.background_usv_h if background_usv_h is None else float(background_usv_h)
-    h2, eps = det.height_m**2, det.cps_per_usv_h
-    xs, ys, ss = (src[:, i].tolist() for i in range(3))
-
-    def rate(x: float, y: float) -> float:
-        dose = bg
-        for sx, sy, s in zip(xs, ys, ss, strict=True):
-            dose += s / ((x - sx) ** 2 + (y - sy) ** 2 + h2)
-        return eps * dose
-
-    return rate
+    xs, ys, ss = (tuple(src[:, i].tolist()) for i in range(3))
+    return CountRate(xs, ys, ss, det.cps_per_usv_h, bg, det.height_m, half_life_s)

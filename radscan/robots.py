@@ -12,55 +12,18 @@ the simulated one does.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
 
 import hwio
-from radscan.scenario import Cell, Scenario, Source
+from radscan.assess import detector
+from radscan.scenario import Cell, Scenario
 
 RobotFactory = Callable[[Scenario, NDArray[np.float64], np.random.Generator], hwio.Robot]
 
 #: Half the side of the box an obstacle puts on its cell, as a share of the cell size.
 OBSTACLE_HALF_SIZE = 0.25
-
-
-@dataclass
-class CountRate:
-    """True count rate (counts/s, before dead-time losses) of the detector over the floor.
-
-    The dose rate at the detector, ``height_m`` above ``(x, y)``, is the background plus
-    ``S / (dx^2 + dy^2 + h^2)`` for each source (design contract), each strength decaying with
-    ``half_life_s`` from time 0 of ``clock`` (the robot's, set once the robot exists); the counter
-    reads ``cps_per_usv_h`` times it. A plain class, not a closure, so the robot holding it pickles.
-
-    Examples
-    --------
-    >>> rate = CountRate((Source(1.0, 1.0, 0.3),), cps_per_usv_h=2.9, background_usv_h=0.1,
-    ...                  height_m=0.1)
-    >>> round(rate(1.0, 1.0), 2)
-    87.29
-    >>> rate.half_life_s, rate.clock = 60.0, lambda: 60.0   # one half-life later
-    >>> round(rate(1.0, 1.0), 2)
-    43.79
-    """
-
-    sources: tuple[Source, ...]
-    cps_per_usv_h: float
-    background_usv_h: float
-    height_m: float
-    half_life_s: float | None = None
-    clock: Callable[[], float] | None = None
-
-    def __call__(self, x: float, y: float) -> float:
-        h2 = self.height_m * self.height_m
-        dose = 0.0
-        for s in self.sources:
-            dose += s.strength / ((x - s.x) ** 2 + (y - s.y) ** 2 + h2)
-        if self.half_life_s is not None and self.clock is not None:
-            dose *= 2.0 ** (-self.clock() / self.half_life_s)
-        return self.cps_per_usv_h * (self.background_usv_h + dose)
 
 
 def obstacle_box(scenario: Scenario, cell: Cell) -> tuple[float, float, float, float]:
@@ -88,10 +51,10 @@ def sim_robot(scenario: Scenario, pose0: NDArray[np.float64],
     boxes = [obstacle_box(scenario, c) for c in [*blocked, *scenario.room.hidden]]
     import radmap
 
-    det = scenario.detector
-    rate = CountRate(scenario.sources, det["cps_per_usv_h"], det["background_usv_h"],
-                     det["height_m"], half_life_s=radmap.HALF_LIFE_S.get(scenario.isotope))
+    det = detector(scenario)
+    rate = radmap.count_rate_function([(s.x, s.y, s.strength) for s in scenario.sources], det,
+                                      half_life_s=radmap.HALF_LIFE_S.get(scenario.isotope))
     robot = hwio.SimRobot(start=pose0, obstacles=boxes, seed=rng, count_rate=rate,
-                          dead_time_s=det["dead_time_s"])
+                          dead_time_s=det.dead_time_s)
     rate.clock = robot.time  # the sources' strengths are those at the start of the scan
     return robot
