@@ -140,11 +140,19 @@ def _covariance(lik: Likelihood, theta: FloatArray) -> FloatArray:
     analytic gradient (the expected information where the observed one is not positive)."""
     p = theta.size
     h = np.maximum(np.abs(theta), 1.0) * 1e-5
+    # the background and the strengths are >= 0: at the boundary a central step would leave the
+    # domain (a negative mean count), so those take a forward difference there
+    non_negative = np.zeros(p, dtype=bool)
+    non_negative[0] = non_negative[3::3] = True
+    grad0 = lik.nll_grad(theta)[1]
     hess = np.empty((p, p))
     for j in range(p):
         e = np.zeros(p)
         e[j] = h[j]
-        hess[:, j] = (lik.nll_grad(theta + e)[1] - lik.nll_grad(theta - e)[1]) / (2 * h[j])
+        if non_negative[j] and theta[j] < h[j]:
+            hess[:, j] = (lik.nll_grad(theta + e)[1] - grad0) / h[j]
+        else:
+            hess[:, j] = (lik.nll_grad(theta + e)[1] - lik.nll_grad(theta - e)[1]) / (2 * h[j])
     hess = (hess + hess.T) / 2
     if np.min(np.linalg.eigvalsh(hess)) <= 0:
         mu, jac = lik.jacobian(theta)
