@@ -20,6 +20,9 @@ from radscan.errors import RadscanError, ResumeError, ScenarioError
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
 
+#: Least wall time between two redraws of the progress line within a phase, seconds.
+REFRESH_S = 0.1
+
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the exit code."""
@@ -151,15 +154,22 @@ class _Progress:
 
     def __init__(self) -> None:
         self._bar: Any = None  # made at the first state, so bad input prints no empty bar
+        self._phase: Any = None
+        self._shown = 0.0
 
     def __call__(self, state: Any) -> None:
         if self._bar is None:
             from tqdm import tqdm
 
+            # disable=None: no bar where stderr is no terminal (a log file would get every frame)
             self._bar = tqdm(total=1, unit="cell", file=sys.stderr, dynamic_ncols=True,
-                             bar_format="{desc} {n_fmt}/{total_fmt} cells |{bar}| "
-                                        "[{elapsed}<{remaining}]{postfix}")
+                             disable=None, bar_format="{desc} {n_fmt}/{total_fmt} cells |{bar}| "
+                                                      "[{elapsed}<{remaining}]{postfix}")
         bar = self._bar
+        now = time.monotonic()
+        if state.phase == self._phase and now - self._shown < REFRESH_S:
+            return  # a fast simulation sends states far faster than anyone can read them
+        self._phase, self._shown = state.phase, now
         bar.total = max(state.cells_required, 1)
         bar.n = state.cells_covered
         bar.set_description_str(f"{state.phase.value:<11}", refresh=False)
