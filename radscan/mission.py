@@ -69,9 +69,11 @@ Array = NDArray[np.float64]
 
 #: Control period of the drive, s (trajopt's closed loop default).
 PERIOD_S = 0.04
-#: A cell counts as reached when the EKF position comes this close to it, times the cell size.
+#: A cell counts as reached when the EKF position comes this close to it, times the smaller of
+#: the grid's spacings (dx, dy).
 REACH = 0.3
-#: An obstacle closer ahead than this, times the cell size, on the next cell stops the robot.
+#: An obstacle closer ahead than this, times the grid's spacing along the heading, on the next
+#: cell stops the robot.
 DETECT = 0.8
 #: Turn-in-place gain (1/s), fastest and slowest turn rate (rad/s), done within (rad).
 TURN_GAIN, TURN_MAX, TURN_MIN, TURN_TOL = 2.0, 0.6, 0.1, 0.02
@@ -702,9 +704,9 @@ class Mission:
         """Mark cells reached; re-plan (and return True) if an obstacle blocks the next one."""
         p = self._p
         grid = self.scenario.room.grid
-        size = min(grid.dx, grid.dy)
+        reach = REACH * min(grid.dx, grid.dy)
         while p.next_cell < len(leg.cells) and \
-                math.dist(pose[:2], leg.waypoints[p.next_cell]) < REACH * size:
+                math.dist(pose[:2], leg.waypoints[p.next_cell]) < reach:
             p.visits[tuple(leg.cells[p.next_cell])] += 1
             p.next_cell += 1
         if getattr(self._robot, "collided", False):
@@ -714,10 +716,11 @@ class Mission:
         if forward_range is None or p.next_cell >= len(leg.cells):
             return False
         distance = forward_range()
-        if distance > DETECT * size:
+        heading = np.array([math.cos(pose[2]), math.sin(pose[2])])
+        step = float(np.abs(heading) @ (grid.dx, grid.dy))  # the spacing the robot drives along
+        if distance > DETECT * step:
             return False
-        hit = pose[:2] + (distance + 0.05 * size) * np.array([math.cos(pose[2]),
-                                                               math.sin(pose[2])])
+        hit = pose[:2] + (distance + 0.05 * step) * heading
         cell = np.rint((hit - grid.origin) / (grid.dx, grid.dy))[::-1]
         if not np.array_equal(cell, leg.cells[p.next_cell]):
             return False  # something beside the route (a known obstacle, a wall)

@@ -15,8 +15,10 @@ one raises :class:`ScenarioError` naming the field, the rule and the value seen:
      "surveyor": "", "instrument": {"model": "...", "serial": "...", "calibrated": "2026-01-01"}}
 
 ``room`` is either a rectangle (``width_m``, ``height_m``, ``cell_m``: waypoints every ``cell_m``
-strictly inside the walls, as the thesis ControlApp lays them, :meth:`covplan.Grid.from_room`) or a
-ROS map_server map (``"map": "room.yaml"`` relative to the scenario file, ``cell_m`` and optionally
+strictly inside the walls, as the thesis ControlApp lays them, :meth:`covplan.Grid.from_room`; or,
+instead of ``cell_m``, both ``cell_dx_m`` along the width and ``cell_dy_m`` along the height, the
+ControlApp's Dx and Dy, for cells that are not square) or a ROS map_server map
+(``"map": "room.yaml"`` relative to the scenario file, ``cell_m`` and optionally
 ``robot_radius_m``). ``blocked`` lists known blocked ``[row, col]`` cells; ``hidden`` lists cells
 blocked by obstacles the robot does not know of (the simulated robot meets them and re-plans);
 ``start`` and ``goal`` default to the first and last free cell. ``sources`` (floor points with
@@ -53,7 +55,8 @@ DEFAULT_SCENARIO = "thesis-room"
 _TOP = {"name", "room", "detector", "sources", "trigger", "isotope", "speed_mps", "interval_s",
         "second_pass", "surveyor", "instrument", "timing"}
 TIMINGS = ("survey", "constant")
-_ROOM_RECT = {"width_m", "height_m", "cell_m", "blocked", "hidden", "start", "goal"}
+_ROOM_RECT = {"width_m", "height_m", "cell_m", "cell_dx_m", "cell_dy_m", "blocked", "hidden",
+              "start", "goal"}
 _ROOM_MAP = {"map", "cell_m", "robot_radius_m", "blocked", "hidden", "start", "goal"}
 _INSTRUMENT = {"model", "serial", "calibrated", "calibration_factor"}
 
@@ -272,17 +275,14 @@ def _room(room: dict[str, Any], base: Path, data: dict[str, Any]) -> Room:
                   y0 - half_y, y0 + grid.shape[0] * grid.dy - half_y)
     else:
         _known(room, _ROOM_RECT, "room")
-        for key in ("width_m", "height_m", "cell_m"):
+        for key in ("width_m", "height_m"):
             if key not in room:
                 raise ScenarioError(f"room must have a field {key!r} (or name a 'map')")
         width = _number(room["width_m"], "room.width_m", positive=True)
         height = _number(room["height_m"], "room.height_m", positive=True)
-        cell = _number(room["cell_m"], "room.cell_m", positive=True)
-        if cell >= min(width, height):
-            raise ScenarioError(f"room.cell_m must be less than the room's smaller side "
-                                f"({min(width, height):g} m) to hold a waypoint, got {cell:g}")
+        dx, dy = _spacing(room, width, height)
         try:
-            grid = covplan.Grid.from_room(width, height, cell, cell)
+            grid = covplan.Grid.from_room(width, height, dx, dy)
         except covplan.InvalidGridError as exc:
             raise ScenarioError(f"room: {exc}") from None
         bounds = (0.0, width, 0.0, height)
@@ -305,6 +305,35 @@ def _room(room: dict[str, Any], base: Path, data: dict[str, Any]) -> Room:
         if cell_rc in (start, goal):
             raise ScenarioError(f"room.hidden may not hold the start or the goal, got {cell_rc}")
     return Room(grid=grid, start=start, goal=goal, hidden=tuple(hidden), bounds=bounds)
+
+
+def _spacing(room: dict[str, Any], width: float, height: float) -> tuple[float, float]:
+    """The rectangle's waypoint spacing (dx, dy): ``cell_m`` both ways, or ``cell_dx_m`` along
+    the width and ``cell_dy_m`` along the height (the thesis ControlApp's Dx and Dy)."""
+    pair = [key for key in ("cell_dx_m", "cell_dy_m") if key in room]
+    if "cell_m" in room:
+        if pair:
+            raise ScenarioError(f"room.cell_m excludes room.{pair[0]}: give either cell_m or "
+                                f"both cell_dx_m and cell_dy_m, got both cell_m and {pair[0]}")
+        cell = _number(room["cell_m"], "room.cell_m", positive=True)
+        if cell >= min(width, height):
+            raise ScenarioError(f"room.cell_m must be less than the room's smaller side "
+                                f"({min(width, height):g} m) to hold a waypoint, got {cell:g}")
+        return cell, cell
+    if len(pair) == 1:
+        other = "cell_dy_m" if pair[0] == "cell_dx_m" else "cell_dx_m"
+        raise ScenarioError(f"room.{pair[0]} needs room.{other} too (give both, or cell_m)")
+    if not pair:
+        raise ScenarioError("room must have a field 'cell_m' (or 'cell_dx_m' and 'cell_dy_m', "
+                            "or name a 'map')")
+    dx = _number(room["cell_dx_m"], "room.cell_dx_m", positive=True)
+    dy = _number(room["cell_dy_m"], "room.cell_dy_m", positive=True)
+    for name, step, side, along in (("cell_dx_m", dx, width, "width"),
+                                    ("cell_dy_m", dy, height, "height")):
+        if step >= side:
+            raise ScenarioError(f"room.{name} must be less than the room's {along} ({side:g} m) "
+                                f"to hold a waypoint, got {step:g}")
+    return dx, dy
 
 
 def _map_path(room: dict[str, Any], base: Path) -> Path:

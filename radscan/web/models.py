@@ -3,8 +3,8 @@
 The scenario follows the scenario file of ``radscan scan`` (:mod:`radscan.scenario`), with two
 limits for input that comes over the network: a page can neither name files on the server (no
 ``room.map``; a ROS map comes from the server's own ``--scenario``) nor ask for an unbounded room.
-The grid may be given as the thesis ControlApp does, ``dx_m`` and ``dy_m``; the mission plans on
-square cells, so they must agree (they become ``cell_m``). ``waypoints`` holds points clicked on
+The grid may be given as the thesis ControlApp does, ``dx_m`` and ``dy_m`` (they become the
+scenario's ``cell_dx_m`` and ``cell_dy_m``; they may differ). ``waypoints`` holds points clicked on
 the page (thesis Figure 3.2 B), in metres; :func:`radscan.web.server.build_app` turns them into
 the cells to survey.
 """
@@ -18,6 +18,10 @@ from pydantic import BaseModel, ConfigDict, Field, model_validator
 Cell = tuple[Annotated[int, Field(ge=0, le=999)], Annotated[int, Field(ge=0, le=999)]]
 Metres = Annotated[float, Field(ge=-1000, le=1000)]
 Point = tuple[Metres, Metres]
+
+
+#: The page's names of the grid spacing (the ControlApp's Dx, Dy) as the scenario spells them.
+_SCENARIO_NAMES = {"dx_m": "cell_dx_m", "dy_m": "cell_dy_m"}
 
 
 class _Strict(BaseModel):
@@ -45,12 +49,6 @@ class RoomIn(_Strict):
             return self
         if self.cell_m is not None or self.dx_m is None or self.dy_m is None:
             raise ValueError("room: give either cell_m or both dx_m and dy_m")
-        if abs(self.dx_m - self.dy_m) > 1e-9:
-            raise ValueError(
-                f"room.dy_m must equal room.dx_m (the mission plans square cells), "
-                f"got dx_m={self.dx_m:g}, dy_m={self.dy_m:g}"
-            )
-        self.cell_m, self.dx_m, self.dy_m = self.dx_m, None, None
         return self
 
 
@@ -90,7 +88,8 @@ class ScenarioIn(_Strict):
         """The scenario dict for the mission: the fields given here over ``default``'s."""
         given = self.model_dump(exclude_none=True)
         if "room" in given:
-            given["room"] = {k: _lists(v) for k, v in given["room"].items()}
+            given["room"] = {_SCENARIO_NAMES.get(k, k): _lists(v)
+                             for k, v in given["room"].items()}
         if "waypoints" in given:
             given["waypoints"] = _lists(given["waypoints"])
         return {**default, **given}

@@ -74,6 +74,27 @@ def test_unknown_obstacle_is_met_and_driven_around(tmp_path: Path, tiny: dict[st
     assert np.min(np.max(np.abs(truth - [1.0, 1.0]), axis=1)) > 0.125
 
 
+def test_cells_that_are_not_square_are_all_visited(tmp_path: Path, tiny: dict[str, Any]) -> None:
+    # the thesis ControlApp's Dx != Dy: a 2.0 x 1.6 m room with waypoints every 0.5 m along x and
+    # 0.4 m along y, a source between them and an obstacle the robot does not know of
+    tiny["room"] = {"width_m": 2.0, "height_m": 1.6, "cell_dx_m": 0.5, "cell_dy_m": 0.4,
+                    "hidden": [[1, 1]]}
+    tiny["sources"] = [{"x": 1.25, "y": 0.6, "strength": 0.3}]
+    report = _scan(tiny, tmp_path)
+    assert report["outcome"] == "done"
+    assert report["coverage"]["cells_blocked"] == [[1, 1]]
+    assert report["coverage"]["cells_required"] == 9
+    assert report["coverage"]["cells_visited"] == 8  # every cell but the hidden obstacle's
+    assert report["collisions"] == 0
+    # the waypoints (0.5 + 0.5 c, 0.4 + 0.4 r) the robot passed lie on the dx x dy lattice
+    truth = np.array(report["simulation"]["driven_true"])
+    for row, col in [(r, c) for r in range(3) for c in range(3) if (r, c) != (1, 1)]:
+        assert np.min(np.hypot(*(truth - [0.5 + 0.5 * col, 0.4 + 0.4 * row]).T)) < 0.12
+    # the obstacle's box (0.25 dx by 0.25 dy each side of (1.0, 0.8)) was never driven over
+    assert np.min(np.max(np.abs(truth - [1.0, 0.8]) / [0.125, 0.1], axis=1)) > 1
+    assert report["verdict"]["status"] == "contaminated"
+
+
 def test_same_seed_same_measurements(tmp_path: Path, tiny: dict[str, Any]) -> None:
     tiny["second_pass"] = False
     texts = [(_scan(tiny, tmp_path / str(i), seed=s), (tmp_path / str(i) / "measurements.csv")

@@ -6,10 +6,12 @@ import json
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+import covplan
 import radscan
 from radscan import ScenarioError, load_scenario
 from radscan.scenario import shipped_scenarios
@@ -56,7 +58,44 @@ def test_ros_map_room(tmp_path: Path) -> None:
     assert (xmin, ymin) == (-0.5, -0.5) and xmax == pytest.approx(10.5)
 
 
-BAD = [
+def test_rectangle_with_dx_and_dy_lays_cells_that_are_not_square(tiny: dict[str, Any]) -> None:
+    # the thesis ControlApp's grid (Dx, Dy), covplan.Grid.from_room(width, height, dx, dy)
+    tiny["room"] = {"width_m": 3.0, "height_m": 2.0, "cell_dx_m": 0.5, "cell_dy_m": 0.4}
+    room = load_scenario(tiny).room
+    assert room.grid == covplan.Grid.from_room(3.0, 2.0, 0.5, 0.4)
+    assert room.grid.shape == (4, 5) and (room.grid.dx, room.grid.dy) == (0.5, 0.4)
+    assert room.bounds == (0.0, 3.0, 0.0, 2.0)
+    np.testing.assert_allclose(room.grid.to_world([room.goal]), [[2.5, 1.6]])
+    # the same spacing both ways is the same room as cell_m
+    tiny["room"] = {"width_m": 3.0, "height_m": 2.0, "cell_dx_m": 0.5, "cell_dy_m": 0.5}
+    square = load_scenario(tiny).room
+    tiny["room"] = {"width_m": 3.0, "height_m": 2.0, "cell_m": 0.5}
+    assert square == load_scenario(tiny).room
+
+
+def _rect(**spacing: Any) -> dict[str, Any]:
+    return {"room": {"width_m": 4, "height_m": 3, **spacing}, "trigger": 0.1}
+
+
+BAD_SPACING = [
+    (_rect(), "room must have a field 'cell_m' (or 'cell_dx_m' and 'cell_dy_m'"),
+    (_rect(cell_dx_m=0.5), "room.cell_dx_m needs room.cell_dy_m too"),
+    (_rect(cell_dy_m=0.5), "room.cell_dy_m needs room.cell_dx_m too"),
+    (_rect(cell_m=0.5, cell_dx_m=0.5, cell_dy_m=0.5), "room.cell_m excludes room.cell_dx_m"),
+    (_rect(cell_m=0.5, cell_dy_m=0.5), "room.cell_m excludes room.cell_dy_m"),
+    (_rect(cell_dx_m=0, cell_dy_m=0.5), "room.cell_dx_m must be a positive number, got 0"),
+    (_rect(cell_dx_m=0.5, cell_dy_m="wide"),
+     "room.cell_dy_m must be a positive number, got 'wide'"),
+    (_rect(cell_dx_m=4, cell_dy_m=0.5),
+     "room.cell_dx_m must be less than the room's width (4 m) to hold a waypoint, got 4"),
+    (_rect(cell_dx_m=0.5, cell_dy_m=3.5),
+     "room.cell_dy_m must be less than the room's height (3 m) to hold a waypoint, got 3.5"),
+    ({"room": {"map": "ward.yaml", "cell_dx_m": 0.5, "cell_dy_m": 0.4}, "trigger": 0.1},
+     "room has unknown field(s) cell_dx_m, cell_dy_m"),
+]
+
+
+BAD = BAD_SPACING + [
     ({"trigger": 0.1}, "scenario must have a field 'room'"),
     ({"room": {"width_m": 4, "height_m": 4, "cell_m": 0.5}}, "field 'trigger'"),
     ({"room": {"height_m": 4, "cell_m": 0.5}, "trigger": 0.1}, "room must have a field 'width_m'"),
@@ -118,7 +157,8 @@ json_values = st.recursive(
 )
 room_fields = st.fixed_dictionaries({}, optional={
     "width_m": json_values | st.floats(0.1, 6), "height_m": json_values | st.floats(0.1, 6),
-    "cell_m": json_values | st.floats(0.05, 2), "blocked": json_values,
+    "cell_m": json_values | st.floats(0.05, 2), "cell_dx_m": json_values | st.floats(0.05, 2),
+    "cell_dy_m": json_values | st.floats(0.05, 2), "blocked": json_values,
     "start": json_values | st.lists(st.integers(0, 4), min_size=2, max_size=2),
     "goal": json_values, "hidden": json_values})
 

@@ -146,8 +146,8 @@ def test_partial_scenario_is_laid_over_the_default(client: Any, made: list[LineM
     assert client.post("/api/mission/start", json=body, headers=AUTH).status_code == 200
     assert made[0].scenario == {
         "trigger": 0.15,
-        "room": {"width_m": 4.0, "height_m": 3.0, "cell_m": 0.5, "blocked": [], "hidden": [],
-                 "start": [0, 0]},
+        "room": {"width_m": 4.0, "height_m": 3.0, "cell_dx_m": 0.5, "cell_dy_m": 0.5,
+                 "blocked": [], "hidden": [], "start": [0, 0]},
         "waypoints": [[0.5, 0.5], [1.5, 0.5]],
     }
 
@@ -158,7 +158,9 @@ def test_partial_scenario_is_laid_over_the_default(client: Any, made: list[LineM
      ({"room": {"width_m": 4, "height_m": 4, "map": "/etc/passwd"}}, "map"),
      ({"waypoints": [[0, 0]]}, "waypoints"), ({"sources": [{"x": 1, "y": 1}]}, "strength"),
      ({"trigger": "NaN"}, "trigger"), ({"speed": 3}, "speed"),
-     ({"room": {"width_m": 4, "height_m": 4, "dx_m": 0.5, "dy_m": 0.6}}, "dy_m must equal"),
+     ({"room": {"width_m": 4, "height_m": 4, "dx_m": 0.5}}, "both dx_m and dy_m"),
+     ({"room": {"width_m": 4, "height_m": 4, "cell_m": 0.5, "dy_m": 0.6}}, "both dx_m and dy_m"),
+     ({"room": {"width_m": 4, "height_m": 4, "dx_m": 0.5, "dy_m": 0.01}}, "dy_m"),
      ({"room": {"width_m": 4, "height_m": 4}}, "cell_m")],
 )
 def test_bad_scenarios_are_refused_naming_the_field(client: Any, body: Any, field: str) -> None:
@@ -344,3 +346,30 @@ def test_the_real_mission_pauses_and_an_abort_leaves_measurements_and_a_partial_
         assert "out_dir" not in survey
         page = client.get(f"/api/surveys/{survey['id']}/report", headers=AUTH)
         assert page.status_code == 200 and final["mission_id"] in page.text
+
+
+def test_a_scan_from_a_grid_with_dx_unlike_dy_runs_the_real_mission(tmp_path: Path) -> None:
+    pytest.importorskip("radmap")
+    import json
+
+    from radscan.web.server import build_app
+
+    scenario = tmp_path / "room.json"
+    scenario.write_text(json.dumps({"room": {"width_m": 2.0, "height_m": 2.0, "cell_m": 0.5},
+                                    "trigger": 0.15, "speed_mps": 0.2, "timing": "constant"}))
+    app = build_app(TOKEN, db=tmp_path / "s.sqlite", out=tmp_path / "runs", speedup=100.0,
+                    scenario=scenario, seed=0)
+    body = {"room": {"width_m": 2.0, "height_m": 1.6, "dx_m": 0.5, "dy_m": 0.4}}
+    with TestClient(app) as client:
+        def state() -> dict[str, Any]:
+            return client.get("/api/state", headers=AUTH).json()
+
+        assert client.post("/api/mission/start", json=body, headers=AUTH).status_code == 200
+        wait_for(lambda: state()["status"] == "finished", 120)
+        final = state()
+        room = final["room"]
+        assert (room["dx"], room["dy"], room["origin"]) == (0.5, 0.4, [0.5, 0.4])
+        assert room["bounds"] == [0.0, 2.0, 0.0, 1.6]
+        report = json.loads((Path(final["out_dir"]) / "report.json").read_text())
+        assert report["outcome"] == "done"
+        assert report["coverage"]["cells_visited"] == report["coverage"]["cells_required"] == 9
