@@ -13,7 +13,7 @@ then LKH-3, ``--jobs`` grids at a time in worker processes (its time is reported
 LKH-3 with 10 runs takes 9 min and more per 48x48 grid on the 2-core development machine; its
 result depends only on the grid and the runs (LKH's fixed default seed), so ``--lkh-cache PATH``
 keeps each result in a JSON file and reuses it, and ``--cached-only`` gives the grids without one
-no LKH-3 result (counted as not met) instead of running it.
+no LKH-3 result instead of running it (met only where the method proved its walk optimal).
 Every walk is validated (:func:`covplan.validate_path`, inside ``solve`` and ``solve_peer``).
 """
 
@@ -71,7 +71,8 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     rows: list[dict[str, Any]] = []
     met = 0
     for seed, mine, lkh in zip(seeds, ours, peer, strict=True):
-        ok = (lkh is not None and mine["cost"] <= lkh["cost"]
+        # a proven optimum (cost = bound) is at most any walk's cost, LKH-3's too
+        ok = ((mine["cost"] == mine["bound"] or (lkh is not None and mine["cost"] <= lkh["cost"]))
               and mine["time_s"] <= OVERRUN * args.time_limit)
         met += ok
         rows.append({"grid_seed": seed, "ours": mine, "lkh3": lkh, "met": ok})
@@ -80,7 +81,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
                 [[r["grid_seed"], r["ours"]["cells"], r["ours"]["cost"], r["ours"]["time_s"],
                   None if r["lkh3"] is None else r["lkh3"]["cost"],
                   None if r["lkh3"] is None else r["lkh3"]["time_s"], r["ours"]["bound"],
-                  "yes" if r["met"] else "no"] for r in rows]))
+                  _verdict(r)] for r in rows]))
     if note:
         print(f"LKH-3: {note}")
     load = os.getloadavg()
@@ -149,3 +150,9 @@ def _span(seeds: list[int]) -> str:
     contiguous = seeds == list(range(seeds[0], seeds[0] + len(seeds)))
     return f"{seeds[0]}-{seeds[-1]}" if contiguous and len(seeds) > 2 else ", ".join(
         map(str, seeds))
+
+
+def _verdict(row: dict[str, Any]) -> str:
+    if row["met"]:
+        return "yes" if row["lkh3"] is not None else "yes (optimal)"
+    return "no" if row["lkh3"] is not None else "no LKH-3 result"

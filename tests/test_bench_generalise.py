@@ -31,7 +31,7 @@ def test_count_and_verdict_follow_the_rows(tmp_path: Path) -> None:
     for row in report["rows"]:
         ours, lkh = row["ours"], row["lkh3"]
         assert ours["bound"] <= ours["cost"] and ours["bound"] <= lkh["cost"]
-        assert row["met"] == (ours["cost"] <= lkh["cost"]
+        assert row["met"] == ((ours["cost"] <= lkh["cost"] or ours["cost"] == ours["bound"])
                               and ours["time_s"] <= generalise.OVERRUN * 0.5)
     assert report["met"] == sum(r["met"] for r in report["rows"])
     assert report["verdict"] == "FAIL"  # 3 of 2 grids cannot be met
@@ -50,4 +50,7 @@ def test_lkh_cache_is_reused_and_cached_only_runs_none(tmp_path: Path) -> None:
     again, _ = _run(tmp_path, "--lkh-cache", str(cache), "--cached-only")
     assert [r["lkh3"] for r in again["rows"]] == [r["lkh3"] for r in first["rows"]]
     other, _ = _run(tmp_path, "--lkh-cache", str(cache), "--cached-only", "--seeds", "5")
-    assert [(r["lkh3"], r["met"]) for r in other["rows"]] == [(None, False)]
+    (row,) = other["rows"]
+    ours = row["ours"]
+    assert row["lkh3"] is None  # met only by a proven optimum
+    assert row["met"] == (ours["cost"] == ours["bound"] and ours["time_s"] <= 0.5 * 1.02)
