@@ -38,11 +38,11 @@ firmware: firmware-deps
 
 # Debian packages of the AVR build and the simavr tests, installed only when missing
 firmware-deps:
-	@sh firmware/avr/deps.sh
+	@sh scripts/apt-deps.sh firmware-deps gcc-avr avr-libc arduino-core-avr simavr libsimavr-dev libelf-dev
 
-# Debian's chromium for the test that opens report.html in a headless browser, only when missing
+# Debian's chromium for the browser tests (report.html, the operator page), only when missing
 browser-deps:
-	@sh radscan/deps.sh
+	@sh scripts/apt-deps.sh browser-deps chromium
 
 clean:
 	rm -rf $(VENV) build *.egg-info

@@ -416,7 +416,14 @@ def _check_key(key: bytes | None) -> None:
         raise ConfigError(f"key must hold at least {MIN_KEY_BYTES} bytes, got {len(key)}")
 
 
-def _is_loopback(host: str) -> bool:
+def is_loopback(host: str) -> bool:
+    """True for ``localhost`` and loopback IP addresses.
+
+    Examples
+    --------
+    >>> is_loopback("127.0.0.1"), is_loopback("::1"), is_loopback("0.0.0.0")
+    (True, True, False)
+    """
     if host == "localhost":
         return True
     try:
@@ -433,7 +440,7 @@ def _check_address(name: str, address: tuple[str, int], key: bytes | None, port_
         raise ConfigTypeError(f"{name} port must be an int, got {port!r}")
     if not port_min <= port <= 0xFFFF:
         raise ConfigError(f"{name} port must be in {port_min}..65535, got {port}")
-    if key is None and not _is_loopback(host):
+    if key is None and not is_loopback(host):
         raise ConfigError(
             f"{name} host must be a loopback address when the link has no key "
             f"(give key= to use the network), got {host!r}"

@@ -9,7 +9,6 @@ logged with the client's address.
 
 from __future__ import annotations
 
-import ipaddress
 import logging
 import os
 import re
@@ -18,6 +17,7 @@ import secrets
 from fastapi import HTTPException, Request, Security, WebSocket, status
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 
+from hwio.udp import is_loopback
 from radscan.web.errors import WebConfigError
 
 logger = logging.getLogger(__name__)
@@ -75,22 +75,6 @@ def resolve_token(host: str, environ: dict[str, str] | None = None) -> tuple[str
             f"host: {host!r} is not a loopback address, so {TOKEN_ENV} must be set"
         )
     return secrets.token_urlsafe(24), True
-
-
-def is_loopback(host: str) -> bool:
-    """True for ``localhost`` and loopback IP addresses.
-
-    Examples
-    --------
-    >>> is_loopback("127.0.0.1"), is_loopback("::1"), is_loopback("0.0.0.0")
-    (True, True, False)
-    """
-    if host == "localhost":
-        return True
-    try:
-        return ipaddress.ip_address(host).is_loopback
-    except ValueError:
-        return False
 
 
 class BearerAuth:
