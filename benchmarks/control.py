@@ -101,6 +101,13 @@ def tour_waypoints() -> np.ndarray:
     return SPACING_M * (cells[:, ::-1] + 1.0)  # (row, col) -> (x, y) = 0.67 (col + 1, row + 1)
 
 
+def thesis_tour() -> tuple[np.ndarray, Reference]:
+    """The thesis spline's samples over the optimal 5x5 tour and the reference that drives it at
+    the thesis speed (eq. 5.1 compares a driven path with the samples)."""
+    spline = thesis_spline(tour_waypoints())
+    return spline.samples, Reference.from_path(spline.path(ds=0.005), speed=THESIS_SPEED_MPS)
+
+
 def _run(case: Case, seed: int, ref: Reference, samples: np.ndarray) -> dict[str, Any]:
     params = ODOMETRY_ERRORS if case.odometry_errors else SimParams()
     robot = SimRobot(params, start=START, seed=seed)
@@ -140,9 +147,7 @@ def _summary(case: Case, runs: list[dict[str, Any]]) -> dict[str, Any]:
 def run(args: argparse.Namespace) -> dict[str, Any]:
     if args.seeds < 1:
         raise SystemExit(f"--seeds must be >= 1, got {args.seeds}")
-    spline = thesis_spline(tour_waypoints())
-    samples = spline.samples
-    ref = Reference.from_path(spline.path(ds=0.005), speed=THESIS_SPEED_MPS)
+    samples, ref = thesis_tour()
     if args.plot is not None and pyplot() is None:  # pyplot() printed why
         args.plot = None
     runs, summaries = [], []

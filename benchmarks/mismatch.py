@@ -34,11 +34,11 @@ import numpy as np
 
 import localize
 from benchmarks.common import progress, table, tracked
-from benchmarks.control import START, tour_waypoints
+from benchmarks.control import START, thesis_tour
 from hwio import SimRobot
 from hwio.sim import THESIS_UWB_BIAS_M, THESIS_UWB_COV_M2, SimParams
 from localize import EkfPose
-from trajopt import THESIS_SPEED_MPS, thesis_spline
+from trajopt import THESIS_SPEED_MPS
 from trajopt.control import KanayamaTracker, Reference, run_closed_loop
 
 GOAL = 0.02
@@ -120,9 +120,7 @@ def _summary(scenario: str, source: str, runs: list[dict[str, Any]]) -> dict[str
 def run(args: argparse.Namespace) -> dict[str, Any]:
     if args.seeds < 1:
         raise SystemExit(f"--seeds must be >= 1, got {args.seeds}")
-    spline = thesis_spline(tour_waypoints())
-    samples = spline.samples
-    ref = Reference.from_path(spline.path(ds=0.005), speed=THESIS_SPEED_MPS)
+    samples, ref = thesis_tour()
     summaries = []
     for scenario in args.scenarios:
         for source in SOURCES:
