@@ -82,7 +82,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
          "met": [_met(run, lkh, args.time_limit) for run in runs]}
         for seed, runs, lkh in zip(seeds, ours, peer, strict=True)]
     per_run = [sum(row["met"][k] for row in rows) for k in range(args.repeats)]
-    met = sorted(per_run)[(args.repeats - 1) // 2]  # the median (the lower one of two)
+    met = _median(per_run)
     print(table(["grid seed", "cells", f"{args.method}@{args.time_limit:g}s", "time s",
                  f"LKH-3 x{args.lkh_runs}", "LKH-3 s", "bound", "met"],
                 [[r["grid_seed"], r["runs"][0]["cells"],
@@ -104,6 +104,15 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
           "'bound' is the method's proven lower bound (the LP bound raised to the walks' parity)")
     return {"suite": "generalise", "settings": settings, "rows": rows, "met_per_run": per_run,
             "met": met, "verdict": verdict, "load_average_after": load}
+
+
+def _median(counts: list[int]) -> int:
+    """The median count, the lower one of the middle two for an even number of runs.
+
+    >>> _median([5, 4, 4, 4, 4]), _median([6, 2]), _median([3])
+    (4, 2, 3)
+    """
+    return sorted(counts)[(len(counts) - 1) // 2]
 
 
 def _met(run: dict[str, Any], lkh: dict[str, Any] | None, limit: float) -> bool:
