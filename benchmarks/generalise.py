@@ -7,7 +7,8 @@ tuning; seeds 200-209 are the tuning set), solver seed 0 and a 3 s limit, and LK
 10 runs) on each; the goal: cost at most LKH-3's on at least 8 of the 10 within the limit (times
 may overrun it by 2 %, the time-limit check's granularity). Single 3 s runs of one grid differ by
 2-6 steps (two threads; see :mod:`covplan.solvers.lns`), so ``--repeats R`` runs each grid with
-solver seeds 0 to R-1 and judges the median over the runs of the count of grids met.
+R solver seeds from ``--solver-seed`` on and judges the median over the runs of the count of
+grids met.
 
 The method runs first, one grid after the other in this process after a warm-up on a tiny grid
 (numba kernels compiled or loaded), so that LKH-3 does not share the cores with its timed runs;
@@ -95,11 +96,11 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         print(f"LKH-3: {note}")
     load = os.getloadavg()
     verdict = "PASS" if met >= args.need and not note else "FAIL"
-    runs = "" if args.repeats == 1 else (f" (median of {args.repeats} runs per grid; per run: "
-                                          f"{', '.join(map(str, per_run))})")
+    spread = "" if args.repeats == 1 else (f" (median of {args.repeats} runs per grid; per run: "
+                                            f"{', '.join(map(str, per_run))})")
     print(f"\n{verdict}  {args.size}x{args.size} {args.obstacles:.0%}, grid seeds "
           f"{_span(seeds)}: {args.method} cost <= LKH-3's in <= {args.time_limit:g} s on "
-          f"{met} of {len(seeds)}{runs} (goal: {args.need})")
+          f"{met} of {len(seeds)}{spread} (goal: {args.need})")
     print(f"load average (1 min) before {settings['load_average'][0]:.2f}, after {load[0]:.2f}; "
           "'bound' is the method's proven lower bound (the LP bound raised to the walks' parity)")
     return {"suite": "generalise", "settings": settings, "rows": rows, "met_per_run": per_run,
