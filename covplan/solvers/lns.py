@@ -26,7 +26,8 @@ releases the GIL), on windows that share no cell. On the 48x48 benchmark grid (g
 3 s (solver seeds 100-119) that reached LKH-3's 2023 in 11 of 20 runs (mean 2024.5), two
 independent searches in threads in 7 (mean 2025.0). The constants were tuned on that grid and the
 32x32 one; ``python -m benchmarks generalise`` measures them on held-out 48x48 grids, where 3 s
-runs reach LKH-3's cost (10 runs) on 4 of 10, 2-4 steps above it on most of the others (README).
+runs reach LKH-3's cost (10 runs) on 4 or 6 of 10 (two invocations), 2-4 steps above it on most of
+the others (README).
 """
 
 from __future__ import annotations
