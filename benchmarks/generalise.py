@@ -36,6 +36,7 @@ import covplan
 from benchmarks.common import missing, progress, table
 from covplan.generators import random_problem
 from covplan.peers import REQUIRES
+from covplan.solvers.kopt import load_kernels
 
 HELD_OUT_SEEDS = list(range(100, 110))
 TUNING_SEEDS = list(range(200, 210))
@@ -128,6 +129,7 @@ def _ours(settings: dict[str, Any]) -> list[list[dict[str, Any]]]:
     warm-up."""
     method, limit = settings["method"], settings["time_limit_s"]
     covplan.solve(random_problem(TINY, TINY, 0.15, seed=0), method, time_limit=0.5, seed=0)
+    load_kernels()  # the k-opt trials of large grids, which the tiny grid does not reach
     out = []
     for seed in settings["seeds"]:
         problem = random_problem(settings["size"], settings["size"], settings["obstacles"],

@@ -37,6 +37,7 @@ import covplan
 from benchmarks.common import missing, progress, table
 from covplan.generators import random_problem, room_problem
 from covplan.peers import REQUIRES
+from covplan.solvers.kopt import load_kernels
 
 REPEATS = 3
 GOAL_REPEATS = 5  # the 48x48 3 s goal: a search that ends at a time limit varies run to run
@@ -213,6 +214,7 @@ def _worker(task: dict[str, Any]) -> dict[str, Any]:
         return {"rss_mib": _rss_mib()}
     problem = Case(**task["case"]).problem()
     _call(task, random_problem(TINY, TINY, 0.15, seed=0), warm_up=True)
+    load_kernels()  # the k-opt trials of large grids, which the tiny grid does not reach
     rss_warm = _rss_mib()
     times, results = [], []
     for seed in range(task["repeats"]):

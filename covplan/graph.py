@@ -135,7 +135,7 @@ def bfs(neighbor: NDArray[np.int64], source: int, stop: NDArray[np.bool_], dist:
     return tail
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def distance_rows(neighbor: NDArray[np.int64],
                   sources: NDArray[np.int64]) -> NDArray[np.int32]:  # pragma: no cover
     """Breadth-first steps from each source to every cell (-1 where unreachable), one row per

@@ -21,20 +21,24 @@ Works on the sparse grid graph only (memory linear in the cells), in three steps
    is kept when it is no longer, until many kicks in a row find nothing shorter: a large
    neighbourhood search with the relaxation as its "recreate" step.
 
+From ``PARALLEL_CELLS`` cells on (start and goal differing, time limits of ``TOURS_MIN_S`` or
+more), step 3 is instead chained k-opt trials on the order of the walk's first visits
+(:mod:`covplan.solvers.kopt`), prepared in a thread beside the first descent: they make the
+long exchanges that no window holds.
+
 From ``PARALLEL_CELLS`` cells on, wide windows are searched two at a time in threads (HiGHS
 releases the GIL), on windows that share no cell. On the 48x48 benchmark grid (grid seed 0) in
 3 s (solver seeds 100-119) that reached LKH-3's 2023 in 11 of 20 runs (mean 2024.5), two
-independent searches in threads in 7 (mean 2025.0). The constants were tuned on that grid and the
-32x32 one; ``python -m benchmarks generalise`` measures them on held-out 48x48 grids, where 3 s
-runs reach LKH-3's cost (10 runs) on 4 or 6 of 10 (two invocations), 2-4 steps above it on most of
-the others (README).
+independent searches in threads in 7 (mean 2025.0), with kicks. ``python -m benchmarks
+generalise`` measures the method on held-out 48x48 grids against LKH-3's cost (10 runs): with
+the trials, 6 of 10 grids at 3 s and 10 of 10 at 6 s (README).
 """
 
 from __future__ import annotations
 
 import os
 import time
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import Future, ThreadPoolExecutor, TimeoutError
 from dataclasses import dataclass
 
 import numpy as np
@@ -43,7 +47,8 @@ from numpy.typing import NDArray
 from covplan.bounds import Relaxation
 from covplan.multigraph import euler_walk, multiplicity
 from covplan.problem import CoverageProblem
-from covplan.solvers.registry import SolverOutput, check_int, register
+from covplan.solvers.kopt import TourSearch
+from covplan.solvers.registry import SolverOutput, check_bool, check_int, register
 from covplan.solvers.windows import WindowSearch
 from covplan.walks import greedy_walk, rounded_relaxation, spliced
 
@@ -58,6 +63,10 @@ KICK_BOXES = (16, 16, None)
 WORKERS = 2
 PARALLEL_CELLS = 1000  # below: one thread, so that a seed gives one walk (they end in seconds)
 COST_NOISE = 0.1  # kicks round the LP solved with each edge's cost drawn from [1, 1.1)
+UPPER_MARGIN = 0.01  # the k-opt ascent's estimate of the cost: the bound and 1 %
+# Below this the first descent leaves the trials no time (48x48: 0.5-1.7 s, preparing 0.6 s).
+TOURS_MIN_S = 2.0
+TOURS_LEFT_S = 0.5  # trials start only with this much time left
 
 
 @dataclass(frozen=True)
@@ -79,6 +88,9 @@ class LnsParams:
         Threads that search wide windows side by side; None: 2 from ``PARALLEL_CELLS`` cells on
         where the machine has two cores or more, else 1. With more than one, which window
         finishes first can change the walk that a seed gives.
+    tours : bool
+        From ``PARALLEL_CELLS`` cells on (start and goal differing), spend the time after the
+        first descent on k-opt trials (:mod:`covplan.solvers.kopt`) instead of kicks.
 
     Examples
     --------
@@ -91,6 +103,7 @@ class LnsParams:
     wide_window: int = WIDE_WINDOW_CELLS
     kicks: int | None = KICKS_IN_VAIN
     workers: int | None = None
+    tours: bool = True
 
     def __post_init__(self) -> None:
         check_int("window", self.window, 2)
@@ -98,6 +111,7 @@ class LnsParams:
         check_int("wide_window", self.wide_window, 0)
         check_int("kicks", self.kicks, 0, none_ok=True)
         check_int("workers", self.workers, 1, none_ok=True)
+        check_bool("tours", self.tours)
 
 
 @register("lns", params=LnsParams)
@@ -111,18 +125,25 @@ def solve_lns(problem: CoverageProblem, params: LnsParams, *, time_limit: float,
     if workers is None:
         workers = min(WORKERS, os.cpu_count() or 1) if problem.graph.n >= PARALLEL_CELLS else 1
     sizes = [*range(params.window, max(params.window, params.max_window) + 1, 2)]
-    if workers == 1:
-        return _search(problem, time_limit, rng, sizes, params.wide_window, params.kicks, None)
-    with ThreadPoolExecutor(max_workers=workers) as pool:
-        return _search(problem, time_limit, rng, sizes, params.wide_window, params.kicks,
-                       (pool, workers))
+    tours = (params.tours and problem.graph.n >= PARALLEL_CELLS and time_limit >= TOURS_MIN_S
+             and problem.start_index != problem.goal_index)
+    beside = ThreadPoolExecutor(max_workers=1) if tours else None
+    try:
+        if workers == 1:
+            return _search(problem, time_limit, rng, sizes, params, None, beside)
+        with ThreadPoolExecutor(max_workers=workers) as pool:
+            return _search(problem, time_limit, rng, sizes, params, (pool, workers), beside)
+    finally:
+        if beside is not None:  # a preparation left unused ends on its own, without delaying us
+            beside.shutdown(wait=False)
 
 
 def _search(problem: CoverageProblem, time_limit: float, rng: np.random.Generator,
-            sizes: list[int], wide_window: int, kicks: int | None,
-            pool: tuple[ThreadPoolExecutor, int] | None) -> SolverOutput:
+            sizes: list[int], params: LnsParams, pool: tuple[ThreadPoolExecutor, int] | None,
+            beside: ThreadPoolExecutor | None) -> SolverOutput:
     """Steps 1-3 of the module's description; ``pool``: threads for wide windows, and how
-    many."""
+    many; ``beside``: a thread that prepares the k-opt trials during the first descent (None:
+    kicks instead)."""
     t0 = time.perf_counter()
     deadline = t0 + time_limit
     graph, s = problem.graph, problem.start_index
@@ -133,9 +154,19 @@ def _search(problem: CoverageProblem, time_limit: float, rng: np.random.Generato
     else:
         start = rounded_relaxation(problem, x_lp)
     history = [(time.perf_counter() - t0, int(start.sum()) + 1)]
-    search = WindowSearch(problem, start, sizes, wide_window, pool)
+    tours = None if beside is None else beside.submit(TourSearch, problem,
+                                                       (1 + UPPER_MARGIN) * max(bound, 1))
+    search = WindowSearch(problem, start, sizes, params.wide_window, pool)
     timed_out = search.descend(bound, deadline, rng, history, t0, search.cost())
-    best, done, in_vain = search.x, 0, 0
+    best, done, in_vain, kicks, trials = search.x, 0, 0, params.kicks, 0
+    prepared = (None if tours is None or timed_out or search.cost() == bound
+                else _ready(tours, deadline - TOURS_LEFT_S))
+    if prepared is not None:
+        shorter, trials = prepared.polish(best, deadline, int(rng.integers(2**31)), bound - 1)
+        timed_out = True  # the trials ran to the deadline
+        if shorter is not None:
+            best = shorter
+            history.append((time.perf_counter() - t0, int(best.sum()) + 1))
     while (x_lp is not None and not timed_out and search.cost() > bound
            and (kicks is None or in_vain < kicks)):
         _, x_alt = lp.solve(deadline, costs=1.0 + COST_NOISE * rng.random(len(graph.edges)))
@@ -158,7 +189,17 @@ def _search(problem: CoverageProblem, time_limit: float, rng: np.random.Generato
     return SolverOutput(path=euler_walk(graph, best, s), lower_bound=bound, timed_out=timed_out,
                         history=history,
                         info={"windows": search.windows, "improved": search.improved,
-                              "kicks": done, "workers": 1 if pool is None else pool[1]})
+                              "kicks": done, "trials": trials,
+                              "workers": 1 if pool is None else pool[1]})
+
+
+def _ready(tours: Future[TourSearch], until: float) -> TourSearch | None:
+    """The prepared trials, waiting for them until ``until`` at most (None: kicks instead; a
+    fresh install compiles the trials' kernels for about 15 s, beside the search)."""
+    try:
+        return tours.result(timeout=max(0.0, until - time.perf_counter()))
+    except TimeoutError:
+        return None
 
 
 def random_box(problem: CoverageProblem, side: int | None,

@@ -178,7 +178,7 @@ def test_option_lists() -> None:
     assert covplan.method_options("auto") == {}
     assert covplan.method_options("exact") == {"initial_path": None}
     assert covplan.method_options("lns") == {"window": 6, "max_window": 8, "wide_window": 20,
-                                             "kicks": 50, "workers": None}
+                                             "kicks": 50, "workers": None, "tours": True}
     assert covplan.method_options("genetic")["population"] == 50
     with pytest.raises(covplan.UnknownMethodError, match=r"got 'magic'"):
         covplan.method_options("magic")

@@ -191,7 +191,8 @@ def test_auto_is_the_default_and_proves_small_optima() -> None:
 @pytest.mark.parametrize(("kwargs", "message"), [
     ({"window": 1}, r"window must be an integer >= 2, got 1"),
     ({"radius": 3}, r"method 'lns' has no options \['radius'\]; it takes \['kicks', "
-     r"'max_window', 'wide_window', 'window', 'workers'\]"),
+     r"'max_window', 'tours', 'wide_window', 'window', 'workers'\]"),
+    ({"tours": 1}, r"tours must be True or False, got 1"),
     ({"workers": 0}, r"workers must be an integer >= 1 or None, got 0"),
     ({"wide_window": -1}, r"wide_window must be an integer >= 0, got -1"),
     ({"kicks": -1}, r"kicks must be an integer >= 0"),
