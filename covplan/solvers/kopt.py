@@ -35,6 +35,7 @@ from numpy.typing import NDArray
 from covplan.graph import distance_rows, walk_through
 from covplan.multigraph import euler_walk, multiplicity
 from covplan.problem import CoverageProblem
+from covplan.solvers.genetic_ops import first_visit_order
 
 RADIUS = 3  # pairs of cells this many steps apart or fewer enter the ascent and the candidates
 CANDIDATES = 5
@@ -77,7 +78,8 @@ class TourSearch:
         None) and the number of trials run."""
         graph, s, g = self.problem.graph, self.problem.start_index, self.problem.goal_index
         n = graph.n
-        tour = np.append(_first_visits(euler_walk(graph, x, s), n), n).astype(np.int64)
+        walk = np.asarray(euler_walk(graph, x, s), dtype=np.int64)
+        tour = np.append(first_visit_order(walk, len(walk), n, g), n)
         cand, count, follow = _pick(*self.pairs, self.alpha, self.cost, tour, s, g, CANDIDATES)
         pos = np.empty(n + 1, dtype=np.int64)
         pos[tour] = np.arange(n + 1)
@@ -123,16 +125,6 @@ def load_kernels() -> None:
     pos = tour.copy()
     _descend(tour, pos, line, cand, count, np.ones(n, dtype=np.bool_))
     _trials(tour, line, cand, count, follow, np.zeros((n, 2), dtype=np.int64), 1, 0)
-
-
-def _first_visits(walk: list[int], n: int) -> NDArray[np.int64]:
-    seen = np.zeros(n, dtype=bool)
-    order = []
-    for v in walk:
-        if not seen[v]:
-            seen[v] = True
-            order.append(v)
-    return np.array(order, dtype=np.int64)
 
 
 def _pairs(dist: NDArray[np.int32]) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
