@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import functools
 import time
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 from numba import njit
@@ -44,6 +45,7 @@ BOX = 16
 KMAX = 5
 MAX_CHAIN = 50  # chains end before this (50 and 300 gave the same trials); bounds a trial
 PRECISION = 100
+CHAINS = 2  # independent chains of trials, one per thread (the kernels release the GIL)
 
 
 class TourSearch:
@@ -84,12 +86,13 @@ class TourSearch:
         pos = np.empty(n + 1, dtype=np.int64)
         pos[tour] = np.arange(n + 1)
         _descend(tour, pos, self.cost, cand, count, np.ones(n + 1, dtype=np.bool_))
-        trials, longest = 0, 0.0
-        while ((now := time.perf_counter()) + longest < deadline
-               and _tour_cost(tour, self.cost) > PRECISION * bound + self.offset):
-            _trials(tour, self.cost, cand, count, follow, self.cells, 1, seed + trials)
-            trials += 1
-            longest = max(longest, time.perf_counter() - now)
+        chains = [tour.copy() for _ in range(CHAINS)]
+        with ThreadPoolExecutor(max_workers=CHAINS) as pool:
+            done = list(pool.map(lambda k: self._chain(chains[k], cand, count, follow, deadline,
+                                                       seed + 1_000_003 * k, bound),
+                                 range(CHAINS)))
+        trials = sum(done)
+        tour = min(chains, key=lambda c: _tour_cost(c, self.cost))
         at = int(np.flatnonzero(tour == n)[0])
         order = np.concatenate([tour[at + 1:], tour[:at]])
         if order[0] != s:
@@ -98,6 +101,19 @@ class TourSearch:
                             np.zeros(n, dtype=np.bool_), False)
         y = multiplicity(graph, walk)
         return (y if y.sum() < x.sum() else None), trials
+
+
+    def _chain(self, tour: NDArray[np.int64], cand: NDArray[np.int64], count: NDArray[np.int64],
+               follow: NDArray[np.bool_], deadline: float, seed: int, bound: int) -> int:
+        """Trials on ``tour`` until the deadline (less the longest trial so far) or the bound;
+        returns how many."""
+        trials, longest = 0, 0.0
+        while ((now := time.perf_counter()) + longest < deadline
+               and _tour_cost(tour, self.cost) > PRECISION * bound + self.offset):
+            _trials(tour, self.cost, cand, count, follow, self.cells, 1, seed + trials)
+            trials += 1
+            longest = max(longest, time.perf_counter() - now)
+        return trials
 
 
 @functools.cache
@@ -597,7 +613,7 @@ def _trial_tour(best: NDArray[np.int64], cand: NDArray[np.int64], count: NDArray
         out[w] = node
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _trials(tour: NDArray[np.int64], cost: NDArray[np.int64], cand: NDArray[np.int64],
             count: NDArray[np.int64], follow: NDArray[np.bool_], cells: NDArray[np.int64],
             trials: int, seed: int) -> None:  # pragma: no cover - compiled
