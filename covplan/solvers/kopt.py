@@ -17,7 +17,8 @@ open TSP over the cells (a dummy node joins the goal back to the start at no cos
 3. *Local trials* (after Helsgaun's trial tours): inside a random box of ``BOX`` cells the tour is
    rebuilt at random along candidate edges, elsewhere it follows the best tour where the edge is
    a tree edge; only cells whose neighbours changed start the moves; a trial's tour replaces the
-   best when it is no longer.
+   best when it is no longer. Two chains of trials run side by side (``CHAINS``), the shorter
+   tour is kept.
 
 From the 3 s walks of ``"lns"`` on held-out 48x48 grids this reaches LKH-3's 10-run cost where
 the windows do not (README, covplan "Held-out grids").
