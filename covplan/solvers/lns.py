@@ -158,7 +158,7 @@ def _search(problem: CoverageProblem, time_limit: float, rng: np.random.Generato
                                                        (1 + UPPER_MARGIN) * max(bound, 1))
     search = WindowSearch(problem, start, sizes, params.wide_window, pool)
     timed_out = search.descend(bound, deadline, rng, history, t0, search.cost())
-    best, done, in_vain, kicks, trials = search.x, 0, 0, params.kicks, 0
+    best, done, in_vain, trials = search.x, 0, 0, 0
     prepared = (None if tours is None or timed_out or search.cost() == bound
                 else _ready(tours, deadline - TOURS_LEFT_S))
     if prepared is not None:
@@ -168,7 +168,7 @@ def _search(problem: CoverageProblem, time_limit: float, rng: np.random.Generato
             best = shorter
             history.append((time.perf_counter() - t0, int(best.sum()) + 1))
     while (x_lp is not None and not timed_out and search.cost() > bound
-           and (kicks is None or in_vain < kicks)):
+           and (params.kicks is None or in_vain < params.kicks)):
         _, x_alt = lp.solve(deadline, costs=1.0 + COST_NOISE * rng.random(len(graph.edges)))
         if x_alt is None:
             timed_out = True
