@@ -11,6 +11,9 @@ from __future__ import annotations
 import abc
 from dataclasses import dataclass
 
+import numpy as np
+from numpy.typing import NDArray
+
 # The thesis robot (Table 3.1): the one home of its geometry in hwio. localize and trajopt may
 # not import hwio (DESIGN.md) and hold their own copies; tests/test_thesis_constants.py checks
 # that they agree.
@@ -103,8 +106,26 @@ class Robot(abc.ABC):
     def sleep(self, seconds: float) -> None:
         """Let ``seconds`` pass: wall-clock on hardware, simulated time in a simulator."""
 
+    #: Whether :meth:`sleep` waits in wall-clock time (a real robot) or advances a simulation.
+    real_time: bool = True
+
     def read_geiger(self) -> GeigerReading | None:
         """The newest cumulative Geiger-Muller reading, or None when the robot has no counter."""
+        return None
+
+    def forward_range(self) -> float | None:
+        """Distance ahead along the heading to the nearest obstacle, m (``math.inf`` when nothing
+        is within the sensor's reach), or None when the robot has no forward range sensor."""
+        return None
+
+    def take_collision(self) -> bool:
+        """Whether the robot hit something since the last call (read and clear); False for a
+        robot that cannot tell."""
+        return False
+
+    @property
+    def true_pose(self) -> NDArray[np.float64] | None:
+        """The true pose ``[x, y, theta]`` where a simulator knows it; None on a real robot."""
         return None
 
     def stop(self) -> None:

@@ -311,7 +311,7 @@ class SimRobot(Robot):
         self._obstacles: list[Box] = []
         for box in obstacles:
             self.add_obstacle(box)
-        self.collided = False
+        self._collided = False
         self._uwb_period_ticks = max(1, round(1.0 / (p.uwb_rate_hz * p.dt_s)))
         self._chol = np.linalg.cholesky(np.asarray(p.uwb_cov_m2) + 1e-15 * np.eye(2))
         self._uwb: UwbFix | None = None
@@ -321,6 +321,8 @@ class SimRobot(Robot):
         self._paralysable = paralysable
         self._expected_counts = 0.0
         self._counts = 0
+
+    real_time = False
 
     # --- Robot interface -------------------------------------------------------------------
     def set_wheel_speeds(self, left_mps: float, right_mps: float) -> None:
@@ -370,6 +372,11 @@ class SimRobot(Robot):
         _non_negative("seconds", seconds)
         for _ in range(round(seconds / self.params.dt_s)):
             self._step()
+
+    def take_collision(self) -> bool:
+        """Whether the body hit an obstacle since the last call (the flag is cleared)."""
+        hit, self._collided = self._collided, False
+        return hit
 
     # --- simulation-only ---------------------------------------------------------------------
     @property
@@ -447,7 +454,7 @@ class SimRobot(Robot):
         mid = self._theta + dth / 2.0
         x, y = self._x + chord * math.cos(mid), self._y + chord * math.sin(mid)
         if self._blocked(x, y):
-            self.collided = True
+            self._collided = True
             return
         self._x, self._y, self._theta = x, y, self._theta + dth
 

@@ -22,7 +22,7 @@ def test_is_a_robot() -> None:
     assert isinstance(SimRobot(), Robot)
 
 
-@settings(max_examples=25, deadline=None)
+@settings(max_examples=25)
 @given(start=poses, seconds=durations)
 def test_zero_wheel_speeds_keep_the_pose(start: tuple[float, float, float], seconds: float) -> None:
     robot = SimRobot(start=start, seed=0)
@@ -32,7 +32,7 @@ def test_zero_wheel_speeds_keep_the_pose(start: tuple[float, float, float], seco
     assert math.isclose(turned, 0.0, abs_tol=1e-12)
 
 
-@settings(max_examples=25, deadline=None)
+@settings(max_examples=25)
 @given(start=poses, v=speeds, seconds=durations)
 def test_equal_speeds_drive_straight(start: tuple[float, float, float], v: float, seconds: float):
     robot = SimRobot(start=start, seed=0)
@@ -47,7 +47,7 @@ def test_equal_speeds_drive_straight(start: tuple[float, float, float], v: float
     assert math.isclose(math.hypot(dx, dy), abs(steps) * robot.params.step_m, abs_tol=1e-9)
 
 
-@settings(max_examples=25, deadline=None)
+@settings(max_examples=25)
 @given(start=poses, v=speeds, seconds=durations)
 def test_opposite_speeds_turn_in_place(start: tuple[float, float, float], v: float, seconds: float):
     robot = SimRobot(start=start, seed=0)
@@ -171,7 +171,8 @@ def test_forward_range_sees_obstacles_and_they_stop_the_robot() -> None:
     assert robot.forward_range() == pytest.approx(1.0)
     robot.set_wheel_speeds(0.2, 0.2)
     robot.sleep(8.0)
-    assert robot.collided
+    assert robot.take_collision()
+    assert not robot.take_collision()  # read and clear
     assert robot.true_pose[0] == pytest.approx(1.0 - robot.params.body_radius_m, abs=0.01)
     turned = SimRobot(start=(0.0, 0.0, math.pi / 2), obstacles=[(1.0, -0.2, 1.4, 0.2)])
     assert turned.forward_range() == math.inf
