@@ -40,6 +40,7 @@ import numpy as np
 import tomllib
 
 import covplan
+import radmap
 from covplan.types import Cell
 from radscan.errors import ScenarioError
 
@@ -105,8 +106,8 @@ class Scenario:
     ----------
     name : str
     room : Room
-    detector : dict
-        ``cps_per_usv_h``, ``dead_time_s``, ``background_usv_h``, ``height_m`` (radmap.Detector).
+    detector : radmap.Detector
+        The counter the verdict is computed for.
     sources : tuple of Source
         The simulated truth.
     trigger : float
@@ -128,7 +129,7 @@ class Scenario:
 
     name: str
     room: Room
-    detector: dict[str, float]
+    detector: radmap.Detector
     sources: tuple[Source, ...]
     trigger: float
     isotope: str
@@ -250,7 +251,7 @@ def _parse(data: dict[str, Any], base: Path) -> Scenario:
     return Scenario(
         name=_text(data.get("name", "unnamed room"), "name"),
         room=room,
-        detector=detector,
+        detector=radmap.Detector(**detector),
         sources=sources,
         trigger=_number(data["trigger"], "trigger", positive=True),
         isotope=_text(data.get("isotope", "not stated"), "isotope"),
