@@ -55,6 +55,7 @@ def test_hwio_suite(tmp_path: Path) -> None:
     assert json.dumps(report)  # every figure serialisable
 
 
+@pytest.mark.firmware
 @pytest.mark.skipif(bool(missing_tools()), reason="AVR toolchain missing: make firmware-deps")
 def test_firmware_suite(tmp_path: Path) -> None:
     report, printed = run_suite(tmp_path, "firmware", "--watchdog-runs", "1", "--seconds", "0.2")

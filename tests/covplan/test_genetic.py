@@ -29,7 +29,7 @@ def _assert_cover_walk(problem: covplan.CoverageProblem, walk: np.ndarray) -> No
     covplan.validate_path(problem, problem.graph.cells[walk])
 
 
-@settings(max_examples=40, deadline=None)
+@settings(max_examples=40)
 @given(SMALL, st.integers(0, 2**31 - 2))
 def test_initial_population_children_and_mutants_are_cover_walks(
         problem: covplan.CoverageProblem, seed: int) -> None:
@@ -69,7 +69,7 @@ def test_characteristic_path_ends_at_the_goal() -> None:
     assert ops.characteristic_positions(walk, len(walk), 4).tolist() == [0, 1, 2, 3]
 
 
-@settings(max_examples=200, deadline=None)
+@settings(max_examples=200)
 @given(st.lists(st.integers(0, 50), min_size=1, max_size=4))
 def test_eq_4_21_probabilities(visits: list[int]) -> None:
     a = np.asarray(visits, dtype=np.int64)
@@ -85,7 +85,7 @@ def test_eq_4_21_probabilities(visits: list[int]) -> None:
         np.testing.assert_allclose(prob, expected)
 
 
-@settings(max_examples=15, deadline=None)
+@settings(max_examples=15)
 @given(SMALL, st.integers(0, 1000), st.booleans())
 def test_same_seed_same_run(problem: covplan.CoverageProblem, seed: int, memetic: bool) -> None:
     # iterations, not the clock, end both runs: the first one may pay numba's compile time
@@ -97,7 +97,7 @@ def test_same_seed_same_run(problem: covplan.CoverageProblem, seed: int, memetic
     assert [c for _, c in a.history] == a.info["best_cost"]
 
 
-@settings(max_examples=30, deadline=None)
+@settings(max_examples=30)
 @given(SMALL, st.integers(0, 1000), st.booleans())
 def test_best_is_above_the_bound_and_never_worse_than_the_initial_best(
         problem: covplan.CoverageProblem, seed: int, memetic: bool) -> None:
@@ -114,7 +114,7 @@ def test_best_is_above_the_bound_and_never_worse_than_the_initial_best(
     assert all(m >= b for m, b in zip(result.info["mean_cost"], bests, strict=True))
 
 
-@settings(max_examples=30, deadline=None)
+@settings(max_examples=30)
 @given(SMALL, st.integers(0, 2**31 - 2))
 def test_local_search_keeps_walks_valid_and_never_longer(problem: covplan.CoverageProblem,
                                                          seed: int) -> None:

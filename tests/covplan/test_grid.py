@@ -38,7 +38,7 @@ def test_thesis_numbers_follow_figure_5_8a() -> None:
     assert blocked == [34, 35, 36, 37, 47, 48, 49, 50, 51, 52, 53, 64]
 
 
-@settings(max_examples=50, deadline=None)
+@settings(max_examples=50)
 @given(st.integers(1, 9), st.integers(1, 9), st.data())
 def test_thesis_numbering_round_trips(rows: int, cols: int, data: st.DataObject) -> None:
     grid = covplan.Grid(np.ones((rows, cols), dtype=bool))
@@ -47,7 +47,7 @@ def test_thesis_numbering_round_trips(rows: int, cols: int, data: st.DataObject)
     assert grid.thesis_number(cell) == number
 
 
-@settings(max_examples=50, deadline=None)
+@settings(max_examples=50)
 @given(arrays(bool, st.tuples(st.integers(1, 7), st.integers(1, 7))))
 def test_ascii_round_trips(free: np.ndarray) -> None:
     if not free.any():

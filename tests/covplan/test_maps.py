@@ -90,7 +90,7 @@ def test_a_wall_thinner_than_a_cell_still_separates_the_waypoints(tmp_path: Path
     assert grid.free[:, 2].any() and grid.free[:, 5].any()
 
 
-@settings(max_examples=25, deadline=None)
+@settings(max_examples=25)
 @given(seed=st.integers(0, 2**16), radius=st.sampled_from([0.0, 0.1, 0.2, 0.3]),
        cell=st.sampled_from([0.3, 0.5]))
 def test_every_free_waypoint_and_step_clears_the_obstacles(seed: int, radius: float,

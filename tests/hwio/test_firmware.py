@@ -10,7 +10,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-from hypothesis import given, settings
+from hypothesis import given
 from hypothesis import strategies as st
 
 from hwio.fakes import FakeMotorBoard
@@ -24,12 +24,11 @@ from hwio.motorboard import (
     Odometry,
     parse_message,
 )
+from tests.strategies import FAST, frames
 
 FIRMWARE = Path(__file__).resolve().parents[2] / "firmware"
 Harness = Any  # the conftest's Harness: ask(), decode(), close()
 
-FAST = settings(max_examples=40, deadline=None)
-frames = st.tuples(st.integers(0, 255), st.integers(0, 255), st.binary(max_size=MAX_PAYLOAD))
 
 
 def read_vectors() -> list[tuple[int, int, bytes, bytes]]:

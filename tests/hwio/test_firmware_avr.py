@@ -12,7 +12,6 @@ measuring in simulated time only.
 from __future__ import annotations
 
 import random
-import time
 from collections.abc import Callable, Iterator
 
 import pytest
@@ -42,6 +41,8 @@ from hwio.motorboard import (
     Odometry,
     speed_payload,
 )
+
+pytestmark = pytest.mark.firmware
 
 
 @pytest.fixture(scope="session")
@@ -166,6 +167,7 @@ def test_bad_frames_are_rejected_and_counted_while_good_ones_pass(
     assert (board.bad_frames, board.lost_frames) == (0, 0)
 
 
+@pytest.mark.slow
 def test_soak_of_thousands_of_frames_loses_nothing(
     simulate: Callable[..., SimulatedBoard],
 ) -> None:
@@ -188,13 +190,17 @@ def test_soak_of_thousands_of_frames_loses_nothing(
             )
         )
         got: list[Ack] = []
-        deadline = time.monotonic() + 5
-        while len(got) < window and time.monotonic() < deadline:
-            for msg in board.poll():
+        # the acks take milliseconds of simulated time: half a simulated second means one is lost
+        until = sim.now.cycle + CYCLES_PER_S // 2
+        while len(got) < window and sim.now.cycle < until:
+            messages = board.poll()
+            for msg in messages:
                 if isinstance(msg, Ack):
                     got.append(msg)
                 elif isinstance(msg, Odometry):
                     odometry.append(msg)
+            if not messages:
+                sim.wait(0.001)  # raises if the simulation stalls or exits
         assert got == [Ack(s, AckStatus.OK) for s in seqs]
         acked += seqs
     board.set_speeds(0, 0)
@@ -209,6 +215,7 @@ def test_soak_of_thousands_of_frames_loses_nothing(
     assert (final.left_steps, final.right_steps) == (stopped.left, -stopped.right)
 
 
+@pytest.mark.slow
 def test_battery_current_and_geiger_reports(simulate: Callable[..., SimulatedBoard]) -> None:
     # 12 V through the 1:3 divider on A0; 1 A on the ACS712 (2.5 V + 185 mV/A) on A1; 50 counts/s
     sim = simulate("--a0-mv", "4000", "--a1-mv", "2685", "--geiger-hz", "50")

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import pytest
-from hypothesis import given, settings
+from hypothesis import given
 from hypothesis import strategies as st
 
 from hwio.errors import ChecksumError, ProtocolError
@@ -16,10 +16,9 @@ from hwio.framing import (
     decode_frame,
     encode_frame,
 )
+from tests.strategies import FAST, frames
 
-FAST = settings(max_examples=80, deadline=None)
 payloads = st.binary(max_size=MAX_PAYLOAD)
-frames = st.tuples(st.integers(0, 255), st.integers(0, 255), payloads)
 
 
 def test_crc_check_value_of_ccitt_false() -> None:

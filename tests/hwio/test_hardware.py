@@ -61,7 +61,7 @@ def test_speed_conversion_and_validation() -> None:
         robot.close()
 
 
-@settings(max_examples=25, deadline=None)
+@settings(max_examples=25)
 @given(st.floats(allow_nan=True, allow_infinity=True), st.floats(-8.0, 8.0))
 def test_fuzz_wheel_speeds_reach_the_board_only_when_valid(left: float, right: float) -> None:
     with FakeMotorBoard() as fake:

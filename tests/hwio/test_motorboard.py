@@ -90,7 +90,7 @@ def test_gaps_and_garbage_are_counted() -> None:
     assert board.bad_frames == 1
 
 
-@settings(max_examples=40, deadline=None)
+@settings(max_examples=40)
 @given(st.binary(max_size=300))
 def test_random_bytes_from_the_board_never_break_the_host(noise: bytes) -> None:
     port = serial.serial_for_url("loop://", timeout=0.01)
@@ -143,7 +143,7 @@ def test_non_integer_speed_is_refused_and_stops_the_wheels() -> None:
         assert (fake.left_sps, fake.right_sps) == (0, 0)
 
 
-@settings(max_examples=30, deadline=None)
+@settings(max_examples=30)
 @given(
     st.one_of(st.integers(-6000, 6000), st.floats(allow_nan=True, allow_infinity=True)),
     st.one_of(st.integers(-6000, 6000), st.floats(-5000, 5000)),

@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import given
 from hypothesis import strategies as st
 
 from hwio.errors import ChecksumError, DeviceStatusError, HwioError, ProtocolError
@@ -23,8 +23,8 @@ from hwio.scip import (
     with_check,
 )
 from hwio.urg import URG_04LX, decode_scan
+from tests.strategies import FAST
 
-FAST = settings(max_examples=60, deadline=None)
 GD_EXAMPLE = b"GD0044004601\n00P\nm2@0?\n0CB1Dh00Ce\n\n"
 PP_LINES = [
     b"MODL:URG-04LX(Hokuyo Automatic Co.,Ltd.);N",

@@ -38,8 +38,8 @@ from hwio.udp import (
     encode_packet,
     load_key,
 )
+from tests.strategies import FAST
 
-FAST = settings(max_examples=60, deadline=None)
 f32 = st.floats(-100, 100, width=32)
 KEY = bytes(range(32))
 OTHER_KEY = bytes(range(1, 33))
@@ -421,7 +421,7 @@ SPEEDS = st.one_of(
 
 
 @settings(
-    max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+    max_examples=40, suppress_health_check=[HealthCheck.function_scoped_fixture]
 )
 @given(SPEEDS, SPEEDS)
 def test_fuzz_send_command_sends_only_valid_speeds(link: tuple, left: float, right: float) -> None:
@@ -439,7 +439,7 @@ def test_fuzz_send_command_sends_only_valid_speeds(link: tuple, left: float, rig
 
 
 @settings(
-    max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+    max_examples=40, suppress_health_check=[HealthCheck.function_scoped_fixture]
 )
 @given(st.binary(min_size=8, max_size=8))
 def test_fuzz_received_commands_are_safe_or_zero(link: tuple, payload: bytes) -> None:

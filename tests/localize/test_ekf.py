@@ -32,7 +32,7 @@ def test_jacobian_includes_speed():
     assert ekf.P[1, 2] == pytest.approx(0.0, abs=1e-15)
 
 
-@settings(max_examples=30, deadline=None)
+@settings(max_examples=30)
 @given(st.integers(0, 2**31), st.sampled_from(["euler", "arc"]), st.booleans(), st.booleans())
 def test_covariance_stays_symmetric_positive_definite(seed, model, bias, ratio):
     rng = np.random.default_rng(seed)
@@ -52,7 +52,7 @@ def test_covariance_stays_symmetric_positive_definite(seed, model, bias, ratio):
         assert np.min(np.linalg.eigvalsh(P)) > 0
 
 
-@settings(max_examples=30, deadline=None)
+@settings(max_examples=30)
 @given(st.integers(0, 2**31))
 def test_perfect_measurement_pulls_estimate_onto_it(seed):
     rng = np.random.default_rng(seed)
@@ -63,7 +63,7 @@ def test_perfect_measurement_pulls_estimate_onto_it(seed):
     assert np.all(np.diag(ekf.P)[:2] < 1e-12)
 
 
-@settings(max_examples=30, deadline=None)
+@settings(max_examples=30)
 @given(st.integers(0, 2**31), st.sampled_from(["euler", "arc"]))
 def test_zero_noise_follows_odometry_exactly(seed, model):
     rng = np.random.default_rng(seed)

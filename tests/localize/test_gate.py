@@ -6,7 +6,7 @@ from hypothesis import strategies as st
 from localize import InvalidInputError, MedianGate
 
 
-@settings(max_examples=50, deadline=None)
+@settings(max_examples=50)
 @given(
     st.integers(0, 2**31),
     st.integers(3, 9),

@@ -6,7 +6,7 @@ from hypothesis import strategies as st
 from localize import GeometryError, InvalidInputError, find_circle, fit_circle, simulate_scan
 
 
-@settings(max_examples=50, deadline=None)
+@settings(max_examples=50)
 @given(
     st.integers(0, 2**31),
     st.floats(-5, 5),

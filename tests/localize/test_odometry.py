@@ -19,7 +19,7 @@ def test_arc_is_exact_on_a_circle():
         assert poses[-1] == pytest.approx([1.0, 1.0, np.pi / 2])
 
 
-@settings(max_examples=40, deadline=None)
+@settings(max_examples=40)
 @given(st.floats(-0.3, 0.3), st.floats(-2, 2), st.floats(0.01, 0.2))
 def test_euler_converges_to_arc(v, w, dt):
     fine = integrate([0, 0, 0.3], [v] * 400, [w] * 400, dt / 400, model="euler")[-1]

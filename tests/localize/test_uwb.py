@@ -8,7 +8,7 @@ from localize import GeometryError, InvalidInputError, multilaterate, thesis_anc
 coord = st.floats(-10, 10)
 
 
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=60)
 @given(st.lists(st.tuples(coord, coord), min_size=3, max_size=6), st.tuples(coord, coord))
 def test_exact_ranges_recover_position(anchors, tag):
     a = np.array(anchors)

@@ -15,7 +15,7 @@ from radmap import Decay, Detector, InputError, RadmapError
 taus = st.floats(1e-6, 1e-3)
 
 
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=60)
 @given(tau=taus, n=st.floats(0.0, 1e5), paralysable=st.booleans())
 def test_dead_time_inversion_round_trips(tau: float, n: float, paralysable: bool) -> None:
     det = Detector(dead_time_s=tau, paralysable=paralysable)
@@ -43,7 +43,7 @@ def test_recorded_rate_cannot_exceed_the_counter_maximum() -> None:
         Detector(dead_time_s=1e-4, paralysable=True).true_rate(1.0 / (math.e * 1e-4) * 1.01)
 
 
-@settings(max_examples=30, deadline=None)
+@settings(max_examples=30)
 @given(tau=taus, n=st.floats(1.0, 1e4), paralysable=st.booleans())
 def test_recorded_slope_is_the_derivative(tau: float, n: float, paralysable: bool) -> None:
     det = Detector(dead_time_s=tau, paralysable=paralysable)

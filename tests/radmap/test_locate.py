@@ -21,7 +21,7 @@ def _binomial_band(n: int, p: float) -> tuple[int, int]:
     return int(stats.binom.ppf(0.001, n, p)), int(stats.binom.isf(0.001, n, p))
 
 
-@settings(max_examples=8, deadline=None)
+@settings(max_examples=8)
 @given(sx=st.floats(0.4, 1.6), sy=st.floats(0.2, 1.0), strength=st.floats(0.5, 5.0))
 def test_noise_free_counts_give_back_the_truth(small_track, sx, sy, strength) -> None:
     # a very sensitive counter makes rounding the expected counts to integers negligible

@@ -16,7 +16,7 @@ from radmap import Decay, Detector, InputError, Measurements
 coord = st.floats(-2.0, 2.0)
 
 
-@settings(max_examples=40, deadline=None)
+@settings(max_examples=40)
 @given(
     x0=coord, y0=coord, x1=coord, y1=coord, sx=coord, sy=coord,
     strength=st.floats(0.01, 50.0), duration=st.floats(0.2, 20.0),

@@ -26,6 +26,7 @@ def screenshot(page: Path, png: Path, size: tuple[int, int] = (1100, 1700)) -> N
                    check=True, capture_output=True, timeout=120)
 
 
+@pytest.mark.browser
 @pytest.mark.skipif(CHROMIUM is None,
                     reason="Debian's chromium is not installed (make browser-deps)")
 def test_report_renders_in_headless_chromium(tmp_path: Path, tiny: dict[str, Any]) -> None:

@@ -163,7 +163,7 @@ room_fields = st.fixed_dictionaries({}, optional={
     "goal": json_values, "hidden": json_values})
 
 
-@settings(max_examples=150, deadline=None)
+@settings(max_examples=150)
 @given(room=room_fields | json_values, trigger=json_values | st.floats(0.01, 1),
        extra=st.dictionaries(st.sampled_from(["sources", "detector", "speed_mps", "name"]),
                              json_values, max_size=2))

@@ -22,7 +22,10 @@ playwright = pytest.importorskip("playwright.sync_api")
 pytest.importorskip("radmap")  # the mission's verdict and report
 uvicorn = pytest.importorskip("uvicorn")
 CHROMIUM = shutil.which("chromium")
-pytestmark = pytest.mark.skipif(CHROMIUM is None, reason="Debian's chromium is not installed")
+pytestmark = [
+    pytest.mark.browser,
+    pytest.mark.skipif(CHROMIUM is None, reason="Debian's chromium is not installed"),
+]
 
 from radscan.web.server import build_app  # noqa: E402
 

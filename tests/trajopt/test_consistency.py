@@ -19,7 +19,7 @@ import trajopt
 # with 0.2 m spacing; 0.002 rad on the thesis tours). The QP and CasADi paths stay far below.
 HEADING_RAD = 0.05
 POSITION_M = 0.002
-SETTINGS = {"deadline": None, "suppress_health_check": [HealthCheck.too_slow]}
+SETTINGS = {"suppress_health_check": [HealthCheck.too_slow]}
 
 
 def _grid_of(walk):

@@ -74,7 +74,7 @@ def test_noise_free_tour_finishes_and_visits_every_waypoint(cls, tour, noise_fre
     assert path_error(samples, res.driven) < bound
 
 
-@settings(max_examples=40, deadline=None)
+@settings(max_examples=40)
 @given(
     cls=st.sampled_from(CONTROLLERS),
     pose=st.tuples(st.floats(-1, 2), st.floats(-1, 2), st.floats(-math.pi, math.pi)),
@@ -89,7 +89,7 @@ def test_wheel_commands_respect_the_limits(cls, pose, t, wheel_speed) -> None:
     assert max(abs(left), abs(right)) <= wheel_speed * (1 + 1e-12)
 
 
-@settings(max_examples=40, deadline=None)
+@settings(max_examples=40)
 @given(v=st.floats(-1, 1), w=st.floats(-20, 20), wheel_speed=st.floats(0.01, 0.5))
 def test_saturate_keeps_the_curvature(v: float, w: float, wheel_speed: float) -> None:
     limits = Limits(wheel_speed=wheel_speed)
@@ -230,7 +230,7 @@ def _sane(pose: tuple[float, float, float], t: float) -> bool:
             and max(abs(pose[0]), abs(pose[1])) <= MAX_POSITION_M)
 
 
-@settings(max_examples=300, deadline=None)
+@settings(max_examples=300)
 @given(
     cls=st.sampled_from(CONTROLLERS),
     pose=st.tuples(ANY_FLOAT, st.floats(-1e9, 1e9), ANY_FLOAT),

@@ -66,7 +66,7 @@ def self_avoiding_walks(draw):
     return cells
 
 
-@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=12, suppress_health_check=[HealthCheck.too_slow])
 @given(self_avoiding_walks(), st.floats(0.3, 0.8), st.floats(0.02, 0.1),
        st.floats(0.1, 0.4), st.floats(0.2, 1.0))
 def test_integrated_result_meets_constraints(cells, spacing, tolerance, wheel, accel):

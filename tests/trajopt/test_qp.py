@@ -46,7 +46,7 @@ def boxed_paths(draw):
     return pts, np.column_stack([lo[:, 0], hi[:, 0], lo[:, 1], hi[:, 1]])
 
 
-@settings(max_examples=40, deadline=None)
+@settings(max_examples=40)
 @given(boxed_paths(), st.floats(0.01, 100.0))
 def test_osqp_result_stays_in_its_boxes_and_is_smoother(problem, weight):
     pts, boxes = problem
@@ -58,7 +58,7 @@ def test_osqp_result_stays_in_its_boxes_and_is_smoother(problem, weight):
     assert roughness(out, h) + weight * np.sum((out - pts) ** 2) <= roughness(pts, h) * (1 + 1e-4)
 
 
-@settings(max_examples=10, deadline=None)
+@settings(max_examples=10)
 @given(boxed_paths())
 def test_cvxpy_agrees_with_osqp_direct(problem):
     pts, boxes = problem
@@ -72,7 +72,7 @@ def test_cvxpy_agrees_with_osqp_direct(problem):
     assert times["total_s"] >= times["solver_s"]
 
 
-@settings(max_examples=25, deadline=None)
+@settings(max_examples=25)
 @given(grid_walks(min_size=2, max_size=10), st.floats(0.01, 0.2))
 def test_route_corridor_keeps_waypoints_within_tolerance_and_over_free_cells(walk, tolerance):
     p, cells, dx, dy = walk

@@ -21,7 +21,7 @@ limit_sets = st.builds(
 )
 
 
-@settings(max_examples=40, deadline=None)
+@settings(max_examples=40)
 @given(grid_walks(min_size=2, max_size=8), limit_sets)
 def test_never_exceeds_a_limit_and_is_monotone(walk, limits):
     p, _, _, _ = walk
@@ -45,7 +45,7 @@ def is_subsequence(needles: np.ndarray, haystack: np.ndarray) -> bool:
     return j == len(needles)
 
 
-@settings(max_examples=30, deadline=None)
+@settings(max_examples=30)
 @given(free_waypoints(), limit_sets)
 def test_sharp_turns_of_free_waypoints_keep_every_limit(p, limits):
     traj = time_parametrize(trajopt.thesis_spline(p).path(ds=0.01), limits)
@@ -53,7 +53,7 @@ def test_sharp_turns_of_free_waypoints_keep_every_limit(p, limits):
     assert np.all(traj.knots.v >= 0)
 
 
-@settings(max_examples=25, deadline=None)
+@settings(max_examples=25)
 @given(grid_walks(min_size=3, max_size=8), st.floats(0.1, 3.0))
 def test_stops_at_every_waypoint_for_the_dwell(walk, stop_s):
     p, _, _, _ = walk

@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 import trajopt
 
 
-@settings(max_examples=50, deadline=None)
+@settings(max_examples=50)
 @given(st.floats(-1, 1), st.floats(-5, 5), st.floats(0.1, 0.5))
 def test_wheel_speeds_invert_body_velocity(v, w, b):
     left, right = trajopt.wheel_speeds(v, w, b)
