@@ -1,13 +1,16 @@
 """Radiation mapping for radscan: from Geiger-Muller counts to sources, a dose map and a verdict.
 
 - :class:`Detector`: the counter (sensitivity, dead time, background, height), tube presets,
-  calibration, and :class:`Decay` of the nuclear-medicine isotopes;
+  calibration, :class:`Decay` of the nuclear-medicine isotopes and their dose-rate constants;
 - :class:`Measurements`: counts per counting interval along the path;
 - :func:`simulate`, :func:`expected_counts`, :func:`count_rate_function`: the forward model;
 - :func:`locate_sources`: Poisson maximum likelihood with a calibrated model-order test;
 - :func:`fit_lattice`: distributed contamination as non-negative intensities on a lattice;
 - :func:`dose_map`: the dose rate over the room with its uncertainty;
 - :func:`clearance`: "clean" / "contaminated" / "undetermined" with stated error rates;
+- every result has a ``status`` (a :class:`Status`), ``runtime_s`` and ``to_dict()``; a lattice
+  spacing is named ``spacing_m`` (``scan_spacing_m`` for the score scan's places where a function
+  has both); options are keyword-only;
 - :func:`plan_survey`: timing along a route so that a trigger-level source is detected;
   :func:`second_pass`: the cells a first pass left open and a route through them.
 """
@@ -15,7 +18,7 @@
 import logging
 
 from radmap.clearance import Verdict, clearance
-from radmap.detector import HALF_LIFE_S, PRESETS, Decay, Detector
+from radmap.detector import DOSE_RATE_CONSTANTS, HALF_LIFE_S, PRESETS, Decay, Detector
 from radmap.dose import DoseMap, dose_map, plot_dose_map
 from radmap.errors import InputError, RadmapError
 from radmap.locate import SourceFit, locate_sources
@@ -29,11 +32,13 @@ from radmap.model import (
     track_intervals,
 )
 from radmap.spill import LatticeFit, fit_lattice
+from radmap.status import Status
 from radmap.survey import SecondPass, Survey, plan_survey, second_pass
 
 logging.getLogger(__name__).addHandler(logging.NullHandler())
 
 __all__ = [
+    "DOSE_RATE_CONSTANTS",
     "HALF_LIFE_S",
     "PRESETS",
     "Decay",
@@ -46,6 +51,7 @@ __all__ = [
     "SecondPass",
     "Source",
     "SourceFit",
+    "Status",
     "Survey",
     "Verdict",
     "clearance",

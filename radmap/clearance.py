@@ -24,7 +24,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field
-from typing import Any, Literal
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -35,13 +35,11 @@ from radmap.likelihood import Likelihood, place_lattice
 from radmap.locate import SourceFit, _check_common, _refine, _result, _starts, fit_order
 from radmap.measurements import Bounds, Measurements
 from radmap.model import FloatArray
+from radmap.status import Status
 
 Z95 = 1.6448536269514722
 #: chi-square(1) quantile for a one-sided 95 % test: z^2.
 Q95 = Z95 * Z95
-
-Status = Literal["clean", "contaminated", "undetermined"]
-
 
 @dataclass(frozen=True)
 class Verdict:
@@ -49,7 +47,8 @@ class Verdict:
 
     Attributes
     ----------
-    status : {"clean", "contaminated", "undetermined"}
+    status : Status
+        ``CLEAN``, ``CONTAMINATED`` or ``UNDETERMINED`` (equal to the strings "clean", ...).
     trigger : float
         The trigger strength, uSv/h at 1 m.
     fit : SourceFit
@@ -60,6 +59,8 @@ class Verdict:
         Places where a trigger-level source is excluded at 95 %.
     decision_threshold, detection_limit : ndarray
         Currie's S_C and S_D per place, uSv/h at 1 m.
+    runtime_s : float
+        Wall time of the verdict, the point fit included.
     undetermined_x, undetermined_y : ndarray
         Places that need another measurement (empty unless undetermined).
     """
@@ -69,6 +70,7 @@ class Verdict:
     fit: SourceFit
     x: FloatArray
     y: FloatArray
+    runtime_s: float
     cleared: NDArray[np.bool_] = field(repr=False)
     decision_threshold: FloatArray = field(repr=False)
     detection_limit: FloatArray = field(repr=False)
@@ -76,23 +78,24 @@ class Verdict:
     @property
     def undetermined_x(self) -> FloatArray:
         """x of the places still open (none when the room is clean or contaminated)."""
-        return self.x[~self.cleared] if self.status == "undetermined" else self.x[:0]
+        return self.x[~self.cleared] if self.status is Status.UNDETERMINED else self.x[:0]
 
     @property
     def undetermined_y(self) -> FloatArray:
         """y of the places still open."""
-        return self.y[~self.cleared] if self.status == "undetermined" else self.y[:0]
+        return self.y[~self.cleared] if self.status is Status.UNDETERMINED else self.y[:0]
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready summary (places as lists)."""
         return {
-            "status": self.status,
+            "status": self.status.value,
             "trigger": self.trigger,
             "fit": self.fit.to_dict(),
             "places_cleared": int(self.cleared.sum()),
             "places": int(self.cleared.size),
             "undetermined": np.column_stack([self.undetermined_x, self.undetermined_y]).tolist(),
             "max_detection_limit": float(np.max(self.detection_limit)),
+            "runtime_s": self.runtime_s,
         }
 
 
@@ -186,7 +189,7 @@ def _signed_lr(lik: Likelihood, free: FloatArray, fixed: FloatArray, s_idx: int,
 
 
 def _source_below(lik: Likelihood, theta: FloatArray, j: int, trigger: float, bounds: Bounds,
-                  grid_m: float, n_boot: int, rng: np.random.Generator) -> bool:
+                  spacing_m: float, n_boot: int, rng: np.random.Generator) -> bool:
     """Whether found source ``j`` (of ``theta``) is below ``trigger`` at 95 %.
 
     The statistic is the one-sided profile likelihood ratio with the strength fixed at the trigger
@@ -207,9 +210,10 @@ def _source_below(lik: Likelihood, theta: FloatArray, j: int, trigger: float, bo
         starts.append(start)
     # the constrained optimum can lie across a track line from the free one (a source on either
     # side of a line gives that line the same counts): also start from the best places of a
-    # lattice, each with the source moved there at the trigger and the background profiled
+    # lattice (``spacing_m`` apart), each with the source moved there at the trigger and the
+    # background profiled
     others = np.delete(theta, [s_idx - 2, s_idx - 1, s_idx])
-    px, py = place_lattice(bounds, grid_m)
+    px, py = place_lattice(bounds, spacing_m)
     scan = lik.scan(others, px, py)
     trig = np.full(px.size, trigger)
     _, beta = _maximise(scan.mu, scan.jac[:, 0], scan.a, lik.counts, trig, free=False, iters=3)
@@ -242,8 +246,8 @@ def clearance(
     *,
     max_sources: int = 3,
     alpha: float = 0.05,
-    lattice_m: float = 0.05,
-    grid_m: float = 0.1,
+    spacing_m: float = 0.05,
+    scan_spacing_m: float = 0.1,
     n_sim: int = 200,
     n_boot: int = 39,
     decay: Decay | None = None,
@@ -257,13 +261,16 @@ def clearance(
         As for :func:`radmap.locate_sources`.
     trigger : float
         Source strength (uSv/h at 1 m) that makes a room contaminated (> 0).
-    max_sources, alpha, grid_m, n_sim, decay, seed
+    max_sources, alpha, n_sim, decay, seed
         Passed to the point fit.
+    spacing_m : float
+        Spacing of the places where a trigger-level source is tested, metres (at most the detector
+        height is sensible); the verdict's ``x``, ``y``.
+    scan_spacing_m : float
+        Spacing of the places the point fit scans for one more source, metres (its
+        ``spacing_m``; also where the test of a found source starts its constrained refits).
     n_boot : int
         Bootstrap surveys of the test that a found source is below the trigger (>= 19).
-    lattice_m : float
-        Spacing of the places where a trigger-level source is tested, metres (at most the detector
-        height is sensible).
 
     Returns
     -------
@@ -280,27 +287,30 @@ def clearance(
     >>> x = np.where(np.arange(17) % 2 == 0, 0.5, 3.5)
     >>> y = np.repeat(np.linspace(0.5, 3.5, 9), 2)[:17]
     >>> meas = simulate([(2.0, 1.5, 0.5)], det, t, x, y, seed=1)
-    >>> clearance(meas, det, bounds=(0.3, 3.7, 0.3, 3.7), trigger=0.15, lattice_m=0.1).status
+    >>> str(clearance(meas, det, bounds=(0.3, 3.7, 0.3, 3.7), trigger=0.15, spacing_m=0.1).status)
     'contaminated'
     """
     b = _check_common(meas, det, bounds)
     if not (isinstance(trigger, int | float) and math.isfinite(trigger) and trigger > 0):
         raise InputError(f"trigger must be a positive finite number, got {trigger!r}")
-    if not (math.isfinite(lattice_m) and lattice_m > 0):
-        raise InputError(f"lattice_m must be a positive finite number, got {lattice_m!r}")
+    for name, value in (("spacing_m", spacing_m), ("scan_spacing_m", scan_spacing_m)):
+        if not (math.isfinite(value) and value > 0):
+            raise InputError(f"{name} must be a positive finite number, got {value!r}")
     if not (isinstance(n_boot, int) and n_boot >= 19):
         raise InputError(f"n_boot must be an int >= 19, got {n_boot!r}")
     rng = np.random.default_rng(seed)
-    lik = Likelihood(meas, det, decay)
     start = time.perf_counter()
-    theta, stats, thresholds, ok = fit_order(lik, b, max_sources, alpha, grid_m, n_sim, rng)
+    lik = Likelihood(meas, det, decay)
+    theta, stats, thresholds, ok = fit_order(lik, b, max_sources, alpha, scan_spacing_m, n_sim,
+                                             rng)
     fit = _result(lik, theta, stats, thresholds, alpha, ok, time.perf_counter() - start)
-    px, py = place_lattice(b, lattice_m)
+    px, py = place_lattice(b, spacing_m)
     cleared, s_c, s_d = _place_tests(lik, theta, px, py, trigger)
     if any(s.strength >= trigger for s in fit.sources):
-        status: Status = "contaminated"
+        status = Status.CONTAMINATED
     else:
-        below = all(_source_below(lik, theta, j, trigger, b, grid_m, n_boot, rng)
+        below = all(_source_below(lik, theta, j, trigger, b, scan_spacing_m, n_boot, rng)
                     for j in range(len(fit.sources)))
-        status = "clean" if below and bool(cleared.all()) else "undetermined"
-    return Verdict(status, float(trigger), fit, px, py, cleared, s_c, s_d)
+        status = Status.CLEAN if below and bool(cleared.all()) else Status.UNDETERMINED
+    return Verdict(status, float(trigger), fit, px, py, time.perf_counter() - start, cleared,
+                   s_c, s_d)

@@ -26,6 +26,10 @@ HALF_LIFE_S: dict[str, float] = {
     "I-131": 8.02 * 86400.0,
 }
 
+#: Dose-rate constants, uSv m^2 / (MBq h): a bare point source of A MBq gives A times this at 1 m.
+#: F-18: 0.143 (AAPM Task Group 108, Madsen et al., Med. Phys. 33 (2006) 4, Table I).
+DOSE_RATE_CONSTANTS: dict[str, float] = {"F-18": 0.143}
+
 
 def _positive(name: str, value: float) -> None:
     if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
@@ -197,7 +201,12 @@ class Decay:
         if not math.isfinite(self.reference_time_s):
             raise InputError(f"reference_time_s must be finite, got {self.reference_time_s!r}")
 
+    @property
+    def half_life_s(self) -> float:
+        """The isotope's half-life, seconds."""
+        return HALF_LIFE_S[self.isotope]
+
     def factor(self, t_s: ArrayLike) -> NDArray[np.float64]:
         """Strength at time ``t_s`` over the strength at the reference time."""
         t = np.asarray(t_s, dtype=float)
-        return np.exp2(-(t - self.reference_time_s) / HALF_LIFE_S[self.isotope])
+        return np.exp2(-(t - self.reference_time_s) / self.half_life_s)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass
 from typing import Any
 
@@ -13,6 +14,7 @@ from radmap.errors import InputError
 from radmap.locate import SourceFit
 from radmap.measurements import Bounds, Measurements, check_bounds
 from radmap.model import FloatArray
+from radmap.status import Status
 
 
 @dataclass(frozen=True)
@@ -26,20 +28,29 @@ class DoseMap:
     dose, std : ndarray, shape (len(y), len(x))
         Dose rate from the fitted sources plus background, and its standard deviation from the
         fit's covariance (delta method), uSv/h.
+    status : Status
+        The status of the point fit mapped (``CONVERGED`` or ``NOT_CONVERGED``): the map itself
+        is a closed-form evaluation.
+    runtime_s : float
+        Wall time of the map.
     """
 
     x: FloatArray
     y: FloatArray
     dose: FloatArray
     std: FloatArray
+    status: Status
+    runtime_s: float
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready arrays."""
         return {"x": self.x.tolist(), "y": self.y.tolist(), "dose": self.dose.tolist(),
-                "std": self.std.tolist()}
+                "std": self.std.tolist(), "status": self.status.value,
+                "runtime_s": self.runtime_s}
 
 
-def dose_map(fit: SourceFit, det: Detector, bounds: Bounds, spacing_m: float = 0.05) -> DoseMap:
+def dose_map(fit: SourceFit, det: Detector, bounds: Bounds, *, spacing_m: float = 0.05
+             ) -> DoseMap:
     """The dose rate at the detector's height over ``bounds`` from a point fit.
 
     Examples
@@ -54,6 +65,7 @@ def dose_map(fit: SourceFit, det: Detector, bounds: Bounds, spacing_m: float = 0
     >>> m.dose.shape, bool(m.dose.max() > 1.0), bool((m.std > 0).all())
     ((9, 9), True, True)
     """
+    start = time.perf_counter()
     xmin, xmax, ymin, ymax = check_bounds(bounds)
     if not (math.isfinite(spacing_m) and spacing_m > 0):
         raise InputError(f"spacing_m must be a positive finite number, got {spacing_m!r}")
@@ -72,13 +84,15 @@ def dose_map(fit: SourceFit, det: Detector, bounds: Bounds, spacing_m: float = 0
     g = np.stack(grads, axis=1)
     var = np.einsum("pi,ij,pj->p", g, fit.cov, g)
     shape = (gy.size, gx.size)
-    return DoseMap(gx, gy, dose.reshape(shape), np.sqrt(np.maximum(var, 0.0)).reshape(shape))
+    return DoseMap(gx, gy, dose.reshape(shape), np.sqrt(np.maximum(var, 0.0)).reshape(shape),
+                   fit.status, time.perf_counter() - start)
 
 
 def plot_dose_map(
     dmap: DoseMap,
     meas: Measurements | None = None,
     fit: SourceFit | None = None,
+    *,
     ax: Any = None,
     log_scale: bool = True,
 ) -> Any:

@@ -18,6 +18,7 @@ from radmap.errors import InputError
 from radmap.likelihood import Likelihood, place_lattice
 from radmap.measurements import Bounds, Measurements, check_bounds
 from radmap.model import FloatArray, Source
+from radmap.status import Status
 
 log = logging.getLogger(__name__)
 
@@ -43,8 +44,9 @@ class SourceFit:
         rests on fewer replicates).
     alpha : float
         False-alarm probability of each step of the model-order test.
-    converged : bool
-        Whether every optimisation reported success.
+    status : Status
+        ``CONVERGED`` when every optimisation (L-BFGS-B) reported success, else
+        ``NOT_CONVERGED``.
     runtime_s : float
         Wall time of the fit.
     """
@@ -57,7 +59,7 @@ class SourceFit:
     statistics: list[float]
     thresholds: list[float]
     alpha: float
-    converged: bool
+    status: Status
     runtime_s: float
     theta: FloatArray = field(repr=False)
 
@@ -74,7 +76,7 @@ class SourceFit:
             "statistics": self.statistics,
             "thresholds": self.thresholds,
             "alpha": self.alpha,
-            "converged": self.converged,
+            "status": self.status.value,
             "runtime_s": self.runtime_s,
         }
 
@@ -179,14 +181,14 @@ def fit_order(
     bounds: Bounds,
     max_sources: int,
     alpha: float,
-    grid_m: float,
+    spacing_m: float,
     n_sim: int,
     rng: np.random.Generator,
 ) -> tuple[FloatArray, list[float], list[float], bool]:
     """Greedy model-order search: add a source while the best place's statistic beats the
-    simulated threshold, refitting every parameter jointly (from several start places) after
-    each addition."""
-    px, py = place_lattice(bounds, grid_m)
+    simulated threshold (places ``spacing_m`` apart), refitting every parameter jointly (from
+    several start places) after each addition."""
+    px, py = place_lattice(bounds, spacing_m)
     theta, ok = _refine(lik, np.array([_background_start(lik)]), bounds)
     stats: list[float] = []
     thresholds: list[float] = []
@@ -214,10 +216,10 @@ def locate_sources(
     meas: Measurements,
     det: Detector,
     bounds: Bounds,
-    max_sources: int = 3,
     *,
+    max_sources: int = 3,
     alpha: float = 0.05,
-    grid_m: float = 0.1,
+    spacing_m: float = 0.1,
     n_sim: int = 200,
     decay: Decay | None = None,
     seed: int | np.random.Generator | None = 0,
@@ -246,7 +248,7 @@ def locate_sources(
         Largest number of sources.
     alpha : float
         False-alarm probability of each step of the order test.
-    grid_m : float
+    spacing_m : float
         Spacing of the places scanned for a new source, metres.
     n_sim : int
         Simulated surveys per test. A Monte Carlo test has its stated level for any number of
@@ -279,13 +281,13 @@ def locate_sources(
         raise InputError(f"max_sources must be an int >= 0, got {max_sources!r}")
     if not 0 < alpha < 1:
         raise InputError(f"alpha must lie in (0, 1), got {alpha!r}")
-    if not (math.isfinite(grid_m) and grid_m > 0):
-        raise InputError(f"grid_m must be a positive finite number, got {grid_m!r}")
+    if not (math.isfinite(spacing_m) and spacing_m > 0):
+        raise InputError(f"spacing_m must be a positive finite number, got {spacing_m!r}")
     if not (isinstance(n_sim, int) and n_sim >= 20):
         raise InputError(f"n_sim must be an int >= 20, got {n_sim!r}")
     rng = np.random.default_rng(seed)
     lik = Likelihood(meas, det, decay)
-    theta, stats, thresholds, ok = fit_order(lik, b, max_sources, alpha, grid_m, n_sim, rng)
+    theta, stats, thresholds, ok = fit_order(lik, b, max_sources, alpha, spacing_m, n_sim, rng)
     return _result(lik, theta, stats, thresholds, alpha, ok, time.perf_counter() - start)
 
 
@@ -314,7 +316,7 @@ def _result(
         statistics=stats,
         thresholds=thresholds,
         alpha=alpha,
-        converged=ok,
+        status=Status.CONVERGED if ok else Status.NOT_CONVERGED,
         runtime_s=runtime_s,
         theta=theta,
     )

@@ -172,6 +172,7 @@ def expected_counts(
     meas: Measurements,
     det: Detector,
     sources: Sequence[Source] | Sequence[Sequence[float]] = (),
+    *,
     background_usv_h: float | None = None,
     decay: Decay | None = None,
     dead_time: bool = True,
@@ -207,7 +208,7 @@ def expected_counts(
     return nodes.per_interval(nodes.w * rate)
 
 
-def track_intervals(t: ArrayLike, x: ArrayLike, y: ArrayLike, interval_s: float = 1.0
+def track_intervals(t: ArrayLike, x: ArrayLike, y: ArrayLike, *, interval_s: float = 1.0
                     ) -> Measurements:
     """Counting intervals (with zero counts) along a piecewise-linear track.
 
@@ -243,6 +244,7 @@ def simulate(
     t: ArrayLike,
     x: ArrayLike,
     y: ArrayLike,
+    *,
     interval_s: float = 1.0,
     seed: int | np.random.Generator | None = None,
     decay: Decay | None = None,
@@ -260,7 +262,7 @@ def simulate(
     >>> len(m), int(m.counts.sum()) > 0
     (20, True)
     """
-    rows = track_intervals(t, x, y, interval_s)
+    rows = track_intervals(t, x, y, interval_s=interval_s)
     rng = np.random.default_rng(seed)
     return rows.with_counts(rng.poisson(expected_counts(rows, det, sources, decay=decay)))
 
@@ -270,8 +272,9 @@ class CountRate:
     """The true count rate (counts/s, before dead-time losses) of the tube over the floor.
 
     A plain class, not a closure, so a simulated robot holding it pickles (a mission's checkpoint
-    holds its robot). With ``half_life_s`` and ``clock`` set, each source decays from time 0 of
-    ``clock`` (the robot's, set once the robot exists); the background does not decay.
+    holds its robot). With ``decay`` and ``clock`` set, each source decays from the decay's
+    reference time on ``clock`` (the robot's, set once the robot exists); the background does not
+    decay.
 
     Examples
     --------
@@ -279,7 +282,7 @@ class CountRate:
     ...                  height_m=0.1)
     >>> round(rate(1.0, 1.0), 2)
     87.29
-    >>> rate.half_life_s, rate.clock = 60.0, lambda: 60.0   # one half-life later
+    >>> rate.decay, rate.clock = Decay("F-18"), lambda: 109.7 * 60.0   # one half-life later
     >>> round(rate(1.0, 1.0), 2)
     43.79
     """
@@ -290,7 +293,7 @@ class CountRate:
     cps_per_usv_h: float
     background_usv_h: float
     height_m: float
-    half_life_s: float | None = None
+    decay: Decay | None = None
     clock: Callable[[], float] | None = None
 
     def __call__(self, x: float, y: float) -> float:
@@ -298,21 +301,25 @@ class CountRate:
         dose = 0.0
         for sx, sy, s in zip(self.xs, self.ys, self.strengths, strict=True):
             dose += s / ((x - sx) ** 2 + (y - sy) ** 2 + h2)
-        if self.half_life_s is not None and self.clock is not None:
-            dose *= 2.0 ** (-self.clock() / self.half_life_s)
+        if self.decay is not None and self.clock is not None:
+            # scalar arithmetic, not Decay.factor: the simulated robot calls this every tick
+            elapsed = self.clock() - self.decay.reference_time_s
+            dose *= 2.0 ** (-elapsed / self.decay.half_life_s)
         return self.cps_per_usv_h * (self.background_usv_h + dose)
 
 
 def count_rate_function(
     sources: Sequence[Source] | Sequence[Sequence[float]],
     det: Detector,
+    *,
     background_usv_h: float | None = None,
-    half_life_s: float | None = None,
+    decay: Decay | None = None,
 ) -> CountRate:
     """The true count rate (counts/s) at a detector position, for ``hwio.SimRobot(count_rate=)``.
 
     Dead time is not applied: the simulated robot applies it with its own ``dead_time_s``. With
-    ``half_life_s`` the sources decay once the returned rate's ``clock`` is set.
+    ``decay`` the sources decay from its reference time once the returned rate's ``clock`` is
+    set.
 
     Examples
     --------
@@ -323,4 +330,4 @@ def count_rate_function(
     src = source_array(as_sources(sources))
     bg = det.background_usv_h if background_usv_h is None else float(background_usv_h)
     xs, ys, ss = (tuple(src[:, i].tolist()) for i in range(3))
-    return CountRate(xs, ys, ss, det.cps_per_usv_h, bg, det.height_m, half_life_s)
+    return CountRate(xs, ys, ss, det.cps_per_usv_h, bg, det.height_m, decay)

@@ -26,17 +26,26 @@ from radmap.likelihood import place_lattice
 from radmap.locate import _check_common, locate_sources
 from radmap.measurements import Bounds, Measurements
 from radmap.model import FloatArray, kernel, quadrature_nodes
+from radmap.status import Status
+
+#: cvxpy's statuses that come with a solution, in radmap's words.
+_SOLVER_STATUS = {"optimal": Status.OPTIMAL, "optimal_inaccurate": Status.OPTIMAL_INACCURATE,
+                  "user_limit": Status.ITERATION_LIMIT}
 
 
 @dataclass(frozen=True)
 class LatticeFit:
-    """Result of :func:`fit_lattice`: cell centres, their strengths and the background."""
+    """Result of :func:`fit_lattice`: cell centres, their strengths and the background.
+
+    ``status`` is the convex solver's (``OPTIMAL``, ``OPTIMAL_INACCURATE`` or
+    ``ITERATION_LIMIT``); ``runtime_s`` the wall time of the fit.
+    """
 
     x: FloatArray
     y: FloatArray
     strength: FloatArray
     background_usv_h: float
-    status: str
+    status: Status
     runtime_s: float
 
     @property
@@ -47,7 +56,7 @@ class LatticeFit:
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready summary."""
         return {"x": self.x.tolist(), "y": self.y.tolist(), "strength": self.strength.tolist(),
-                "background_usv_h": self.background_usv_h, "status": self.status,
+                "background_usv_h": self.background_usv_h, "status": self.status.value,
                 "runtime_s": self.runtime_s}
 
 
@@ -55,6 +64,7 @@ def fit_lattice(
     meas: Measurements,
     det: Detector,
     bounds: Bounds,
+    *,
     spacing_m: float = 0.25,
     sparsity: float = 0.0,
     background_usv_h: float | None = None,
@@ -75,7 +85,7 @@ def fit_lattice(
     >>> y = np.repeat(np.linspace(0.5, 3.5, 9), 2)[:17]
     >>> spill = [(1.9 + 0.1 * i, 1.5, 0.1) for i in range(3)]
     >>> fit = fit_lattice(simulate(spill, det, t, x, y, seed=1), det, (0, 4, 0, 4), spacing_m=0.25)
-    >>> fit.status, 0.2 < fit.total_strength < 0.4
+    >>> str(fit.status), 0.2 < fit.total_strength < 0.4
     ('optimal', True)
     """
     import cvxpy as cp
@@ -111,7 +121,7 @@ def fit_lattice(
     objective = cp.sum(mu) - c @ cp.log(mu) + sparsity * cp.sum(w)
     problem = cp.Problem(cp.Minimize(objective))
     problem.solve(solver=cp.CLARABEL)
-    if w.value is None:
+    if w.value is None or problem.status not in _SOLVER_STATUS:
         raise RadmapError(f"the lattice fit failed: solver status {problem.status}")
     return LatticeFit(px, py, np.maximum(np.asarray(w.value), 0.0), float(background_usv_h),
-                      str(problem.status), time.perf_counter() - start)
+                      _SOLVER_STATUS[problem.status], time.perf_counter() - start)

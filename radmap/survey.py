@@ -24,6 +24,7 @@ the bound still met).
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass
 from typing import Any
 
@@ -36,6 +37,7 @@ from radmap.errors import InputError, RadmapError
 from radmap.likelihood import Likelihood, place_lattice
 from radmap.measurements import Bounds, Measurements, check_bounds
 from radmap.model import FloatArray, kernel, quadrature_nodes, track_intervals
+from radmap.status import Status
 from trajopt import Limits
 
 
@@ -55,8 +57,10 @@ class Survey:
         Cruise speed chosen on each piece of the route.
     threshold : float
         Calibrated detection threshold ``u`` of the score scan on the planned survey.
-    status : str
-        HiGHS's status of the covering LP.
+    status : Status
+        HiGHS's status of the last covering LP (``OPTIMAL``; any other raises).
+    runtime_s : float
+        Wall time of the planning.
     """
 
     t: FloatArray
@@ -67,28 +71,31 @@ class Survey:
     baseline_speed_mps: float
     piece_speed_mps: FloatArray
     threshold: float
-    status: str
+    status: Status
+    runtime_s: float
     baseline: tuple[FloatArray, FloatArray, FloatArray]
 
-    def intervals(self, interval_s: float = 1.0) -> Measurements:
+    def intervals(self, *, interval_s: float = 1.0) -> Measurements:
         """The counting intervals of the planned survey (zero counts)."""
-        return track_intervals(self.t, self.x, self.y, interval_s)
+        return track_intervals(self.t, self.x, self.y, interval_s=interval_s)
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready summary with the track."""
         return {"t": self.t.tolist(), "x": self.x.tolist(), "y": self.y.tolist(),
                 "duration_s": self.duration_s, "baseline_duration_s": self.baseline_duration_s,
                 "baseline_speed_mps": self.baseline_speed_mps, "threshold": self.threshold,
-                "status": self.status}
+                "status": self.status.value, "runtime_s": self.runtime_s}
 
 
-def _pieces(route: FloatArray, piece_m: float) -> tuple[FloatArray, FloatArray, list[int]]:
-    """Split the route into pieces of at most ``piece_m``: their end points (k+1, 2), lengths,
-    and the indices of the piece boundaries that are route corners (where the robot stops)."""
+def _pieces(route: FloatArray, piece_length_m: float
+            ) -> tuple[FloatArray, FloatArray, list[int]]:
+    """Split the route into pieces of at most ``piece_length_m``: their end points (k+1, 2),
+    lengths, and the indices of the piece boundaries that are route corners (where the robot
+    stops)."""
     points = [route[0]]
     corners = [0]
     for a, b in zip(route[:-1], route[1:], strict=True):
-        n = max(1, math.ceil(float(np.hypot(*(b - a))) / piece_m))
+        n = max(1, math.ceil(float(np.hypot(*(b - a))) / piece_length_m))
         points += [a + (b - a) * (i / n) for i in range(1, n + 1)]
         corners.append(len(points) - 1)
     ends = np.array(points)
@@ -151,10 +158,11 @@ def _profile(ends: FloatArray, lengths: FloatArray, corners: list[int], speeds: 
 
 
 def _threshold(t: FloatArray, x: FloatArray, y: FloatArray, det: Detector, bounds: Bounds,
-               alpha: float, grid_m: float, n_sim: int, rng: np.random.Generator) -> float:
-    """The score scan's calibrated threshold on a background-only room along this track."""
+               alpha: float, spacing_m: float, n_sim: int, rng: np.random.Generator) -> float:
+    """The score scan's calibrated threshold on a background-only room along this track, over
+    places ``spacing_m`` apart."""
     lik = Likelihood(track_intervals(t, x, y), det)
-    px, py = place_lattice(bounds, grid_m)
+    px, py = place_lattice(bounds, spacing_m)
     scan = lik.scan(np.array([max(det.background_usv_h, 1e-6)]), px, py)
     return scan.threshold(alpha, n_sim, rng)
 
@@ -168,9 +176,9 @@ def plan_survey(
     limits: Limits | None = None,
     alpha: float = 0.05,
     power: float = 0.95,
-    piece_m: float = 0.1,
-    lattice_m: float = 0.1,
-    grid_m: float = 0.1,
+    piece_length_m: float = 0.1,
+    spacing_m: float = 0.1,
+    scan_spacing_m: float = 0.1,
     n_sim: int = 300,
     rounds: int = 3,
     places: tuple[ArrayLike, ArrayLike] | None = None,
@@ -194,17 +202,20 @@ def plan_survey(
         Speed and acceleration limits (trajopt's defaults otherwise).
     alpha, power : float
         False-alarm rate of the detection and the probability to detect.
-    piece_m : float
-        Length of the route pieces that get their own speed, metres.
-    lattice_m, grid_m : float
-        Spacing of the places where detection is required, and of the scan's places.
+    piece_length_m : float
+        Longest piece of the route that gets its own speed, metres (a length along the route).
+    spacing_m : float
+        Spacing of the places where detection is required, metres.
+    scan_spacing_m : float
+        Spacing of the places of the score scan whose look-elsewhere threshold is calibrated
+        (as :func:`radmap.locate_sources`'s ``spacing_m``), metres.
     n_sim : int
         Simulated surveys per threshold calibration.
     rounds : int
         Plan / calibrate rounds.
     places : (x, y) arrays, optional
         Where detection is required (a second pass: the places the first left open); a lattice
-        over ``bounds`` of spacing ``lattice_m`` by default. The scan's look-elsewhere threshold
+        over ``bounds`` of spacing ``spacing_m`` by default. The scan's look-elsewhere threshold
         is still calibrated over all of ``bounds``.
     seed : int, Generator or None
         Seed of the calibration.
@@ -214,9 +225,10 @@ def plan_survey(
     >>> from radmap import Detector
     >>> route = [(0.5, 0.5), (3.5, 0.5), (3.5, 1.5), (0.5, 1.5)]
     >>> s = plan_survey(route, Detector(), bounds=(0.2, 3.8, 0.2, 1.8), trigger=0.3, n_sim=100)
-    >>> s.status, s.duration_s < s.baseline_duration_s
+    >>> str(s.status), s.duration_s < s.baseline_duration_s
     ('optimal', True)
     """
+    start = time.perf_counter()
     route = np.asarray(waypoints_xy, dtype=float)
     if route.ndim != 2 or route.shape[1] != 2 or route.shape[0] < 2:
         raise InputError(f"waypoints_xy must have shape (n >= 2, 2), got {route.shape}")
@@ -231,16 +243,17 @@ def plan_survey(
     for name, v in (("alpha", alpha), ("power", power)):
         if not 0 < v < 1:
             raise InputError(f"{name} must lie in (0, 1), got {v!r}")
-    for name, v in (("piece_m", piece_m), ("lattice_m", lattice_m), ("grid_m", grid_m)):
+    for name, v in (("piece_length_m", piece_length_m), ("spacing_m", spacing_m),
+                    ("scan_spacing_m", scan_spacing_m)):
         if not (math.isfinite(v) and v > 0):
             raise InputError(f"{name} must be a positive finite number, got {v!r}")
     if np.any(np.hypot(*np.diff(route, axis=0).T) == 0):
         raise InputError("waypoints_xy must not repeat a point twice in a row")
     limits = limits if limits is not None else Limits()
     rng = np.random.default_rng(seed)
-    ends, lengths, corners = _pieces(route, piece_m)
+    ends, lengths, corners = _pieces(route, piece_length_m)
     if places is None:
-        px, py = place_lattice(b, lattice_m)
+        px, py = place_lattice(b, spacing_m)
     else:
         px, py = (np.asarray(v, dtype=float).reshape(-1) for v in places)
         if px.size != py.size or px.size == 0 or not np.all(np.isfinite(np.r_[px, py])):
@@ -261,15 +274,16 @@ def plan_survey(
             raise RadmapError(f"the covering LP failed: {res.message}")
         speeds = np.minimum(lengths / res.x, v_max)
         track = _profile(ends, lengths, corners, speeds, limits)
-        u_plan = _threshold(*track, det, b, alpha, grid_m, n_sim, rng)
+        u_plan = _threshold(*track, det, b, alpha, scan_spacing_m, n_sim, rng)
         need_b = ((math.sqrt(u_base) + z_beta) / trigger) ** 2
         v_base = min(v_max, float(np.min(g @ lengths / need_b)))
         base = _profile(ends, lengths, corners, np.full(lengths.size, v_base), limits)
-        u_base = _threshold(*base, det, b, alpha, grid_m, n_sim, rng)
+        u_base = _threshold(*base, det, b, alpha, scan_spacing_m, n_sim, rng)
     return Survey(
         t=track[0], x=track[1], y=track[2], duration_s=float(track[0][-1]),
         baseline_duration_s=float(base[0][-1]), baseline_speed_mps=v_base,
-        piece_speed_mps=speeds, threshold=u_plan, status="optimal", baseline=base,
+        piece_speed_mps=speeds, threshold=u_plan, status=Status.OPTIMAL,
+        runtime_s=time.perf_counter() - start, baseline=base,
     )
 
 

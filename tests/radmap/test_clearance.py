@@ -13,7 +13,7 @@ from radmap import Detector, InputError
 TRACK = ([0.0, 60.0], [0.2, 1.4], [0.3, 0.3])
 BOUNDS = (0.2, 1.4, 0.05, 0.55)
 TRIGGER = 0.3
-FAST = dict(max_sources=1, n_sim=60, grid_m=0.1, lattice_m=0.1, n_boot=19)
+FAST = dict(max_sources=1, n_sim=60, scan_spacing_m=0.1, spacing_m=0.1, n_boot=19)
 
 
 def _upper(n: int, p: float) -> int:

@@ -74,6 +74,12 @@ def test_decay_halves_at_the_half_life() -> None:
         Decay("Cs-137")
 
 
+def test_dose_rate_constants_sit_beside_the_half_lives() -> None:
+    assert radmap.DOSE_RATE_CONSTANTS == {"F-18": 0.143}  # AAPM TG-108, Table I
+    assert set(radmap.DOSE_RATE_CONSTANTS) <= set(radmap.HALF_LIFE_S)
+    assert Decay("F-18").half_life_s == radmap.HALF_LIFE_S["F-18"]
+
+
 @pytest.mark.parametrize(
     "field, value",
     [("cps_per_usv_h", 0.0), ("cps_per_usv_h", math.nan), ("dead_time_s", -1e-6),

@@ -59,7 +59,7 @@ def test_false_alarms_and_ellipses_within_binomial_bands(small_track, det) -> No
     for seed in range(n_rooms):
         counts = np.random.default_rng(seed).poisson(bg)
         fit = radmap.locate_sources(rows.with_counts(counts), det, BOUNDS, max_sources=1,
-                                    n_sim=100, grid_m=0.15, seed=seed)
+                                    n_sim=100, spacing_m=0.15, seed=seed)
         alarms += len(fit.sources) > 0
     lo, hi = _binomial_band(n_rooms, 0.05)
     assert lo <= alarms <= hi, alarms
@@ -69,7 +69,7 @@ def test_false_alarms_and_ellipses_within_binomial_bands(small_track, det) -> No
     for seed in range(n_rooms):
         counts = np.random.default_rng(1000 + seed).poisson(mu)
         fit = radmap.locate_sources(rows.with_counts(counts), det, BOUNDS, max_sources=1,
-                                    n_sim=50, grid_m=0.15, seed=seed)
+                                    n_sim=50, spacing_m=0.15, seed=seed)
         s = fit.sources[0]
         e = np.array([s.x - truth[0], s.y - truth[1]])
         inside += float(e @ np.linalg.solve(s.cov[:2, :2], e)) <= stats.chi2(2).ppf(0.95)

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import doctest
 import importlib
+import inspect
+import json
 
 import numpy as np
 import pytest
@@ -37,7 +39,7 @@ def test_plot_draws_route_and_sources(small_track, det) -> None:
     matplotlib.use("Agg")
     meas = radmap.simulate([(1.0, 0.6, 0.5)], det, *small_track, seed=2)
     fit = radmap.locate_sources(meas, det, BOUNDS, n_sim=50)
-    ax = radmap.plot_dose_map(radmap.dose_map(fit, det, BOUNDS, 0.1), meas, fit)
+    ax = radmap.plot_dose_map(radmap.dose_map(fit, det, BOUNDS, spacing_m=0.1), meas, fit)
     labels = [line.get_label() for line in ax.get_lines()]
     assert labels == ["route", "fitted sources"]
 
@@ -46,7 +48,7 @@ def test_lattice_fit_of_a_spill_and_of_a_point(small_track, det) -> None:
     spill = [(0.8 + 0.1 * k, 0.6, 0.2) for k in range(4)]
     meas = radmap.simulate(spill, det, *small_track, seed=5)
     fit = radmap.fit_lattice(meas, det, BOUNDS, spacing_m=0.2)
-    assert fit.status == "optimal"
+    assert fit.status == "optimal" and fit.status is radmap.Status.OPTIMAL
     assert fit.total_strength == pytest.approx(0.8, rel=0.25)
     weight = fit.strength / fit.strength.sum()
     cx, cy = float(weight @ fit.x), float(weight @ fit.y)
@@ -94,11 +96,46 @@ def test_plan_survey_bad_input(det) -> None:
 @pytest.mark.parametrize(
     "name",
     ["radmap.detector", "radmap.measurements", "radmap.model", "radmap.locate", "radmap.dose",
-     "radmap.spill", "radmap.clearance", "radmap.survey"],
+     "radmap.spill", "radmap.clearance", "radmap.survey", "radmap.status"],
 )
 def test_docstring_examples(name: str) -> None:
     result = doctest.testmod(importlib.import_module(name))
     assert result.attempted > 0 and result.failed == 0
+
+
+def test_every_result_has_a_status_a_runtime_and_a_json_dict(small_track, det) -> None:
+    meas = radmap.simulate([(1.0, 0.6, 0.5)], det, *small_track, seed=2)
+    fit = radmap.locate_sources(meas, det, BOUNDS, n_sim=50)
+    results = [
+        fit,
+        radmap.clearance(meas, det, BOUNDS, 0.3, max_sources=1, n_sim=50, spacing_m=0.2,
+                         n_boot=19),
+        radmap.dose_map(fit, det, BOUNDS, spacing_m=0.2),
+        radmap.fit_lattice(meas, det, BOUNDS, spacing_m=0.4, background_usv_h=0.1),
+        radmap.plan_survey([(0.4, 0.4), (1.6, 0.4)], det, BOUNDS, 0.3, n_sim=40, rounds=1),
+    ]
+    expected = [radmap.Status.CONVERGED, radmap.Status.CONTAMINATED, radmap.Status.CONVERGED,
+                radmap.Status.OPTIMAL, radmap.Status.OPTIMAL]
+    for result, status in zip(results, expected, strict=True):
+        assert isinstance(result.status, radmap.Status) and result.status is status
+        assert result.status == status.value  # a str: ``verdict.status == "clean"`` holds
+        assert isinstance(result.runtime_s, float) and result.runtime_s >= 0.0
+        summary = json.loads(json.dumps(result.to_dict()))
+        assert summary["status"] == status.value and summary["runtime_s"] == result.runtime_s
+
+
+#: Arguments with a default that are data, not options (the sources seen, the overlays drawn).
+DATA_WITH_DEFAULTS = {("expected_counts", "sources"), ("plot_dose_map", "meas"),
+                      ("plot_dose_map", "fit")}
+
+
+@pytest.mark.parametrize("name", [n for n in radmap.__all__
+                                  if inspect.isfunction(getattr(radmap, n))])
+def test_options_of_public_functions_are_keyword_only(name: str) -> None:
+    for param in inspect.signature(getattr(radmap, name)).parameters.values():
+        if param.default is not inspect.Parameter.empty and (name, param.name) \
+                not in DATA_WITH_DEFAULTS:
+            assert param.kind is inspect.Parameter.KEYWORD_ONLY, (name, param.name)
 
 
 def test_detector_is_used_as_given() -> None:

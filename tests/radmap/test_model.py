@@ -97,6 +97,21 @@ def test_count_rate_function_drives_the_sim_robot(det: Detector) -> None:
     assert abs((last.counts - first.counts) - mu) < 5 * math.sqrt(mu)
 
 
+def test_count_rate_decays_like_the_model() -> None:
+    """``count_rate_function(decay=)`` and ``expected_counts(decay=)`` agree on the decay law."""
+    det = Detector(dead_time_s=0.0, background_usv_h=0.0, height_m=1.0)
+    decay = Decay("F-18", reference_time_s=30.0)
+    rate = radmap.count_rate_function([(0.0, 0.0, 1.0)], det, decay=decay)
+    assert rate(0.0, 0.0) == pytest.approx(2.9)  # no clock yet: no decay
+    half = radmap.HALF_LIFE_S["F-18"]
+    rate.clock = lambda: 30.0 + half
+    assert rate(0.0, 0.0) == pytest.approx(2.9 / 2)
+    at = 30.0 + half
+    meas = Measurements([at], [at + 1e-3], [0], [0], [0], [0], [0])
+    model = float(radmap.expected_counts(meas, det, [(0.0, 0.0, 1.0)], decay=decay)[0]) / 1e-3
+    assert rate(0.0, 0.0) == pytest.approx(model, rel=1e-6)
+
+
 @pytest.mark.parametrize(
     "field, kwargs",
     [
