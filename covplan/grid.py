@@ -218,6 +218,36 @@ class Grid:
         y = self.origin[1] + rc[:, 0] * self.dy
         return np.column_stack([x, y])
 
+    def to_cell(self, xy: ArrayLike, *, clip: bool = True) -> NDArray[np.int64]:
+        """The nearest cell (row, col) of each world point (x, y) in metres (``xy`` of shape
+        (k, 2), or one point): the inverse of :meth:`to_world`, an int array of shape (k, 2).
+
+        Each axis rounds to the nearest waypoint (a point half-way between two rounds to the even
+        index, as ``numpy.rint``). Outside the grid: with ``clip`` (the default) a point takes the
+        nearest cell of the grid, each index clipped to its range; with ``clip=False`` the index is
+        returned as it falls, so it may lie outside the grid (check with :meth:`contains`).
+        Blocked cells are returned like free ones.
+
+        Examples
+        --------
+        >>> grid = Grid.from_room(4.0, 4.0, 0.67, 0.67)
+        >>> grid.to_cell([(0.7, 0.6), (3.3, 1.4)]).tolist()
+        [[0, 0], [1, 4]]
+        >>> grid.to_cell([(-5.0, 9.0)]).tolist(), grid.to_cell([(-5.0, 9.0)], clip=False).tolist()
+        ([[4, 0]], [[12, -8]])
+        """
+        points = np.asarray(xy, dtype=float)
+        if points.ndim == 1 and points.size == 2:
+            points = points.reshape(1, 2)
+        if points.ndim != 2 or points.shape[1] != 2:
+            raise InvalidGridError(f"xy must be (x, y) points of shape (k, 2), got {points.shape}")
+        if not np.all(np.isfinite(points)):
+            raise InvalidGridError(f"xy must be finite, got {points[~np.isfinite(points)][0]!r}")
+        index = np.rint((points - self.origin) / (self.dx, self.dy))[:, ::-1].astype(np.int64)
+        if clip:
+            index = np.clip(index, 0, np.array(self.shape) - 1)
+        return index
+
     def to_ascii(self) -> str:
         """The grid as ASCII art, TOP row first (the inverse of :meth:`from_ascii`)."""
         return "\n".join(

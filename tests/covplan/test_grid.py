@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
@@ -56,6 +57,39 @@ def test_ascii_round_trips(free: np.ndarray) -> None:
     assert covplan.Grid.from_ascii(grid.to_ascii()) == grid
 
 
+spacings = st.floats(0.01, 10.0)
+origins = st.tuples(st.floats(-100.0, 100.0), st.floats(-100.0, 100.0))
+
+
+@settings(max_examples=100)
+@given(st.integers(1, 40), st.integers(1, 40), spacings, spacings, origins, st.data())
+def test_to_cell_inverts_to_world(rows: int, cols: int, dx: float, dy: float,
+                                  origin: tuple[float, float], data: st.DataObject) -> None:
+    grid = covplan.Grid(np.ones((rows, cols), dtype=bool), dx=dx, dy=dy, origin=origin)
+    cells = np.array(data.draw(st.lists(st.tuples(st.integers(0, rows - 1),
+                                                   st.integers(0, cols - 1)), max_size=20)),
+                     dtype=np.int64).reshape(-1, 2)
+    assert np.array_equal(grid.to_cell(grid.to_world(cells)), cells)
+    # a point within a third of a spacing of a waypoint is that waypoint's, clipped or not
+    jitter = np.array(data.draw(st.tuples(st.floats(-0.33, 0.33), st.floats(-0.33, 0.33))))
+    moved = grid.to_world(cells) + jitter * (dx, dy)
+    assert np.array_equal(grid.to_cell(moved, clip=False), cells)
+
+
+def test_to_cell_outside_the_grid_clips_or_says_where() -> None:
+    grid = covplan.Grid(np.ones((2, 3), dtype=bool), dx=0.5, dy=1.0, origin=(1.0, 1.0))
+    far = [(-4.0, 1.0), (1.5, 9.0), (100.0, -100.0)]
+    assert grid.to_cell(far).tolist() == [[0, 0], [1, 1], [0, 2]]
+    raw = grid.to_cell(far, clip=False)
+    assert raw.tolist() == [[0, -10], [8, 1], [-101, 198]]
+    assert not any(grid.contains((int(r), int(c))) for r, c in raw)
+    assert grid.to_cell((1.5, 2.0)).tolist() == [[1, 1]]  # one point as (x, y)
+    with pytest.raises(covplan.InvalidGridError, match="xy must be finite"):
+        grid.to_cell([(np.nan, 1.0)])
+    with pytest.raises(covplan.InvalidGridError, match=r"xy must be .* shape \(k, 2\)"):
+        grid.to_cell([(1.0, 2.0, 3.0)])
+
+
 def test_shipped_instances() -> None:
     assert covplan.instances() == ["thesis-5x5", "thesis-8x8A", "thesis-8x8B", "thesis-8x8C"]
     for name in covplan.instances():
@@ -79,8 +113,6 @@ def test_plot_draws_the_walk() -> None:
 
 
 def test_from_room_refuses_a_huge_grid_before_allocating_it() -> None:
-    import pytest
-
     from covplan.grid import MAX_ROOM_CELLS
 
     with pytest.raises(covplan.InvalidGridError, match="needs 99999999 x 99999999 waypoints, "
