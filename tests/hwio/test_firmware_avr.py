@@ -192,15 +192,15 @@ def test_soak_of_thousands_of_frames_loses_nothing(
         got: list[Ack] = []
         # the acks take milliseconds of simulated time: half a simulated second means one is lost
         until = sim.now.cycle + CYCLES_PER_S // 2
-        while len(got) < window and sim.now.cycle < until:
-            messages = board.poll()
-            for msg in messages:
+        idle = 0  # polls in a row during which no simulated time passed
+        while len(got) < window and (before := sim.now.cycle) < until:
+            for msg in board.poll():
                 if isinstance(msg, Ack):
                     got.append(msg)
                 elif isinstance(msg, Odometry):
                     odometry.append(msg)
-            if not messages:
-                sim.wait(0.001)  # raises if the simulation stalls or exits
+            idle = idle + 1 if sim.now.cycle == before else 0
+            assert idle < 1000, "the simulation stopped: 1000 polls without a simulated cycle"
         assert got == [Ack(s, AckStatus.OK) for s in seqs]
         acked += seqs
     board.set_speeds(0, 0)
