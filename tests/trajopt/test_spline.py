@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 from trajopt_tours import free_waypoints, grid_walks, make_grid
 
@@ -34,22 +34,39 @@ def check_interpolates_with_headings(sp: trajopt.ThesisSpline) -> None:
         assert angle_diff(np.arctan2(d1[1], d1[0]), sp.heading_in[n + 1]) < 1e-9
 
 
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=60)
 @given(free_waypoints())
+# a U-turn at the third waypoint (the route comes straight back to the second)
+@example(np.array([[0.0, 0.0], [1.08, 1.68], [1.58, 1.68], [1.08, 1.68]]))
 def test_spline_through_waypoints_with_eq_4_22_headings_and_c1(p):
     sp = trajopt.thesis_spline(p)
     check_interpolates_with_headings(sp)
     expected = eq_4_22(p)
-    u_turn = np.zeros(len(p), bool)
-    u_turn[1:-1] = np.all(np.abs(p[2:] - p[:-2]) < 1e-12, axis=1)
-    smooth = ~u_turn
+    # eq. 4.22 is undefined where the route comes straight back (P_{n-1} == P_{n+1})
+    reversal = np.zeros(len(p), bool)
+    reversal[1:-1] = np.all(p[2:] == p[:-2], axis=1)
+    smooth = ~reversal
     assert np.all(angle_diff(sp.heading_in[smooth], expected[smooth]) < 1e-9)
     assert np.all(angle_diff(sp.heading_out[smooth], expected[smooth]) < 1e-9)
-    for n in range(sp.n_segments - 1):  # C1 in the chord-length parameter at each joint
-        np.testing.assert_allclose(sp.evaluate(n, 1.0, 1), sp.evaluate(n + 1, 0.0, 1), atol=1e-9)
+    assert np.all((sp.spin != 0.0) == reversal)
+    for n in range(1, sp.n_segments):  # derivatives in the chord-length parameter at each joint
+        arrive, leave = sp.evaluate(n - 1, 1.0, 1), sp.evaluate(n, 0.0, 1)
+        if reversal[n]:  # the robot turns on the spot: it leaves the way it came
+            assert abs(abs(sp.spin[n]) - np.pi) < 1e-9
+            np.testing.assert_allclose(leave, -arrive, atol=1e-9)
+        else:  # C1
+            np.testing.assert_allclose(arrive, leave, atol=1e-9)
+    # the timed path stands still at each reversal for the whole turn in place
+    traj = trajopt.time_parametrize(sp.path())
+    spun_at = np.array([(spin.x, spin.y) for spin in traj.spins]).reshape(-1, 2)
+    np.testing.assert_allclose(spun_at, p[reversal], atol=1e-12)
+    for spin in traj.spins:
+        during = traj(np.linspace(spin.t_start, spin.t_end, 9))
+        np.testing.assert_array_equal(during.v, 0.0)
+        np.testing.assert_allclose(np.hypot(during.x - spin.x, during.y - spin.y), 0.0, atol=1e-12)
 
 
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=60)
 @given(grid_walks(), st.floats(0.01, 0.5))
 def test_samples_count_spacing_and_end(walk, spacing):
     p, _, _, _ = walk
@@ -70,7 +87,7 @@ def test_samples_count_spacing_and_end(walk, spacing):
         start += k
 
 
-@settings(max_examples=40, deadline=None)
+@settings(max_examples=40)
 @given(grid_walks(min_size=3))
 def test_u_turns_become_turns_in_place(walk):
     p, cells, dx, dy = walk
