@@ -160,7 +160,8 @@ def seeded_room(size: str, seed: int, speed: float) -> dict[str, Any]:
     if seed % 2 == 0:
         while True:  # uniform on the floor outside the blocked cells' squares
             x, y = rng.uniform(0.1, width - 0.1), rng.uniform(0.1, height - 0.1)
-            cell = (int(round(y / CELL_M)) - 1, int(round(x / CELL_M)) - 1)
+            row, col = grid.to_cell((x, y), clip=False)[0]
+            cell = (int(row), int(col))
             if not grid.contains(cell) or grid.is_free(cell):
                 break
         scenario["sources"] = [{"x": round(float(x), 3), "y": round(float(y), 3),
@@ -178,7 +179,7 @@ def _seeded_rooms(seeds: range, sizes: list[str], speed: float) -> list[dict[str
                 progress("mission", f"room {size} seed {seed} ...", transient=True)
                 scenario = seeded_room(size, seed, speed)
                 t0 = time.perf_counter()
-                report = run_scan(scenario, Path(folder) / f"{size}-{seed}", db=False, seed=seed)
+                report = run_scan(scenario, Path(folder) / f"{size}-{seed}", seed=seed).data
                 wall = time.perf_counter() - t0
                 truth = scenario["sources"]
                 status = report["verdict"]["status"]
@@ -238,7 +239,7 @@ def _thesis_vs_planned() -> dict[str, Any]:
     with tempfile.TemporaryDirectory() as folder:
         for timing in ("constant", "survey"):
             progress("mission", f"thesis room, {timing} timing ...", transient=True)
-            report = run_scan(base | {"timing": timing}, Path(folder) / timing, db=False, seed=0)
+            report = run_scan(base | {"timing": timing}, Path(folder) / timing, seed=0).data
             v = report["verdict"]
             out[timing] = {"robot_s": report["duration_s"], "status": v["status"],
                            "places_cleared": v["places_cleared"], "places": v["places"],

@@ -65,9 +65,9 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         return robot
 
     with tempfile.TemporaryDirectory() as folder:
-        mission = Mission(scenario, folder, db=False, seed=0, robot_factory=factory,
+        mission = Mission(scenario, folder, seed=0, robot_factory=factory,
                           on_state=on_state, state_period_s=10.0)
-        report = mission.run()
+        report = mission.run().data
     t0 = samples[0][0]
     first = next(rss for t, rss in samples if t - t0 >= 60.0)
     end, peak = samples[-1][1], max(rss for _, rss in samples)

@@ -14,7 +14,8 @@ Examples
 
 import logging
 
-from radscan.db import DatabaseError, SurveyDB  # noqa: E402
+from radscan.assess import ScanReport  # noqa: E402
+from radscan.db import DatabaseError, SurveyDB, SurveyStore  # noqa: E402
 from radscan.errors import MissionError, RadscanError, ResumeError, ScenarioError  # noqa: E402
 from radscan.mission import Mission, MissionState, Phase, run_scan  # noqa: E402
 from radscan.scenario import Scenario, load_scenario, shipped_scenarios  # noqa: E402
@@ -24,6 +25,7 @@ logging.getLogger(__name__).addHandler(logging.NullHandler())
 
 __all__ = [
     "DatabaseError", "Mission", "MissionError", "MissionState", "Phase", "RadscanError",
-    "ResumeError", "Scenario", "ScenarioError", "SurveyDB", "__version__", "load_scenario",
+    "ResumeError", "ScanReport", "Scenario", "ScenarioError", "SurveyDB", "SurveyStore",
+    "__version__", "load_scenario",
     "run_scan", "shipped_scenarios",
 ]

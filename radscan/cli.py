@@ -14,9 +14,12 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 from types import FrameType
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from radscan.errors import RadscanError, ResumeError, ScenarioError
+
+if TYPE_CHECKING:
+    from radscan.assess import ScanReport
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
 
@@ -96,10 +99,20 @@ def _no_web(reason: str) -> int:
 
 
 def _scan(args: argparse.Namespace) -> int:
-    from radscan.mission import Mission
+    from radscan.db import SurveyDB
 
     progress = None if args.quiet else _Progress()
-    db: Any = False if args.no_db else args.db
+    db = None if args.no_db else SurveyDB(args.db)
+    try:
+        return _run_scan(args, db, progress)
+    finally:
+        if db is not None:
+            db.close()
+
+
+def _run_scan(args: argparse.Namespace, db: Any, progress: Any) -> int:
+    from radscan.mission import Mission
+
     if args.resume is not None:
         if args.scenario is not None or args.out is not None or args.seed is not None:
             raise ResumeError("--resume takes the scenario, the folder and the seed from DIR: "
@@ -128,11 +141,12 @@ def _scan(args: argparse.Namespace) -> int:
     if progress is not None:
         progress.close()
     _print_summary(report, mission.out_dir, time.perf_counter() - started, args.quiet)
-    return EXIT_OK if report["outcome"] == "done" else EXIT_FAILED
+    return EXIT_OK if report.outcome == "done" else EXIT_FAILED
 
 
-def _print_summary(report: dict[str, Any], out_dir: Path, wall_s: float, quiet: bool) -> None:
-    verdict = report["verdict"]["status"]
+def _print_summary(scan: ScanReport, out_dir: Path, wall_s: float, quiet: bool) -> None:
+    report = scan.data
+    verdict = scan.status
     if not quiet:
         cov = report["coverage"]
         print(f"room: {report['room']['name']}")

@@ -15,7 +15,7 @@ import sqlite3
 import threading
 from datetime import datetime, timezone
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 from radscan.errors import RadscanError
 
@@ -40,6 +40,22 @@ _TABLES = ("rooms", "surveys", "measurements", "verdicts")
 
 class DatabaseError(RadscanError, RuntimeError):
     """The survey database cannot be opened or refuses a record."""
+
+
+class SurveyStore(Protocol):
+    """What a mission writes its records to (:class:`SurveyDB` is one): rooms, surveys,
+    measurements and verdicts, each added once and never changed."""
+
+    def add_room(self, name: str, room: dict[str, Any]) -> int: ...
+
+    def add_survey(self, survey_id: str, room_id: int, out_dir: str, seed: int | None,
+                   scenario: dict[str, Any]) -> None: ...
+
+    def add_measurement(self, survey_id: str, seq: int,
+                        row: tuple[float, float, float, float, float, float, int]) -> None: ...
+
+    def add_verdict(self, survey_id: str, outcome: str, status: str, trigger: float,
+                    sources: int, report: dict[str, Any]) -> None: ...
 
 
 def default_db_path() -> Path:

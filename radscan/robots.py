@@ -17,7 +17,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 import hwio
-from radscan.assess import detector
+import radmap
 from radscan.scenario import Cell, Scenario
 
 RobotFactory = Callable[[Scenario, NDArray[np.float64], np.random.Generator], hwio.Robot]
@@ -49,11 +49,10 @@ def sim_robot(scenario: Scenario, pose0: NDArray[np.float64],
     grid = scenario.room.grid
     blocked = [(int(r), int(c)) for r, c in np.argwhere(~grid.free)]
     boxes = [obstacle_box(scenario, c) for c in [*blocked, *scenario.room.hidden]]
-    import radmap
-
-    det = detector(scenario)
+    det = scenario.detector
+    decay = radmap.Decay(scenario.isotope) if scenario.isotope in radmap.HALF_LIFE_S else None
     rate = radmap.count_rate_function([(s.x, s.y, s.strength) for s in scenario.sources], det,
-                                      half_life_s=radmap.HALF_LIFE_S.get(scenario.isotope))
+                                      decay=decay)
     robot = hwio.SimRobot(start=pose0, obstacles=boxes, seed=rng, count_rate=rate,
                           dead_time_s=det.dead_time_s)
     rate.clock = robot.time  # the sources' strengths are those at the start of the scan

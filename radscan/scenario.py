@@ -251,7 +251,9 @@ def _parse(data: dict[str, Any], base: Path) -> Scenario:
     return Scenario(
         name=_text(data.get("name", "unnamed room"), "name"),
         room=room,
-        detector=radmap.Detector(**detector),
+        detector=radmap.Detector(
+            cps_per_usv_h=detector["cps_per_usv_h"], dead_time_s=detector["dead_time_s"],
+            background_usv_h=detector["background_usv_h"], height_m=detector["height_m"]),
         sources=sources,
         trigger=_number(data["trigger"], "trigger", positive=True),
         isotope=_text(data.get("isotope", "not stated"), "isotope"),

@@ -21,7 +21,7 @@ def _scan(scenario: dict[str, Any], out: Path, *faults: Fault) -> dict[str, Any]
         robot.faults = faults
         return robot
 
-    return run_scan(scenario, out, db=False, seed=0, robot_factory=factory)
+    return run_scan(scenario, out, seed=0, robot_factory=factory).to_dict()
 
 
 @pytest.mark.parametrize("faults", [

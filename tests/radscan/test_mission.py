@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import threading
+from contextlib import closing
 from pathlib import Path
 from typing import Any
 
@@ -19,7 +20,7 @@ pytest.importorskip("radmap")
 
 
 def _scan(scenario: dict[str, Any], out: Path, seed: int = 0, **kw: Any) -> dict[str, Any]:
-    return run_scan(scenario, out, db=False, seed=seed, **kw)
+    return run_scan(scenario, out, seed=seed, **kw).to_dict()
 
 
 def test_source_is_found_and_every_cell_visited(tmp_path: Path, tiny: dict[str, Any]) -> None:
@@ -130,9 +131,9 @@ def test_pause_holds_the_robot_and_resume_drives_on(tmp_path: Path,
         if state.paused:
             paused.append(state)
 
-    mission = Mission(tiny, tmp_path, db=False, seed=0, speedup=100.0, on_state=on_state,
+    mission = Mission(tiny, tmp_path, seed=0, speedup=100.0, on_state=on_state,
                       state_period_s=0.2)
-    report = mission.run()
+    report = mission.run().to_dict()
     assert len(paused) >= 3 and all(s.v == 0 and s.w == 0 for s in paused[1:])
     xy = np.array([[s.pose["x"], s.pose["y"]] for s in paused[1:]])
     assert np.ptp(xy, axis=0).max() < 0.02  # the estimate stands still (UWB jitter only)
@@ -147,14 +148,14 @@ def test_abort_keeps_measurements_and_a_partial_report(tmp_path: Path,
         if state.t_s > 10:
             mission.abort()
 
-    mission = Mission(tiny, tmp_path, db=False, seed=0, on_state=on_state)
-    report = mission.run()
+    mission = Mission(tiny, tmp_path, seed=0, on_state=on_state)
+    report = mission.run().to_dict()
     assert mission.phase is Phase.ABORTED and report["outcome"] == "aborted"
     assert report["coverage"]["cells_visited"] < 9
     assert report["measurements"]["rows"] == len(read_measurements(tmp_path / "measurements.csv"))
     assert json.loads((tmp_path / "state.json").read_text())["phase"] == "aborted"
     with pytest.raises(ResumeError, match="ended aborted"):
-        Mission.resume_from(tmp_path, db=False)
+        Mission.resume_from(tmp_path)
 
 
 class RecordingRobot(hwio.SimRobot):
@@ -185,9 +186,9 @@ def test_emergency_stop_zeroes_the_wheels_and_aborts(tmp_path: Path, tiny: dict[
         if state.t_s > 6:
             mission.emergency_stop()
 
-    mission = Mission(tiny, tmp_path, db=False, seed=0, on_state=on_state,
+    mission = Mission(tiny, tmp_path, seed=0, on_state=on_state,
                       robot_factory=_recording)
-    report = mission.run()
+    report = mission.run().to_dict()
     robot = mission._robot
     assert isinstance(robot, RecordingRobot) and robot.after_stop is not None
     assert all(c == (0.0, 0.0) for c in robot.after_stop)
@@ -205,7 +206,7 @@ def test_a_robot_failure_marks_the_mission_failed(tmp_path: Path, tiny: dict[str
     def factory(scenario: Any, pose0: Any, rng: Any) -> FailingRobot:
         return FailingRobot(start=pose0, seed=rng, count_rate=lambda x, y: 1.0)
 
-    mission = Mission(tiny, tmp_path, db=False, seed=0, robot_factory=factory)
+    mission = Mission(tiny, tmp_path, seed=0, robot_factory=factory)
     with pytest.raises(hwio.HwioError, match="stopped answering"):
         mission.run()
     assert mission.phase is Phase.FAILED
@@ -215,7 +216,7 @@ def test_a_robot_failure_marks_the_mission_failed(tmp_path: Path, tiny: dict[str
 
 
 def test_a_robot_without_counter_is_refused(tmp_path: Path, tiny: dict[str, Any]) -> None:
-    mission = Mission(tiny, tmp_path, db=False, seed=0,
+    mission = Mission(tiny, tmp_path, seed=0,
                       robot_factory=lambda s, pose0, rng: hwio.SimRobot(start=pose0))
     with pytest.raises(MissionError, match="no Geiger-Muller counter"):
         mission.run()
@@ -224,7 +225,8 @@ def test_a_robot_without_counter_is_refused(tmp_path: Path, tiny: dict[str, Any]
 def test_database_gets_the_survey(tmp_path: Path, tiny: dict[str, Any]) -> None:
     from radscan import SurveyDB
 
-    report = run_scan(tiny, tmp_path / "out", db=tmp_path / "s.sqlite", seed=0)
+    with closing(SurveyDB(tmp_path / "s.sqlite")) as db:
+        report = run_scan(tiny, tmp_path / "out", db=db, seed=0).to_dict()
     db = SurveyDB(tmp_path / "s.sqlite")
     (row,) = db.history()
     assert row["id"] == report["mission_id"] and row["status"] == report["verdict"]["status"]

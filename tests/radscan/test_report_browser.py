@@ -32,7 +32,7 @@ def screenshot(page: Path, png: Path, size: tuple[int, int] = (1100, 1700)) -> N
 def test_report_renders_in_headless_chromium(tmp_path: Path, tiny: dict[str, Any]) -> None:
     tiny["sources"] = [{"x": 1.2, "y": 0.8, "strength": 0.3}]
     tiny["surveyor"] = "A. Physicist"
-    run_scan(tiny, tmp_path, db=False, seed=0)
+    run_scan(tiny, tmp_path, seed=0)
     png = tmp_path / "report.png"
     screenshot(tmp_path / "report.html", png)
     image = np.asarray(Image.open(png).convert("RGB")).astype(int)

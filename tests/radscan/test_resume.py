@@ -52,7 +52,7 @@ def test_sigkill_at_random_moments_loses_and_duplicates_nothing(tmp_path: Path,
     tiny["sources"] = [{"x": 1.2, "y": 0.8, "strength": 0.3}]
     scenario = tmp_path / "room.json"
     scenario.write_text(json.dumps(tiny))
-    reference = run_scan(tiny, tmp_path / "ref", db=False, seed=7)
+    reference = run_scan(tiny, tmp_path / "ref", seed=7).to_dict()
     want = _rows(tmp_path / "ref" / "measurements.csv")
 
     out, db = tmp_path / "killed", tmp_path / "s.sqlite"

@@ -1,0 +1,107 @@
+"""The live state of a mission, what the web app shows: a :class:`MissionState` snapshot.
+
+:class:`Publisher` makes a snapshot once per slot of ``period_s`` on the robot's clock and at
+each transition, keeps the latest for other threads and hands it to the ``on_state`` callback.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+from radscan.core import Phase
+
+
+@dataclass(frozen=True)
+class MissionState:
+    """A snapshot of a running mission (what the web app shows).
+
+    Attributes
+    ----------
+    id, phase, paused : str, Phase, bool
+    t_s : float
+        Robot time since the mission started, s.
+    pose : dict
+        EKF pose ``{"x", "y", "theta"}`` (m, rad); ``cov`` its 2x2 position covariance (m^2).
+    v, w : float
+        Commanded body speed (m/s) and turn rate (rad/s).
+    route : list of [x, y]
+        Waypoints of the leg being driven; ``driven`` the EKF positions at each counting interval.
+    cells_required, cells_covered : int
+    blocked : list of [row, col]
+        Cells found blocked while driving.
+    counts, count_rate_cps : int, float
+        Counts so far and the rate of the last interval.
+    dose_map : dict
+        Coarse live map: mean dose rate (uSv/h, background included, no dead-time correction) of
+        the intervals nearest each cell, ``None`` where none yet: ``{"origin", "dx", "dy",
+        "values"}`` with ``values[row][col]``.
+    alarm : bool
+        The last interval's counts lie far above background (p < 0.001 under Poisson).
+    verdict : str or None
+        The clearance status once decided.
+    message : str
+        What the runner did last (a re-plan, a pause, an error).
+    """
+
+    id: str
+    phase: Phase
+    paused: bool
+    t_s: float
+    pose: dict[str, float]
+    cov: list[list[float]]
+    v: float
+    w: float
+    route: list[list[float]]
+    driven: list[list[float]]
+    cells_required: int
+    cells_covered: int
+    blocked: list[list[int]]
+    counts: int
+    count_rate_cps: float
+    dose_map: dict[str, Any]
+    alarm: bool
+    verdict: str | None
+    message: str
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready dict (the phase as its string)."""
+        out = dict(self.__dict__)
+        out["phase"] = self.phase.value
+        return out
+
+
+class Publisher:
+    """Hands snapshots to ``on_state`` once per ``period_s`` of robot time and on demand, and
+    keeps the latest for :meth:`latest` (any thread)."""
+
+    def __init__(self, period_s: float,
+                 on_state: Callable[[MissionState], None] | None = None) -> None:
+        self.period_s = period_s
+        self.on_state = on_state
+        self._lock = threading.Lock()
+        self._latest: MissionState | None = None
+        self._slot = -1
+
+    def due(self, t: float) -> bool:
+        """Whether the slot of robot time ``t`` has had no snapshot yet."""
+        return self._slot_of(t) > self._slot
+
+    def publish(self, t: float, snapshot: MissionState) -> None:
+        self._slot = self._slot_of(t)
+        with self._lock:
+            self._latest = snapshot
+        if self.on_state is not None:
+            self.on_state(snapshot)
+
+    def latest(self) -> MissionState | None:
+        with self._lock:
+            return self._latest
+
+    def _slot_of(self, t: float) -> int:
+        # one state per slot of period_s on the robot's clock: the control period does not
+        # divide it, and a time-since-last rule would drift to the next tick each time
+        return math.floor(t / self.period_s + 1e-9)
