@@ -208,19 +208,19 @@ def survey_case(det: radmap.Detector, trigger: float, seed: int, checks: int) ->
     for k in range(checks * 2):
         meas = radmap.simulate([], det, s.t, s.x, s.y, interval_s=10.0, seed=seed + 2000 + k)
         clean += radmap.clearance(meas, det, bounds, trigger, max_sources=1, seed=k,
-                                  lattice_m=0.1).status == "clean"
+                                  spacing_m=0.1).status == "clean"
     out.update(detected=caught, detect_tries=tries, clean_passed=clean, clean_tries=checks * 2)
     # adaptive second pass after the thesis survey of a clean room
     t, x, y = thesis_track()
     first = radmap.simulate([], det, t, x, y, seed=seed + 3000)
-    v = radmap.clearance(first, det, bounds, trigger, max_sources=1, seed=seed, lattice_m=0.1)
+    v = radmap.clearance(first, det, bounds, trigger, max_sources=1, seed=seed, spacing_m=0.1)
     sp = radmap.second_pass(v.undetermined_x, v.undetermined_y, bounds, start=(x[-1], y[-1]))
     plan2 = radmap.plan_survey(sp.route, det, bounds, trigger, n_sim=300, seed=seed,
                                places=(v.undetermined_x, v.undetermined_y))
     second = radmap.simulate([], det, plan2.t + t[-1], plan2.x, plan2.y, interval_s=10.0,
                              seed=seed + 3001)
     both = radmap.clearance(radmap.Measurements.concat(first, second), det, bounds, trigger,
-                            max_sources=1, seed=seed, lattice_m=0.1)
+                            max_sources=1, seed=seed, spacing_m=0.1)
     out["second_pass"] = {"first_status": v.status, "open_places": int((~v.cleared).sum()),
                           "cells": len(sp.cells), "route_m": sp.length_m,
                           "duration_s": plan2.duration_s, "status_after": both.status,

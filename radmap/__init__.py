@@ -8,11 +8,12 @@
 - :func:`fit_lattice`: distributed contamination as non-negative intensities on a lattice;
 - :func:`dose_map`: the dose rate over the room with its uncertainty;
 - :func:`clearance`: "clean" / "contaminated" / "undetermined" with stated error rates;
-- every result has a ``status`` (a :class:`Status`), ``runtime_s`` and ``to_dict()``; a lattice
-  spacing is named ``spacing_m`` (``scan_spacing_m`` for the score scan's places where a function
-  has both); options are keyword-only;
 - :func:`plan_survey`: timing along a route so that a trigger-level source is detected;
   :func:`second_pass`: the cells a first pass left open and a route through them.
+
+Every result has a ``status`` (a :class:`Status`), ``runtime_s`` and ``to_dict()``; a lattice
+spacing is named ``spacing_m`` (``scan_spacing_m`` for the score scan's places where a function
+has both); options are keyword-only.
 """
 
 import logging

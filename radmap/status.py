@@ -10,7 +10,8 @@ class Status(str, enum.Enum):
 
     A verdict is one of ``CLEAN``, ``CONTAMINATED``, ``UNDETERMINED`` (see
     :func:`radmap.clearance`); a fit or a plan takes its optimiser's own word: ``CONVERGED`` or
-    ``NOT_CONVERGED`` (L-BFGS-B's success flag, for :func:`radmap.locate_sources`), ``OPTIMAL`` or
+    ``NOT_CONVERGED`` (L-BFGS-B's success flag, for :func:`radmap.locate_sources`; 2-opt's local
+    optimum, for :func:`radmap.second_pass`), ``OPTIMAL`` or
     ``OPTIMAL_INACCURATE`` or ``ITERATION_LIMIT`` (the convex or linear solver's status, for
     :func:`radmap.fit_lattice` and :func:`radmap.plan_survey`).
 

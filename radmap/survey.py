@@ -294,19 +294,31 @@ class SecondPass:
     Attributes
     ----------
     cells : ndarray, shape (k, 2)
-        Centres of the square cells (side ``cell_m``) holding undetermined places, metres.
+        Centres of the square cells (side ``spacing_m``) holding undetermined places, metres.
     route : ndarray, shape (k + 1, 2)
         From ``start`` through every cell centre, ordered by nearest neighbour and improved by
         2-opt (a short open tour; feed it to :func:`plan_survey`).
+    status : Status
+        ``CONVERGED``: 2-opt stops only when no exchange shortens the route.
+    runtime_s : float
+        Wall time of the planning.
     """
 
     cells: FloatArray
     route: FloatArray
+    status: Status
+    runtime_s: float
 
     @property
     def length_m(self) -> float:
         """Length of the route, metres."""
         return float(np.sum(np.hypot(*np.diff(self.route, axis=0).T)))
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready summary with the cells and the route."""
+        return {"cells": self.cells.tolist(), "route": self.route.tolist(),
+                "length_m": self.length_m, "status": self.status.value,
+                "runtime_s": self.runtime_s}
 
 
 def second_pass(
@@ -314,7 +326,8 @@ def second_pass(
     undetermined_y: ArrayLike,
     bounds: Bounds,
     start: tuple[float, float],
-    cell_m: float = 0.5,
+    *,
+    spacing_m: float = 0.5,
 ) -> SecondPass:
     """Cells to measure again after a first pass, and a route through them.
 
@@ -326,7 +339,7 @@ def second_pass(
         The cells tile ``bounds`` from its lower left corner.
     start : (x, y)
         Where the robot is.
-    cell_m : float
+    spacing_m : float
         Cell side, metres.
 
     Examples
@@ -337,23 +350,28 @@ def second_pass(
     >>> p.route.shape
     (3, 2)
     """
+    began = time.perf_counter()
     xmin, xmax, ymin, ymax = check_bounds(bounds)
-    if not (math.isfinite(cell_m) and cell_m > 0):
-        raise InputError(f"cell_m must be a positive finite number, got {cell_m!r}")
+    if not (math.isfinite(spacing_m) and spacing_m > 0):
+        raise InputError(f"spacing_m must be a positive finite number, got {spacing_m!r}")
     ux, uy = (np.asarray(v, dtype=float).reshape(-1) for v in (undetermined_x, undetermined_y))
     if ux.size != uy.size:
         raise InputError(
             f"undetermined_x and undetermined_y must have equal lengths, got {ux.size}, {uy.size}"
         )
-    col = np.minimum(((ux - xmin) // cell_m), max(0, math.ceil((xmax - xmin) / cell_m) - 1))
-    row = np.minimum(((uy - ymin) // cell_m), max(0, math.ceil((ymax - ymin) / cell_m) - 1))
+    # square cells tiling bounds from its corner (not covplan's waypoints): floor, not rounding
+    col = np.minimum(((ux - xmin) // spacing_m),
+                     max(0, math.ceil((xmax - xmin) / spacing_m) - 1))
+    row = np.minimum(((uy - ymin) // spacing_m),
+                     max(0, math.ceil((ymax - ymin) / spacing_m) - 1))
     keys = np.unique(np.column_stack([row, col]), axis=0) if ux.size else np.zeros((0, 2))
     cells = np.column_stack([
-        np.minimum(xmin + (keys[:, 1] + 0.5) * cell_m, xmax),
-        np.minimum(ymin + (keys[:, 0] + 0.5) * cell_m, ymax),
+        np.minimum(xmin + (keys[:, 1] + 0.5) * spacing_m, xmax),
+        np.minimum(ymin + (keys[:, 0] + 0.5) * spacing_m, ymax),
     ])
     order = _open_tour(np.asarray(start, dtype=float), cells)
-    return SecondPass(cells, np.vstack([np.asarray(start, dtype=float)[None, :], cells[order]]))
+    route = np.vstack([np.asarray(start, dtype=float)[None, :], cells[order]])
+    return SecondPass(cells, route, Status.CONVERGED, time.perf_counter() - began)
 
 
 def _open_tour(start: FloatArray, points: FloatArray) -> list[int]:

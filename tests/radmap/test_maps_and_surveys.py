@@ -147,10 +147,12 @@ def test_second_pass_routes_through_the_open_cells(det) -> None:
     counts = np.random.default_rng(0).poisson(radmap.expected_counts(rows, det))
     bounds = (0.2, 1.4, 0.0, 3.0)
     v = radmap.clearance(rows.with_counts(counts), det, bounds, 0.3, max_sources=1, n_sim=60,
-                         lattice_m=0.1, n_boot=19)
+                         spacing_m=0.1, n_boot=19)
     assert v.status == "undetermined"
     p = radmap.second_pass(v.undetermined_x, v.undetermined_y, bounds, start=(1.4, 0.3),
-                           cell_m=0.5)
+                           spacing_m=0.5)
+    assert p.status is radmap.Status.CONVERGED and p.runtime_s >= 0.0
+    assert json.loads(json.dumps(p.to_dict()))["route"] == p.route.tolist()
     # every open place lies in a listed cell; the route starts at the robot and visits each once
     for x, y in zip(v.undetermined_x, v.undetermined_y, strict=True):
         assert np.any((np.abs(p.cells[:, 0] - x) <= 0.25 + 1e-9)
