@@ -90,8 +90,9 @@ def test_thesis_suite_marks_missing_peers_and_plots(tmp_path: Path,
                                                     monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setitem(sys.modules, "elkai", None)  # import fails as if not installed
     monkeypatch.setitem(sys.modules, "matplotlib", None)
+    # CP-SAT's default limit is only a safety net: it proves the 5x5 optimum in well under a second
     report, printed = run_suite(tmp_path, "thesis", "--instances", "thesis-5x5", "--seeds", "1",
-                                "--repeats", "1", "--routing-time", "0.1", "--cpsat-time", "2",
+                                "--repeats", "1", "--routing-time", "0.1",
                                 "--plot", str(tmp_path / "plots"))
     assert "plots skipped: matplotlib not installed" in printed
     assert not (tmp_path / "plots").exists()

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import logging
 import math
+import time
 
 import pytest
 from hypothesis import given, settings
@@ -20,6 +21,7 @@ def test_robot_interface_end_to_end() -> None:
     pytest.importorskip("pypozyx")
     from hwio.pozyx import Pozyx
 
+    opened = time.monotonic()  # the clock of HardwareRobot.time
     with FakeMotorBoard() as board_fake, FakePozyx(position_m=(0.67, 0.67, 0.0)) as tag_fake:
         robot: Robot = HardwareRobot(
             MotorBoard(board_fake.url), Pozyx(tag_fake.url, suppress_warnings=True, timeout_s=1.0)
@@ -28,12 +30,15 @@ def test_robot_interface_end_to_end() -> None:
             # 0.05 m/s on a 0.10 m wheel with 200 steps per turn: 31.8 steps/s
             robot.set_wheel_speeds(0.05, -0.05)
             assert (board_fake.left_sps, board_fake.right_sps) == (32, -32)
-            start = robot.read_odometry()
+            start = robot.read_odometry()  # the board-to-host clock offset comes from here
+            offset_from = robot.time()
             robot.sleep(0.7)  # longer than the board's watchdog: sleep keeps the command alive
             assert not board_fake.watchdog_stopped
             odo = robot.read_odometry()
             assert odo.t_s > start.t_s and odo.left_steps - start.left_steps >= 15
-            assert robot.time() - 0.5 < odo.t_s <= robot.time()  # on the robot's clock
+            # on the robot's clock: sent after the board opened, arrived by now but for the age
+            # of the report the offset came from (and the board clock's 1 ms step)
+            assert opened - 1e-3 <= odo.t_s <= robot.time() + (offset_from - opened) + 1e-3
             assert odo.right_steps < start.right_steps
             fix = robot.read_uwb()
             assert fix is not None and (fix.x, fix.y) == (0.67, 0.67)
@@ -87,7 +92,8 @@ def test_no_fix_is_info_but_a_silent_tag_warns_and_then_raises(
     from hwio.pozyx import Pozyx
 
     with FakeMotorBoard() as board_fake, FakePozyx(position_m=(1.0, 1.0, 0.0)) as tag_fake:
-        tag = Pozyx(tag_fake.url, suppress_warnings=True, timeout_s=0.05)
+        # each answer comes at once; the silent tag costs three timeouts
+        tag = Pozyx(tag_fake.url, suppress_warnings=True, timeout_s=0.5)
         robot = HardwareRobot(MotorBoard(board_fake.url), tag, tag_silent_limit=3)
         caplog.set_level(logging.INFO, logger="hwio.hardware")
         anchors = dict(tag_fake.anchors)

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import time
-
 import pytest
 import serial
 from hypothesis import given, settings
@@ -26,26 +24,37 @@ from hwio.motorboard import Ack, AckStatus, MsgType, Odometry, parse_message, sp
 
 @pytest.mark.parametrize("transport", ["pty", "socket"])
 def test_speeds_odometry_and_watchdog_end_to_end(transport: str) -> None:
+    # the board's clock is the test's: what the board does in a given time does not depend on
+    # how fast this machine runs (the host's timeouts are only hang guards here)
+    board_ms = [0]
     with (
-        FakeMotorBoard(transport=transport) as fake,
-        MotorBoard(fake.url, ack_timeout_s=0.5) as board,
+        FakeMotorBoard(transport=transport, clock_ms=lambda: board_ms[0]) as fake,
+        MotorBoard(fake.url, ack_timeout_s=5.0) as board,
     ):
-        board.wait_ready()
+        board_ms[0] = 50  # the first odometry period ends
+        board.wait_ready(timeout_s=30.0)
         assert board.set_speeds(200, -100) == Ack(1, AckStatus.OK)
         assert (fake.left_sps, fake.right_sps) == (200, -100)
-        first = board.wait_odometry(timeout_s=1.0)
-        time.sleep(0.15)
-        later = board.wait_odometry(timeout_s=1.0)
-        assert later.t_ms > first.t_ms
-        assert later.left_steps > first.left_steps and later.right_steps < first.right_steps
-        time.sleep(0.8)  # no command for longer than the watchdog (0.5 s), with margin
+        board_ms[0] = 100
+        first = board.wait_odometry(timeout_s=30.0)
+        board_ms[0] = 250
+        later = board.wait_odometry(timeout_s=30.0)
+        assert (first.t_ms, later.t_ms) == (100, 250)
+        # 0.15 s at 200 and -100 steps/s
+        assert (later.left_steps - first.left_steps, later.right_steps - first.right_steps) == (
+            30, -15)
+        assert not fake.watchdog_stopped
+        board_ms[0] = 250 + 500  # no command for the watchdog's 0.5 s
+        board.wait_odometry(timeout_s=30.0)  # the board has run its loop at that time
         assert fake.watchdog_stopped and (fake.left_sps, fake.right_sps) == (0, 0)
         assert board.heartbeat().seq == 2
         assert board.lost_frames == 0 and board.bad_frames == 0
 
 
 def test_lost_ack_is_resent_with_the_same_sequence_number() -> None:
-    with FakeMotorBoard(drop_acks=1) as fake, MotorBoard(fake.url, ack_timeout_s=0.1) as board:
+    # the first ACK is lost, so the first try waits out its timeout; the resend's ACK comes at
+    # once, and the timeout is long enough that a busy machine does not lose it too
+    with FakeMotorBoard(drop_acks=1) as fake, MotorBoard(fake.url, ack_timeout_s=0.5) as board:
         assert board.set_speeds(10, 10).seq == 1
         sent = [f.seq for f in fake.commands if f.msg_type == MsgType.SET_SPEED]
         assert len(sent) >= 2 and set(sent) == {1}  # resent, same number: the board sees a repeat

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import doctest
 import math
+import time
 
 import numpy as np
 import pytest
@@ -95,13 +96,19 @@ def test_bad_rate_and_dead_time_are_named() -> None:
 
 
 def test_hardware_robot_reads_the_board_geiger_in_seconds() -> None:
+    started = time.monotonic()  # the clock of HardwareRobot.time
     with FakeMotorBoard() as fake, HardwareRobot(MotorBoard(fake.url)) as robot:
+        set_at = robot.time()
         fake.geiger_counts = 1234
-        robot.read_odometry()
-        deadline = robot.time() + 2.0
+        robot.read_odometry()  # the board-to-host clock offset comes from this report
+        offset_from = robot.time()
+        # the board reports every SLOW_PERIOD_MS; the guard only ends a run that would hang
+        hang = set_at + 30.0
         reading = robot.read_geiger()
-        while (reading is None or reading.counts != 1234) and robot.time() < deadline:
+        while (reading is None or reading.counts != 1234) and robot.time() < hang:
             robot.sleep(0.05)
             reading = robot.read_geiger()
         assert reading is not None and reading.counts == 1234
-        assert abs(reading.t_s - robot.time()) < 2.0
+        # on the host's clock the report was sent after the count was set, and it arrived by now
+        # but for the age of the report the offset came from (and the board clock's 1 ms step)
+        assert set_at - 1e-3 <= reading.t_s <= robot.time() + (offset_from - started) + 1e-3

@@ -34,7 +34,9 @@ class LineMission:
     def __init__(self, scenario: dict[str, Any], out_dir: Path, on_state: Any) -> None:
         self.scenario, self.out_dir, self.on_state = scenario, out_dir, on_state
         self.x = 0.0
-        self.wheels_stopped_at: float | None = None
+        self.wheels_stopped = False
+        self.parked = threading.Event()
+        """Set while the run waits for a resume: no step can happen until then."""
         self._go = threading.Event()
         self._go.set()
         self._halt = threading.Event()
@@ -43,7 +45,10 @@ class LineMission:
         self.out_dir.mkdir(parents=True)
         rows = []
         while self.x < 1.0 and not self._halt.is_set():
+            if not self._go.is_set():
+                self.parked.set()
             self._go.wait()
+            self.parked.clear()
             if self._halt.is_set():
                 break
             self.x += 0.01
@@ -65,7 +70,7 @@ class LineMission:
         self._go.set()
 
     def emergency_stop(self) -> None:
-        self.wheels_stopped_at = time.perf_counter()
+        self.wheels_stopped = True
         self.abort()
 
 
@@ -91,11 +96,16 @@ def client(tmp_path: Path, made: list[LineMission]) -> Any:
         yield c
 
 
-def wait_for(predicate: Any, timeout_s: float = 5.0) -> None:
-    deadline = time.monotonic() + timeout_s
+def wait_for(predicate: Any, hang_s: float = 60.0) -> None:
+    """Poll until ``predicate()``; ``hang_s`` only ends a run that would otherwise hang.
+
+    The conditions need a small fraction of it on any machine, so no result depends on the
+    machine's speed.
+    """
+    deadline = time.monotonic() + hang_s
     while not predicate():
         if time.monotonic() > deadline:
-            raise AssertionError("condition not reached in time")
+            raise AssertionError(f"condition not reached within {hang_s} s: the test hangs")
         time.sleep(0.01)
 
 
@@ -174,9 +184,9 @@ def test_pause_resume_and_a_second_start_conflicts(client: Any, made: list[LineM
     client.post("/api/mission/start", json={}, headers=AUTH)
     assert client.post("/api/mission/start", json={}, headers=AUTH).status_code == 409
     assert client.post("/api/mission/pause", headers=AUTH).status_code == 200
-    time.sleep(0.05)
+    wait_for(made[0].parked.is_set)
     x = made[0].x
-    time.sleep(0.1)
+    time.sleep(0.1)  # the time a running mission takes 20 steps in
     assert made[0].x == x  # paused: no step
     assert client.post("/api/mission/resume", headers=AUTH).status_code == 200
     wait_for(lambda: made[0].x > x)
@@ -205,10 +215,10 @@ def test_control_without_mission_conflicts_but_estop_is_never_refused(client: An
 def test_estop_reaches_the_mission_before_the_reply(client: Any, made: list[LineMission]) -> None:
     client.post("/api/mission/start", json={}, headers=AUTH)
     wait_for(lambda: made[0].x > 0.05)
-    sent = time.perf_counter()
+    assert not made[0].wheels_stopped
     reply = client.post("/api/mission/estop", headers=AUTH)
     assert reply.json() == {"ok": True, "was_running": True}
-    assert made[0].wheels_stopped_at is not None and made[0].wheels_stopped_at >= sent
+    assert made[0].wheels_stopped
     wait_for(lambda: client.session.state()["status"] == "finished")
 
 
@@ -323,16 +333,16 @@ def test_the_real_mission_pauses_and_an_abort_leaves_measurements_and_a_partial_
             return client.get("/api/state", headers=AUTH).json()
 
         assert client.post("/api/mission/start", json={}, headers=AUTH).status_code == 200
-        wait_for(lambda: state().get("phase") == "drive" and state()["t_s"] > 3, 60)
+        wait_for(lambda: state().get("phase") == "drive" and state()["t_s"] > 3)
         assert client.post("/api/mission/pause", headers=AUTH).status_code == 200
-        wait_for(lambda: state()["paused"] and state()["v"] == 0, 10)
+        wait_for(lambda: state()["paused"] and state()["v"] == 0)
         held = state()["pose"]
         time.sleep(0.5)  # 10 s of robot time: driving, 2 m; paused, the UWB fixes jitter the EKF
         now = state()["pose"]
         assert math.dist((now["x"], now["y"]), (held["x"], held["y"])) < 0.05
         assert client.post("/api/mission/resume", headers=AUTH).status_code == 200
         assert client.post("/api/mission/stop", headers=AUTH).status_code == 200
-        wait_for(lambda: state()["status"] == "finished", 60)
+        wait_for(lambda: state()["status"] == "finished")
         final = state()
         assert final["phase"] == "aborted"
         out_dir = Path(final["out_dir"])

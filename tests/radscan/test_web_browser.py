@@ -42,9 +42,9 @@ def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict[str, Any]]
     server = uvicorn.Server(uvicorn.Config(app, log_level="warning"))
     thread = threading.Thread(target=server.run, kwargs={"sockets": [sock]}, daemon=True)
     thread.start()
-    deadline = time.monotonic() + 20
+    hang = time.monotonic() + 60  # ends a run that would hang; the server starts in well under 1 s
     while not server.started:
-        assert time.monotonic() < deadline, "server did not start"
+        assert time.monotonic() < hang, "the server did not start within 60 s: the test hangs"
         time.sleep(0.05)
     yield {"url": f"http://127.0.0.1:{sock.getsockname()[1]}", "root": root}
     server.should_exit = True
@@ -79,6 +79,14 @@ def state(page: Any) -> dict[str, Any]:
     )
 
 
+def wait_for_cells(page: Any, n: int) -> None:
+    """Until the page says the robot reached ``n`` cells."""
+    page.wait_for_function(
+        "n => Number(document.querySelector('#live').innerText.match(/cells\\s+(\\d+)/)[1]) >= n",
+        arg=n, timeout=60_000,
+    )
+
+
 def test_scan_from_the_page_moves_the_robot_and_the_emergency_stop_stops_it(
     server: dict[str, Any], browser: Any, tmp_path: Path
 ) -> None:
@@ -89,10 +97,18 @@ def test_scan_from_the_page_moves_the_robot_and_the_emergency_stop_stops_it(
     page.click("#start")
     page.wait_for_function("() => document.querySelector('#room').dataset.robot", timeout=120_000)
     first = robot_on_canvas(page)
-    page.wait_for_function(
-        "() => Number(document.querySelector('#live').innerText.match(/cells\\s+(\\d+)/)[1]) >= 9",
-        timeout=60_000,
-    )
+
+    # early in the drive, so that the scan still runs when the page comes back on a slow machine
+    wait_for_cells(page, 2)
+    t_closed = state(page)["t_s"]
+    page.close()  # the operator goes away: the scan goes on
+    time.sleep(0.5)
+    page = open_page(browser, f"{server['url']}/#token={TOKEN}", problems)
+    page.wait_for_selector("#link.ok", timeout=10_000)
+    again = state(page)
+    assert again["status"] == "running" and again["t_s"] > t_closed
+
+    wait_for_cells(page, 9)
     moved = robot_on_canvas(page)
     assert first is not None and moved is not None
     assert abs(moved[0] - first[0]) + abs(moved[1] - first[1]) > 50  # pixels on the canvas
@@ -101,14 +117,6 @@ def test_scan_from_the_page_moves_the_robot_and_the_emergency_stop_stops_it(
     if os.environ.get("RADSCAN_WEBAPP_SCREENSHOT"):
         shutil.copy(shot, os.environ["RADSCAN_WEBAPP_SCREENSHOT"])
     assert shot.stat().st_size > 10_000
-
-    t_closed = state(page)["t_s"]
-    page.close()  # the operator goes away: the scan goes on
-    time.sleep(0.5)
-    page = open_page(browser, f"{server['url']}/#token={TOKEN}", problems)
-    page.wait_for_selector("#link.ok", timeout=10_000)
-    again = state(page)
-    assert again["status"] == "running" and again["t_s"] > t_closed
 
     page.click("#estop")
     # the mission aborts: the robot stopped, a partial report written, the page shows it
