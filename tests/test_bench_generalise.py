@@ -14,7 +14,7 @@ from benchmarks import __main__ as cli
 from benchmarks import generalise
 from covplan.generators import random_problem
 
-pytest.importorskip("elkai")
+pytest.importorskip("elkai", reason="needs elkai, the LKH-3 peer (the bench extra)")
 
 
 def _run(tmp_path: Path, *extra: str) -> tuple[dict, str]:

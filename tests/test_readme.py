@@ -80,7 +80,7 @@ def run_example(source: str, name: str = "<example>") -> int:
 
 @pytest.mark.parametrize(("name", "source"), _blocks(), ids=[b[0] for b in _blocks()])
 def test_markdown_example(name: str, source: str) -> None:
-    plt = pytest.importorskip("matplotlib.pyplot")
+    plt = pytest.importorskip("matplotlib.pyplot", reason="needs matplotlib (the plot extra)")
     plt.switch_backend("Agg")  # examples may draw; never open a window
     try:
         run_example(source, name)

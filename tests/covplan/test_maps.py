@@ -150,7 +150,7 @@ def test_png_and_pgm_text_read_as_the_binary_pgm(tmp_path: Path) -> None:
     wide = (pixels.astype(np.uint16) * 257).astype(">u2")  # 16 bit
     (tmp_path / "p16.pgm").write_bytes(b"P5 60 40 65535\n" + wide.tobytes())
     assert covplan.Grid.from_image(tmp_path / "p16.pgm", RES, 0.5, 0.1) == p5
-    image = pytest.importorskip("PIL.Image")
+    image = pytest.importorskip("PIL.Image", reason="needs pillow (the maps extra)")
     rgba = np.dstack([pixels, pixels, pixels, np.full_like(pixels, 255)])
     rgba[30:36, 40:46, 3] = 0  # transparent: unknown in scale mode only
     image.fromarray(rgba).save(tmp_path / "room.png")

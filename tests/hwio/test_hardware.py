@@ -18,7 +18,7 @@ from hwio.robot import Robot
 
 
 def test_robot_interface_end_to_end() -> None:
-    pytest.importorskip("pypozyx")
+    pytest.importorskip("pypozyx", reason="needs pypozyx (the pozyx extra)")
     from hwio.pozyx import Pozyx
 
     opened = time.monotonic()  # the clock of HardwareRobot.time
@@ -88,7 +88,7 @@ def test_fuzz_wheel_speeds_reach_the_board_only_when_valid(left: float, right: f
 def test_no_fix_is_info_but_a_silent_tag_warns_and_then_raises(
     caplog: pytest.LogCaptureFixture,
 ) -> None:
-    pytest.importorskip("pypozyx")
+    pytest.importorskip("pypozyx", reason="needs pypozyx (the pozyx extra)")
     from hwio.pozyx import Pozyx
 
     with FakeMotorBoard() as board_fake, FakePozyx(position_m=(1.0, 1.0, 0.0)) as tag_fake:

@@ -8,7 +8,7 @@ from collections.abc import Iterator
 
 import pytest
 
-pytest.importorskip("pypozyx")
+pytest.importorskip("pypozyx", reason="needs pypozyx (the pozyx extra)")
 
 from hwio.errors import HwioError  # noqa: E402
 from hwio.fakes import FakePozyx  # noqa: E402

@@ -182,7 +182,7 @@ def test_monte_carlo_nees_inside_chi_square_band():
 
 
 def test_matches_filterpy_to_1e9():
-    filterpy = pytest.importorskip("filterpy.kalman")
+    filterpy = pytest.importorskip("filterpy.kalman", reason="needs filterpy (the bench extra)")
     rng = np.random.default_rng(11)
     cfg = EkfConfig(sigma_o=0.02, sigma_n=0.01, model="euler")
     cvv, cnn, cww = cfg.velocity_variances()

@@ -22,7 +22,6 @@ def _write(path: Path, data: dict[str, Any]) -> Path:
 
 def test_scan_then_history(tmp_path: Path, tiny: dict[str, Any],
                            capsys: pytest.CaptureFixture[str]) -> None:
-    pytest.importorskip("radmap")
     tiny["sources"] = [{"x": 1.2, "y": 0.8, "strength": 0.3}]
     scenario = _write(tmp_path / "room.json", tiny)
     db = tmp_path / "s.sqlite"

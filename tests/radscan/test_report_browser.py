@@ -12,8 +12,7 @@ import pytest
 
 from radscan import run_scan
 
-pytest.importorskip("radmap")
-Image = pytest.importorskip("PIL.Image")
+Image = pytest.importorskip("PIL.Image", reason="needs pillow (the maps extra)")
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 
 

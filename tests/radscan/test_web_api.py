@@ -318,7 +318,6 @@ def test_serve_refuses_a_bad_host_port_or_robot_before_listening(
 def test_the_real_mission_pauses_and_an_abort_leaves_measurements_and_a_partial_report(
     tmp_path: Path,
 ) -> None:
-    pytest.importorskip("radmap")
     import json
 
     from radscan.web.server import build_app
@@ -359,7 +358,6 @@ def test_the_real_mission_pauses_and_an_abort_leaves_measurements_and_a_partial_
 
 
 def test_a_scan_from_a_grid_with_dx_unlike_dy_runs_the_real_mission(tmp_path: Path) -> None:
-    pytest.importorskip("radmap")
     import json
 
     from radscan.web.server import build_app

@@ -12,8 +12,7 @@ import pytest
 
 from benchmarks import __main__ as cli
 
-pytest.importorskip("radmap")
-pytest.importorskip("uvicorn")
+pytest.importorskip("uvicorn", reason="needs uvicorn (the web extra)")
 
 
 def test_web_suite_on_a_tiny_room(tmp_path: Path) -> None:

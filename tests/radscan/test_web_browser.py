@@ -18,9 +18,8 @@ from typing import Any
 
 import pytest
 
-playwright = pytest.importorskip("playwright.sync_api")
-pytest.importorskip("radmap")  # the mission's verdict and report
-uvicorn = pytest.importorskip("uvicorn")
+playwright = pytest.importorskip("playwright.sync_api", reason="needs playwright (dev extra)")
+uvicorn = pytest.importorskip("uvicorn", reason="needs uvicorn (the web extra)")
 CHROMIUM = shutil.which("chromium")
 pytestmark = [
     pytest.mark.browser,

@@ -7,6 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+import covplan
 import trajopt
 
 
@@ -52,7 +53,6 @@ def test_sampling_and_arc_length(thesis_room):
 
 
 def test_works_with_covplan_grid():
-    covplan = pytest.importorskip("covplan")
     grid = covplan.Grid.from_room(width=4.0, height=4.0, dx=0.67, dy=0.67)
     cells = [(r, c) for r in range(5) for c in (range(5) if r % 2 == 0 else range(4, -1, -1))]
     route = np.asarray(grid.to_world(np.array(cells)), dtype=float)
