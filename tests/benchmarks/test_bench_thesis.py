@@ -7,7 +7,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 # a fresh interpreter, so that no earlier test has compiled the kernels already
 PROBE = """
 import json, covplan
