@@ -18,6 +18,7 @@ import logging
 
 from covplan import generators
 from covplan.bounds import lower_bound
+from covplan.budget import DEFAULT_WORK_LIMIT
 from covplan.catalog import instance_info, instances, load_instance
 from covplan.errors import (
     CovplanError,
@@ -29,6 +30,7 @@ from covplan.errors import (
     UnknownMethodError,
 )
 from covplan.grid import Grid
+from covplan.kernels import ensure_compiled
 from covplan.problem import CoverageProblem, validate_path
 from covplan.replan import Drive, ReplanResult, replan, simulate
 from covplan.result import CoverageResult, PlanResult
@@ -37,6 +39,7 @@ from covplan.solvers.registry import method_options, methods, register, solve
 from covplan.types import Status
 
 logging.getLogger(__name__).addHandler(logging.NullHandler())
+ensure_compiled()  # once per install, so that no time limit pays for numba (covplan.kernels)
 
 
 def plot(result, ax=None, **kwargs):  # type: ignore[no-untyped-def]
@@ -47,8 +50,9 @@ def plot(result, ax=None, **kwargs):  # type: ignore[no-untyped-def]
 
 
 __all__ = [
-    "CoverageProblem", "CoverageResult", "CovplanError", "Drive", "Grid", "InvalidGridError",
-    "InvalidOptionError", "InvalidPathError", "InvalidProblemError", "InvalidSeedError",
+    "DEFAULT_WORK_LIMIT", "CoverageProblem", "CoverageResult", "CovplanError", "Drive", "Grid",
+    "InvalidGridError", "InvalidOptionError", "InvalidPathError", "InvalidProblemError",
+    "InvalidSeedError",
     "PlanResult", "ReplanResult", "Status", "UnknownMethodError", "instance_info", "instances",
     "load_instance", "lower_bound", "generators", "method_options", "methods", "plot", "register",
     "replan", "simulate", "solve", "validate_path",

@@ -11,11 +11,10 @@ solution is mostly integral, which the large-grid method uses as a starting poin
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 from numpy.typing import NDArray
 
+from covplan.budget import Budget
 from covplan.graph import GridGraph
 from covplan.model import CoverMIP, cut_need, small_sets
 from covplan.problem import CoverageProblem
@@ -174,15 +173,15 @@ class Relaxation:
         sets = small_sets(graph)
         self.model.add_cuts(sets, cut_need(sets, self.terminals))
 
-    def solve(self, deadline: float,
+    def solve(self, budget: Budget,
               costs: NDArray[np.float64] | None = None) -> tuple[int, NDArray[np.float64] | None]:
-        """The proven bound on the cost (0 if not even one round finished in time, and 0 under
-        ``costs``, one per edge instead of 1, which bound nothing) and the last fractional
+        """The proven bound on the cost (0 if not even one round finished in the budget, and 0
+        under ``costs``, one per edge instead of 1, which bound nothing) and the last fractional
         solution (edge multiplicities, or None). Cuts found on the way stay in the model."""
         m = self.model.m
         self.model.highs.changeColsCost(m, np.arange(m, dtype=np.int32),
                                         np.ones(m) if costs is None else costs)
-        objective, x = self.model.separate_support_cuts(self.terminals, deadline)
+        objective, x = self.model.separate_support_cuts(self.terminals, budget)
         if x is None or costs is not None:
             return 0, x
         problem = self.problem
@@ -194,4 +193,4 @@ def relaxation(problem: CoverageProblem,
                time_limit: float = 60.0) -> tuple[int, NDArray[np.float64] | None]:
     """The relaxation's proven bound on the cost (0 if not even one round finished in time)
     and its last fractional solution (edge multiplicities, or None)."""
-    return Relaxation(problem).solve(time.perf_counter() + time_limit)
+    return Relaxation(problem).solve(Budget(time_limit))

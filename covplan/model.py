@@ -11,6 +11,7 @@ solution is a cover walk).
 from __future__ import annotations
 
 import contextlib
+import math
 import os
 import threading
 import time
@@ -20,6 +21,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from covplan.budget import ITERATIONS_PER_UNIT, NODE_UNITS, RUN_UNITS, Budget
 from covplan.graph import GridGraph
 from covplan.multigraph import components
 
@@ -115,14 +117,15 @@ class CoverMIP:
                                          np.full(count, int(integer), dtype=np.uint8))
 
     def separate_support_cuts(self, terminals: NDArray[np.int64],
-                              deadline: float) -> tuple[float, NDArray[np.float64] | None]:
+                              budget: Budget) -> tuple[float, NDArray[np.float64] | None]:
         """Solve the relaxation in rounds, each adding the cut of every component of the
-        fractional support, until the support is connected or time runs out. Returns the best
-        proven bound on ``sum x`` (0 if no round finished) and the last fractional solution."""
+        fractional support, until the support is connected or the budget is spent. Returns the
+        best proven bound on ``sum x`` (0 if no round finished) and the last fractional
+        solution."""
         self.set_integer(False)
         bound, last = 0.0, None
-        while (remaining := deadline - time.perf_counter()) > 0:
-            x, objective = self.solve_relaxation(remaining)
+        while not budget.exhausted():
+            x, objective = self.solve_relaxation(budget)
             if x is None:
                 break
             bound, last = max(bound, objective), x
@@ -133,26 +136,33 @@ class CoverMIP:
         self.set_integer(True)
         return bound, last
 
-    def solve_relaxation(self, time_limit: float) -> tuple[NDArray[np.float64] | None, float]:
+    def solve_relaxation(self, budget: Budget) -> tuple[NDArray[np.float64] | None, float]:
         """Solve the linear relaxation (built with ``integer=False`` or switched off with
-        :meth:`set_integer`); return the fractional multiplicities (None unless solved) and the
-        proven bound on ``sum x`` (the dual objective when solved, else 0)."""
+        :meth:`set_integer`) within the budget's time, charging its simplex iterations; return
+        the fractional multiplicities (None unless solved) and the proven bound on ``sum x``
+        (the dual objective when solved, else 0)."""
         import highspy
 
         h = self.highs
-        _limit_time(h, time_limit)
+        _limit_time(h, budget.seconds_left())
         h.run()
+        budget.spend_iterations(h.getInfo().simplex_iteration_count)
+        if h.getModelStatus() == highspy.HighsModelStatus.kTimeLimit:
+            budget.timed_out()
         if h.getModelStatus() != highspy.HighsModelStatus.kOptimal:
             return None, 0.0
         values = np.asarray(h.getSolution().col_value[: self.m])
         return values, float(h.getInfo().objective_function_value)
 
     def dive(self, target: float, deadline: float,
-             separate: Callable[[NDArray[np.float64]], bool]) -> NDArray[np.int64] | None:
+             separate: Callable[[NDArray[np.float64]], bool],
+             max_units: int | None = None) -> tuple[NDArray[np.int64] | None, int]:
         """Depth-first branch and bound on the relaxation (``integer=False``) for an integer
         solution of cost at most ``target``: its multiplicities, or None when there is none or
-        time ran out. ``separate`` gets each node's solution and adds cuts (returning True;
-        the node is solved again) where its support is not connected.
+        time ran out or its simplex iterations reached ``max_units`` work units
+        (:mod:`covplan.budget`); and the units it used. ``separate`` gets each node's solution
+        and adds cuts (returning True; the node is solved again) where its support is not
+        connected.
 
         On the large-grid windows (30-700 edges) this finds or rules out an improvement
         several times faster than HiGHS's MIP search, whose set-up dominates there: a few
@@ -165,6 +175,11 @@ class CoverMIP:
         count = self.m + self.graph.n
         stack: list[list[tuple[int, float, float]]] = [[]]
         touched = np.zeros(0, dtype=np.int64)
+        runs = iterations = 0
+
+        def units() -> int:
+            return runs * RUN_UNITS + math.ceil(iterations / ITERATIONS_PER_UNIT)
+
         while stack:
             changes = stack.pop()
             low, high = self.lower.copy(), self.upper.copy()
@@ -176,10 +191,12 @@ class CoverMIP:
                                high[touched])
             while True:
                 remaining = deadline - time.perf_counter()
-                if remaining <= 0:
-                    return None
+                if remaining <= 0 or (max_units is not None and units() >= max_units):
+                    return None, units()
                 _limit_time(h, remaining)
                 h.run()
+                runs += 1
+                iterations += h.getInfo().simplex_iteration_count
                 if (h.getModelStatus() != highspy.HighsModelStatus.kOptimal
                         or h.getInfo().objective_function_value > target + 1e-6):
                     break
@@ -194,29 +211,36 @@ class CoverMIP:
                 j = (self.m + int(np.argmax(parity_gap)) if parity_gap.max() > 1e-6
                      else int(np.argmax(gap)))
                 if gap[j] <= 1e-6:
-                    return np.rint(values[: self.m]).astype(np.int64)
+                    return np.rint(values[: self.m]).astype(np.int64), units()
                 v = values[j]  # branch, the nearer side first (popped first)
                 down = [*changes, (j, low[j], float(np.floor(v)))]
                 up = [*changes, (j, float(np.ceil(v)), high[j])]
                 stack.extend([up, down] if v - np.floor(v) < 0.5 else [down, up])
                 break
-        return None
+        return None, units()
 
-    def solve(self, time_limit: float) -> tuple[NDArray[np.int64] | None, float, bool]:
-        """Solve; return the multiplicities (None if none found), a proven lower bound on
-        ``sum x`` and whether the solve finished (proven optimal for the current cuts).
+    def solve(self, budget: Budget) -> tuple[NDArray[np.int64] | None, float, bool]:
+        """Solve within the budget; return the multiplicities (None if none found), a proven
+        lower bound on ``sum x`` and whether the solve finished (proven optimal for the current
+        cuts). With a work limit, HiGHS may explore as many branch-and-bound nodes as the units
+        left pay for (:data:`covplan.budget.NODE_UNITS` each), and is charged for those it used.
 
-        ``time_limit`` bounds the run time of all the solves of this model together (HiGHS sums
-        it over runs), so rounds of cuts share one budget: callers pass the time left."""
+        HiGHS sums its time limit over runs, so rounds of cuts share one budget."""
         import highspy
 
         h = self.highs
         # HiGHS looks at its clock between phases of the MIP search and overshoots by up to a
         # fifth on thousands of cells (6.8 s on a 5.7 s limit at 1936 cells), so it gets 4/5. A
         # fresh budget per round (see _limit_time) overran more: 74 s on a 60 s limit at 32x32.
-        h.setOptionValue("time_limit", max(MIP_TIME_SHARE * time_limit, 1e-3))
+        h.setOptionValue("time_limit", max(MIP_TIME_SHARE * budget.seconds_left(), 1e-3))
+        if budget.by_work:
+            h.setOptionValue("mip_max_nodes", max(1, budget.work_left() // NODE_UNITS))
         h.run()
         info = h.getInfo()
+        if budget.by_work:
+            budget.spend(NODE_UNITS * max(1, int(info.mip_node_count)))
+        if h.getModelStatus() == highspy.HighsModelStatus.kTimeLimit:
+            budget.timed_out()
         dual = float(info.mip_dual_bound) if np.isfinite(info.mip_dual_bound) else 0.0
         finished = h.getModelStatus() == highspy.HighsModelStatus.kOptimal
         if info.primal_solution_status == 0:

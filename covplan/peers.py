@@ -99,8 +99,12 @@ def _as_order(problem: CoverageProblem, nodes: list[int]) -> Order:
     return np.array([problem.goal_index if v >= n else v for v in nodes], dtype=np.int64)
 
 
-def ortools_routing(problem: CoverageProblem, time_limit: float = 1.0) -> tuple[Order, int, bool]:
+def ortools_routing(problem: CoverageProblem, time_limit: float = 1.0,
+                    solution_limit: int | None = None) -> tuple[Order, int, bool]:
     """OR-Tools routing with guided local search; returns (order, proven bound 0, proven False).
+
+    ``solution_limit`` (OR-Tools' own work limit: improving solutions found) stops the search
+    the same way on every run; ``time_limit`` stays the safety net.
 
     Examples
     --------
@@ -120,6 +124,8 @@ def ortools_routing(problem: CoverageProblem, time_limit: float = 1.0) -> tuple[
     params.local_search_metaheuristic = (
         routing_enums_pb2.LocalSearchMetaheuristic.GUIDED_LOCAL_SEARCH)
     params.time_limit.FromMilliseconds(max(1, int(time_limit * 1e3)))
+    if solution_limit is not None:
+        params.solution_limit = int(solution_limit)
     solution = routing.SolveWithParameters(params)
     if solution is None:
         raise CovplanError(f"OR-Tools routing found no route in time_limit={time_limit} s")
@@ -158,9 +164,12 @@ def lkh3(problem: CoverageProblem, runs: int = 10) -> tuple[Order, int, bool]:
     return _as_order(problem, nodes), 0, False
 
 
-def cpsat_circuit(problem: CoverageProblem, time_limit: float = 10.0,
-                  workers: int = 1) -> tuple[Order, int, bool]:
+def cpsat_circuit(problem: CoverageProblem, time_limit: float = 10.0, workers: int = 1,
+                  deterministic_time: float | None = None) -> tuple[Order, int, bool]:
     """CP-SAT with a circuit constraint; returns (order, proven cost bound, proven optimal).
+
+    ``deterministic_time`` (CP-SAT's work limit, in its deterministic seconds) with one worker
+    gives the same answer on every run; ``time_limit`` stays the safety net.
 
     Examples
     --------
@@ -187,6 +196,8 @@ def cpsat_circuit(problem: CoverageProblem, time_limit: float = 10.0,
     solver = cp_model.CpSolver()
     solver.parameters.max_time_in_seconds = float(time_limit)
     solver.parameters.num_workers = int(workers)
+    if deterministic_time is not None:
+        solver.parameters.max_deterministic_time = float(deterministic_time)
     status = solver.solve(model)
     if status not in (cp_model.OPTIMAL, cp_model.FEASIBLE):
         raise CovplanError(f"CP-SAT found no circuit in time_limit={time_limit} s "
@@ -211,7 +222,8 @@ REQUIRES = {"ortools-routing": "ortools", "lkh3": "elkai", "cpsat-circuit": "ort
 def solve_peer(problem: CoverageProblem, peer: str, **options: Any) -> CoverageResult:
     """Run a peer and return its validated walk as a :class:`CoverageResult`.
 
-    ``options`` go to the peer's function (``time_limit``, ``runs``, ``workers``).
+    ``options`` go to the peer's function (``time_limit``, ``solution_limit``, ``runs``,
+    ``workers``, ``deterministic_time``).
 
     Examples
     --------

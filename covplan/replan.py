@@ -94,11 +94,14 @@ def replan(problem: CoverageProblem, visited: ArrayLike, current: Cell, blocked:
         See :mod:`covplan.replan`.
     time_limit : float
         Seconds for the kicks of ``"fast"``; the descent before them always runs to its end.
+        When it stops the kicks (status TIME_LIMIT), the plan depends on the machine's load.
     seed : int, numpy Generator or None
-        Draws the kicks; the same seed gives the same plan.
+        Draws the kicks; the same seed gives the same plan unless the time limit stopped them.
     kicks : int
-        Most double-bridge kicks of ``"fast"`` (0: nearest neighbour and descent only); it stops
-        sooner after as many kicks in a row in vain as there are cells to visit.
+        The work limit of ``"fast"``: most double-bridge kicks (0: nearest neighbour and descent
+        only; status WORK_LIMIT when all of them ran); it stops sooner after as many kicks in a
+        row in vain as there are cells to visit. A seeded plan whose time limit does not fire is
+        the same plan on any machine.
 
     Returns
     -------
@@ -161,9 +164,9 @@ def replan(problem: CoverageProblem, visited: ArrayLike, current: Cell, blocked:
     _check_plan(free, need, graph, cur, problem.goal, path)
     bound = _bound(graph, distances[0], distances[-1], s, g, need)
     runtime = time.perf_counter() - t0
-    timed_out = bool(info.pop("timed_out", False))
-    status = (Status.OPTIMAL if bound == len(path) else
-              Status.TIME_LIMIT if timed_out else Status.FEASIBLE)
+    timed_out, spent = bool(info.pop("timed_out", False)), bool(info.pop("kicks_spent", False))
+    status = (Status.OPTIMAL if bound == len(path) else Status.TIME_LIMIT if timed_out else
+              Status.WORK_LIMIT if spent else Status.FEASIBLE)
     log.debug("replan %s: %d required, cost %d bound %d in %.4f s", method, int(need.sum()),
               len(path), bound, runtime)
     return ReplanResult(problem=problem, path=path, lower_bound=bound, status=status,

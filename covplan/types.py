@@ -19,3 +19,4 @@ class Status(enum.Enum):
     OPTIMAL = "optimal"        # cost proven equal to the lower bound
     FEASIBLE = "feasible"      # a valid walk, optimality not proven, the method ran to its end
     TIME_LIMIT = "time_limit"  # a valid walk, the time limit stopped the method
+    WORK_LIMIT = "work_limit"  # a valid walk, the work limit stopped the method (reproducible)

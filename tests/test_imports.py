@@ -1,6 +1,5 @@
-"""The import graph of the project, imports inside functions included: no cycle anywhere (imports
-for type checkers only aside), and, counting those too, packages layered as the design says and
-covplan's layers one way."""
+"""The import graph of the project, imports inside functions and those for type checkers only
+included: no cycle anywhere, packages layered as the design says and covplan's layers one way."""
 
 from __future__ import annotations
 
@@ -25,6 +24,7 @@ PACKAGES = [p for p in ALLOWED if (ROOT / p / "__init__.py").exists()]
 # in this list (same-layer imports are allowed only where listed in the same tuple).
 COVPLAN_LAYERS: list[tuple[str, ...]] = [
     ("covplan.errors", "covplan.types"),
+    ("covplan.budget",),
     ("covplan.seeds",),
     ("covplan.maps",),
     ("covplan.grid",),
@@ -36,6 +36,7 @@ COVPLAN_LAYERS: list[tuple[str, ...]] = [
     ("covplan.solvers",),
     ("covplan.replan", "covplan.catalog", "covplan.generators", "covplan.plotting",
      "covplan.peers"),
+    ("covplan.kernels",),
     ("covplan",),
 ]
 
@@ -113,14 +114,14 @@ def test_the_walker_sees_lazy_imports() -> None:
     graph = _graph()
     assert "covplan.plotting" in graph["covplan"]  # imported inside covplan.plot
     assert "covplan.model" in graph["covplan.bounds"]
-    assert "radscan.mission" in graph["radscan.assess"]  # under TYPE_CHECKING
-    assert "radscan.mission" not in _graph(typing=False)["radscan.assess"]
+    assert "radscan.assess" in graph["radscan.cli"]  # under TYPE_CHECKING
+    assert "radscan.assess" not in _graph(typing=False)["radscan.cli"]
 
 
 def test_no_import_cycle() -> None:
-    # Annotations may name a module above (``if TYPE_CHECKING:``, never run); the layering tests
-    # below count those imports too.
-    assert _cycle(_graph(typing=False)) == []
+    # imports for type checkers count too: a cycle through annotations is still a circle of
+    # modules that know each other's insides
+    assert _cycle(_graph()) == []
 
 
 def test_a_cycle_is_found() -> None:

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from covplan.budget import Budget
 from covplan.problem import CoverageProblem
 from covplan.solvers.exact import ExactParams, solve_exact
 from covplan.solvers.lns import LnsParams, solve_lns
@@ -18,10 +19,10 @@ EXACT_UP_TO_CELLS = 700
 
 
 @register("auto")
-def solve_auto(problem: CoverageProblem, params: NoParams, *, time_limit: float,
+def solve_auto(problem: CoverageProblem, params: NoParams, *, budget: Budget,
                rng: np.random.Generator) -> SolverOutput:
     """``"exact"`` (which starts with ``"lns"`` above 100 cells) up to ``EXACT_UP_TO_CELLS``
     cells, ``"lns"`` above."""
     if problem.n_cells <= EXACT_UP_TO_CELLS:
-        return solve_exact(problem, ExactParams(), time_limit=time_limit, rng=rng)
-    return solve_lns(problem, LnsParams(), time_limit=time_limit, rng=rng)
+        return solve_exact(problem, ExactParams(), budget=budget, rng=rng)
+    return solve_lns(problem, LnsParams(), budget=budget, rng=rng)

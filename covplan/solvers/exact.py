@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 
 from covplan.bounds import forced_visits, lower_bound, parity_ceil
+from covplan.budget import Budget
 from covplan.model import CoverMIP, component_need, cut_need, small_sets
 from covplan.multigraph import components, connect, euler_walk, multiplicity, patch
 from covplan.problem import CoverageProblem, validate_path
@@ -53,25 +54,23 @@ class ExactParams:
 
 
 @register("exact", params=ExactParams)
-def solve_exact(problem: CoverageProblem, params: ExactParams, *, time_limit: float,
+def solve_exact(problem: CoverageProblem, params: ExactParams, *, budget: Budget,
                 rng: np.random.Generator) -> SolverOutput:
-    """Prove the optimum, or return the best walk found and a proven bound on the time limit."""
+    """Prove the optimum, or return the best walk found and a proven bound when the budget is
+    spent."""
     initial_path = params.initial_path
     known_bound = 0  # a bound proven on the way (by the relaxation of "lns")
     t0 = time.perf_counter()
-    deadline = t0 + time_limit
     graph, s, g = problem.graph, problem.start_index, problem.goal_index
     history: list[tuple[float, int]] = []
     info: dict[str, Any] = {"rounds": 0}
     if initial_path is None and problem.n_cells > LNS_FIRST_CELLS:
         kicks = 0 if problem.n_cells <= ONE_SEARCH_CELLS else None
-        near = solve_lns(problem, LnsParams(kicks=kicks), time_limit=LNS_SHARE * time_limit,
-                         rng=rng)
+        near = solve_lns(problem, LnsParams(kicks=kicks), budget=budget.part(LNS_SHARE), rng=rng)
         history, info["lns"] = near.history, near.info
         initial_path = graph.cells[np.asarray(near.path)]
         known_bound = near.lower_bound
-    best = np.asarray(solve_heuristic(problem, HeuristicParams(), time_limit=time_limit,
-                                      rng=rng).path)
+    best = np.asarray(solve_heuristic(problem, HeuristicParams(), budget=budget, rng=rng).path)
     if initial_path is not None:
         validate_path(problem, initial_path)
         cells = np.asarray(initial_path)
@@ -83,8 +82,7 @@ def solve_exact(problem: CoverageProblem, params: ExactParams, *, time_limit: fl
 
     def result(proven: bool) -> SolverOutput:
         return SolverOutput(path=best, lower_bound=len(best) if proven else bound,
-                            timed_out=not proven, history=history,
-                            info=info)
+                            stopped=not proven, history=history, info=info)
 
     if len(best) == bound or len(graph.edges) == 0:
         return result(True)
@@ -94,10 +92,9 @@ def solve_exact(problem: CoverageProblem, params: ExactParams, *, time_limit: fl
     model.add_cuts(sets, cut_need(sets, terminals))
     model.warm_start(multiplicity(graph, best))
     while True:
-        remaining = deadline - time.perf_counter()
-        if remaining <= 0:
+        if budget.exhausted():
             return result(False)
-        x, dual, finished = model.solve(remaining)
+        x, dual, finished = model.solve(budget)
         info["rounds"] += 1
         bound = max(bound, parity_ceil(graph, s, g, dual + 1))
         if x is None:

@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from covplan.bounds import lower_bound
+from covplan.budget import Budget
 from covplan.graph import distance_rows
 from covplan.problem import CoverageProblem
 from covplan.solvers import genetic_ops as ops
@@ -37,6 +38,7 @@ from covplan.solvers.registry import (
 log = logging.getLogger(__name__)
 
 _SEED_SPAN = 2**31 - 1
+GENERATION_CELLS = 10_000  # cells of walks bred per work unit (covplan.budget)
 _NO_DISTANCES = np.zeros((0, 0), dtype=np.int32)  # the faithful GA needs no distance matrix
 
 
@@ -94,15 +96,16 @@ class GeneticParams:
 
 
 @register("genetic", params=GeneticParams)
-def solve_genetic(problem: CoverageProblem, params: GeneticParams, *, time_limit: float,
+def solve_genetic(problem: CoverageProblem, params: GeneticParams, *, budget: Budget,
                   rng: np.random.Generator) -> SolverOutput:
     """Run the genetic algorithm; its options are the fields of :class:`GeneticParams`.
 
     ``history`` holds ``(seconds, best cost)`` as every method does: the time since the solve
     started and the best cost so far, from iteration 0 (the initial population) on, one entry
     per iteration. By iteration, ``info["best_cost"][k]`` and ``info["mean_cost"][k]`` are the
-    population's best and mean cost after iteration ``k``. The time limit is checked between
-    generations.
+    population's best and mean cost after iteration ``k``. The budget is checked between
+    generations; each charges one work unit per ``GENERATION_CELLS`` cells of its population's
+    walks.
 
     Examples
     --------
@@ -111,7 +114,6 @@ def solve_genetic(problem: CoverageProblem, params: GeneticParams, *, time_limit
     >>> r.cost >= 25 and r.info["best_cost"][-1] == r.cost == r.history[-1][1]
     True
     """
-    deadline = time.perf_counter() + time_limit
     graph = problem.graph
     g = problem.goal_index
     bound = lower_bound(problem)
@@ -121,13 +123,14 @@ def solve_genetic(problem: CoverageProblem, params: GeneticParams, *, time_limit
     pop, lens = _initial(problem, params, dist, rng)
     bests, means = [int(lens.min())], [float(lens.mean())]
     history = [(time.perf_counter() - t0, bests[0])]
-    timed_out = False
+    stopped = False
     for _ in range(params.iterations):
         if params.stop_at_bound and bests[-1] == bound:
             break
-        if time.perf_counter() >= deadline:
-            timed_out = True
+        if budget.exhausted():
+            stopped = True
             break
+        budget.spend(max(1, int(lens.sum()) // GENERATION_CELLS))
         pop, lens = ops.generation(pop, lens, graph.neighbor, params.crossover, params.mutation,
                                    params.n_elite, params.local_search, dist, g,
                                    int(rng.integers(_SEED_SPAN)))
@@ -137,7 +140,7 @@ def solve_genetic(problem: CoverageProblem, params: GeneticParams, *, time_limit
     best = int(np.argmin(lens))
     log.debug("genetic: best %d after %d iterations", lens[best], len(history) - 1)
     return SolverOutput(path=pop[best, : lens[best]].copy(), lower_bound=bound,
-                        timed_out=timed_out, history=history,
+                        stopped=stopped, history=history,
                         info={"best_cost": bests, "mean_cost": means, "initial_best": bests[0],
                               "iterations_run": len(bests) - 1})
 
@@ -151,7 +154,7 @@ def _initial(problem: CoverageProblem, params: GeneticParams, dist: np.ndarray,
                                            4 * n * n + 8, int(rng.integers(_SEED_SPAN)))
     walks = [flat[offsets[i]:offsets[i + 1]] for i in range(params.population)]
     if params.local_search:
-        heuristic = np.asarray(solve_heuristic(problem, HeuristicParams(), time_limit=1.0,
+        heuristic = np.asarray(solve_heuristic(problem, HeuristicParams(), budget=Budget(1.0),
                                                rng=rng).path)
         walks = [heuristic] + walks[1:]
         walks = [ops.local_search(w, len(w), graph.neighbor, dist, g) for w in walks]

@@ -9,6 +9,7 @@ import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
+from covplan.budget import Budget
 from covplan.errors import CovplanError, InvalidOptionError
 from covplan.graph import GridGraph, push
 from covplan.problem import CoverageProblem
@@ -98,11 +99,11 @@ class HeuristicParams:
 
 
 @register("heuristic", params=HeuristicParams)
-def solve_heuristic(problem: CoverageProblem, params: HeuristicParams, *, time_limit: float,
+def solve_heuristic(problem: CoverageProblem, params: HeuristicParams, *, budget: Budget,
                     rng: np.random.Generator) -> SolverOutput:
     """Run the least-visited rule once per direction priority and keep the shortest walk.
 
-    Deterministic: ``rng`` and ``time_limit`` are not used (eight runs take milliseconds).
+    Deterministic: ``rng`` and ``budget`` are not used (eight runs take milliseconds).
     ``info["costs"]`` lists the cost of each priority's walk.
     """
     visits = np.zeros(problem.n_cells, dtype=np.int64)

@@ -34,6 +34,7 @@ import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
+from covplan.budget import Budget
 from covplan.graph import distance_rows, walk_through
 from covplan.multigraph import euler_walk, multiplicity
 from covplan.problem import CoverageProblem
@@ -47,6 +48,21 @@ KMAX = 5
 MAX_CHAIN = 50  # chains end before this (50 and 300 gave the same trials); bounds a trial
 PRECISION = 100
 CHAINS = 2  # independent chains of trials, one per thread (the kernels release the GIL)
+# A trial's work: a fixed part (the descent around its box) and one that grows with the tour;
+# at 48x48 (1937 nodes) it costs about as much as 75 solves of a window's LP.
+TRIAL_UNITS = 10
+TRIAL_NODES_PER_UNIT = 30
+
+
+def trial_units(nodes: int) -> int:
+    """Work units (:mod:`covplan.budget`) charged for one trial on a tour of ``nodes`` nodes.
+
+    Examples
+    --------
+    >>> trial_units(1937)
+    74
+    """
+    return TRIAL_UNITS + nodes // TRIAL_NODES_PER_UNIT
 
 
 class TourSearch:
@@ -71,14 +87,16 @@ class TourSearch:
         # a tour's penalised cost is PRECISION * (its steps) + 2 * (sum of the penalties)
         self.offset = 2 * int(np.rint(PRECISION * pi).sum())
         self.alpha = _alpha(graph.n, u, v, self.dist[u, v] + pi[u] + pi[v])
-        self.cells = np.vstack([graph.cells, [[-1, -1]]]).astype(np.int64)
+        # C order: the kernels are compiled (covplan.kernels) for C-ordered arrays only
+        self.cells = np.ascontiguousarray(np.vstack([graph.cells, [[-1, -1]]]), dtype=np.int64)
         load_kernels()
 
-    def polish(self, x: NDArray[np.int64], deadline: float, seed: int,
+    def polish(self, x: NDArray[np.int64], budget: Budget, seed: int,
                bound: int = 0) -> tuple[NDArray[np.int64] | None, int]:
-        """Local trials on the walk with multiplicities ``x`` until ``deadline`` or a walk of
-        ``bound`` steps (a lower bound on walks' steps): the multiplicities of a shorter walk (or
-        None) and the number of trials run."""
+        """Local trials on the walk with multiplicities ``x`` until the budget is spent or a walk
+        of ``bound`` steps (a lower bound on walks' steps): the multiplicities of a shorter walk
+        (or None) and the number of trials run. Under a work limit each chain runs its share of
+        the units' trials (:func:`trial_units`), so the threads' speeds change nothing."""
         graph, s, g = self.problem.graph, self.problem.start_index, self.problem.goal_index
         n = graph.n
         walk = np.asarray(euler_walk(graph, x, s), dtype=np.int64)
@@ -88,16 +106,19 @@ class TourSearch:
         pos[tour] = np.arange(n + 1)
         _descend(tour, pos, self.cost, cand, count, np.ones(n + 1, dtype=np.bool_))
         chains = [tour.copy() for _ in range(CHAINS)]
+        each = trial_units(n + 1)
+        most = budget.work_left() // (CHAINS * each) if budget.by_work else None
         with ThreadPoolExecutor(max_workers=CHAINS) as pool:
-            done = list(pool.map(lambda k: self._chain(chains[k], cand, count, follow, deadline,
-                                                       seed + 1_000_003 * k, bound),
+            done = list(pool.map(lambda k: self._chain(chains[k], cand, count, follow, budget,
+                                                       most, seed + 1_000_003 * k, bound),
                                  range(CHAINS)))
         trials = sum(done)
+        budget.spend(trials * each)
         tour = min(chains, key=lambda c: _tour_cost(c, self.cost))
         at = int(np.flatnonzero(tour == n)[0])
         order = np.concatenate([tour[at + 1:], tour[:at]])
         if order[0] != s:
-            order = order[::-1]
+            order = np.ascontiguousarray(order[::-1])  # C order, as compiled
         walk = walk_through(order, self.dist, order, graph.neighbor,
                             np.zeros(n, dtype=np.bool_), False)
         y = multiplicity(graph, walk)
@@ -105,12 +126,18 @@ class TourSearch:
 
 
     def _chain(self, tour: NDArray[np.int64], cand: NDArray[np.int64], count: NDArray[np.int64],
-               follow: NDArray[np.bool_], deadline: float, seed: int, bound: int) -> int:
-        """Trials on ``tour`` until the deadline (less the longest trial so far) or the bound;
-        returns how many."""
+               follow: NDArray[np.bool_], budget: Budget, most: int | None, seed: int,
+               bound: int) -> int:
+        """Trials on ``tour`` until ``most`` of them (None: the deadline, less the longest trial
+        so far) or the bound; returns how many. The deadline stops them in any case."""
         trials, longest = 0, 0.0
-        while ((now := time.perf_counter()) + longest < deadline
+        while (trials != most
                and _tour_cost(tour, self.cost) > PRECISION * bound + self.offset):
+            now = time.perf_counter()
+            if now + (0.0 if most is not None else longest) >= budget.deadline:
+                if most is not None:
+                    budget.timed_out()
+                break
             _trials(tour, self.cost, cand, count, follow, self.cells, 1, seed + trials)
             trials += 1
             longest = max(longest, time.perf_counter() - now)
@@ -134,7 +161,9 @@ def load_kernels() -> None:
     u, v = u.astype(np.int64), v.astype(np.int64)
     neighbor = np.full((n, 4), -1, dtype=np.int64)
     neighbor[1:, 0], neighbor[:-1, 2] = tour[:-1], tour[1:]
-    distance_rows(neighbor, tour)
+    walk_through(tour, distance_rows(neighbor, tour), tour, neighbor, np.zeros(n, np.bool_),
+                 False)
+    first_visit_order(tour, n, n, n - 1)
     weight = line[u, v].astype(np.float64)
     _ascent(u, v, weight, np.full(n, 2.0), 10.0, 2)
     _alpha(n, u, v, weight)

@@ -45,6 +45,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from covplan.bounds import Relaxation
+from covplan.budget import Budget
 from covplan.multigraph import euler_walk, multiplicity
 from covplan.problem import CoverageProblem
 from covplan.solvers.kopt import TourSearch
@@ -67,6 +68,9 @@ UPPER_MARGIN = 0.01  # the k-opt ascent's estimate of the cost: the bound and 1 
 # Below this the first descent leaves the trials no time (48x48: 0.5-1.7 s, preparing 0.6 s).
 TOURS_MIN_S = 2.0
 TOURS_LEFT_S = 0.5  # trials start only with this much time left
+# The same under a work limit, in units of covplan.budget (about a millisecond each).
+TOURS_MIN_UNITS = 2000
+TOURS_LEFT_UNITS = 500
 
 
 @dataclass(frozen=True)
@@ -86,8 +90,9 @@ class LnsParams:
         None: kick until the time is up or the walk meets the bound).
     workers : int or None
         Threads that search wide windows side by side; None: 2 from ``PARALLEL_CELLS`` cells on
-        where the machine has two cores or more, else 1. With more than one, which window
-        finishes first can change the walk that a seed gives.
+        where the machine has two cores or more (under a work limit whatever the cores, so
+        that the walk does not depend on the machine), else 1. With more than one and no work
+        limit, which window finishes first can change the walk that a seed gives.
     tours : bool
         From ``PARALLEL_CELLS`` cells on (start and goal differing), spend the time after the
         first descent on k-opt trials (:mod:`covplan.solvers.kopt`) instead of kicks.
@@ -115,40 +120,42 @@ class LnsParams:
 
 
 @register("lns", params=LnsParams)
-def solve_lns(problem: CoverageProblem, params: LnsParams, *, time_limit: float,
+def solve_lns(problem: CoverageProblem, params: LnsParams, *, budget: Budget,
               rng: np.random.Generator) -> SolverOutput:
     """Rounded relaxation, then windowed exact re-optimisation until no window improves; when
     no window of one size improves, windows two cells wider are tried. Then kicks (step 3 of
-    the module's description) until the time is up, the walk meets the bound or kicks stop
-    paying."""
+    the module's description) until the budget is spent, the walk meets the bound or kicks
+    stop paying."""
     workers = params.workers
     if workers is None:
-        workers = min(WORKERS, os.cpu_count() or 1) if problem.graph.n >= PARALLEL_CELLS else 1
+        cores = WORKERS if budget.by_work else os.cpu_count() or 1
+        workers = min(WORKERS, cores) if problem.graph.n >= PARALLEL_CELLS else 1
     sizes = [*range(params.window, max(params.window, params.max_window) + 1, 2)]
-    tours = (params.tours and problem.graph.n >= PARALLEL_CELLS and time_limit >= TOURS_MIN_S
+    enough = (budget.work_left() >= TOURS_MIN_UNITS if budget.by_work
+              else budget.seconds_left() >= TOURS_MIN_S)
+    tours = (params.tours and problem.graph.n >= PARALLEL_CELLS and enough
              and problem.start_index != problem.goal_index)
     beside = ThreadPoolExecutor(max_workers=1) if tours else None
     try:
         if workers == 1:
-            return _search(problem, time_limit, rng, sizes, params, None, beside)
+            return _search(problem, budget, rng, sizes, params, None, beside)
         with ThreadPoolExecutor(max_workers=workers) as pool:
-            return _search(problem, time_limit, rng, sizes, params, (pool, workers), beside)
+            return _search(problem, budget, rng, sizes, params, (pool, workers), beside)
     finally:
         if beside is not None:  # a preparation left unused ends on its own, without delaying us
             beside.shutdown(wait=False)
 
 
-def _search(problem: CoverageProblem, time_limit: float, rng: np.random.Generator,
+def _search(problem: CoverageProblem, budget: Budget, rng: np.random.Generator,
             sizes: list[int], params: LnsParams, pool: tuple[ThreadPoolExecutor, int] | None,
             beside: ThreadPoolExecutor | None) -> SolverOutput:
     """Steps 1-3 of the module's description; ``pool``: threads for wide windows, and how
     many; ``beside``: a thread that prepares the k-opt trials during the first descent (None:
-    kicks instead)."""
+    kicks instead; under a work limit the search waits for it, the time limit aside)."""
     t0 = time.perf_counter()
-    deadline = t0 + time_limit
     graph, s = problem.graph, problem.start_index
     lp = Relaxation(problem)
-    bound, x_lp = lp.solve(t0 + 0.4 * time_limit)
+    bound, x_lp = lp.solve(budget.part(0.4))
     if x_lp is None:
         start = multiplicity(graph, greedy_walk(graph.neighbor, s, problem.goal_index))
     else:
@@ -157,36 +164,38 @@ def _search(problem: CoverageProblem, time_limit: float, rng: np.random.Generato
     tours = None if beside is None else beside.submit(TourSearch, problem,
                                                        (1 + UPPER_MARGIN) * max(bound, 1))
     search = WindowSearch(problem, start, sizes, params.wide_window, pool)
-    timed_out = search.descend(bound, deadline, rng, history, t0, search.cost())
+    stopped = search.descend(bound, budget, rng, history, t0, search.cost())
     best, done, in_vain, trials = search.x, 0, 0, 0
-    prepared = (None if tours is None or timed_out or search.cost() == bound
-                else _ready(tours, deadline - TOURS_LEFT_S))
+    time_for_trials = (budget.work_left() >= TOURS_LEFT_UNITS if budget.by_work
+                       else budget.seconds_left() >= TOURS_LEFT_S)
+    prepared = (None if tours is None or stopped or search.cost() == bound or not time_for_trials
+                else _ready(tours, budget.deadline - (0.0 if budget.by_work else TOURS_LEFT_S)))
     if prepared is not None:
-        shorter, trials = prepared.polish(best, deadline, int(rng.integers(2**31)), bound - 1)
-        timed_out = True  # the trials ran to the deadline
+        shorter, trials = prepared.polish(best, budget, int(rng.integers(2**31)), bound - 1)
+        stopped = True  # the trials ran to the end of the budget
         if shorter is not None:
             best = shorter
             history.append((time.perf_counter() - t0, int(best.sum()) + 1))
-    while (x_lp is not None and not timed_out and search.cost() > bound
+    while (x_lp is not None and not stopped and search.cost() > bound
            and (params.kicks is None or in_vain < params.kicks)):
-        _, x_alt = lp.solve(deadline, costs=1.0 + COST_NOISE * rng.random(len(graph.edges)))
+        _, x_alt = lp.solve(budget, costs=1.0 + COST_NOISE * rng.random(len(graph.edges)))
         if x_alt is None:
-            timed_out = True
+            stopped = True
             break
         for side in KICK_BOXES:
             box = random_box(problem, side, rng)
             search.reset(spliced(problem, best, x_alt, box))
-            timed_out = search.descend(bound, deadline, rng, history, t0, int(best.sum()) + 1,
-                                       _grown(problem, box, sizes[0] // 2))
+            stopped = search.descend(bound, budget, rng, history, t0, int(best.sum()) + 1,
+                                     _grown(problem, box, sizes[0] // 2))
             done += 1
             in_vain = 0 if search.x.sum() < best.sum() else in_vain + 1
             if search.x.sum() <= best.sum():  # equal walks too: the search drifts on plateaus
                 best = search.x
             else:
                 search.reset(best)
-            if timed_out or search.cost() == bound:
+            if stopped or search.cost() == bound:
                 break
-    return SolverOutput(path=euler_walk(graph, best, s), lower_bound=bound, timed_out=timed_out,
+    return SolverOutput(path=euler_walk(graph, best, s), lower_bound=bound, stopped=stopped,
                         history=history,
                         info={"windows": search.windows, "improved": search.improved,
                               "kicks": done, "trials": trials,

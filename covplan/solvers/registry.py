@@ -1,9 +1,10 @@
 """The registry of solver methods, their parameters, and the one front door, :func:`solve`.
 
-A method is a function ``fn(problem, params, *, time_limit, rng) -> SolverOutput`` registered
+A method is a function ``fn(problem, params, *, budget, rng) -> SolverOutput`` registered
 with a frozen dataclass of its parameters (PyVRP's ``SolveParams`` is the model): ``solve`` builds
 the parameters from its keyword options once, so a bad option fails there with
-:class:`covplan.InvalidOptionError` naming it, before any search starts.
+:class:`covplan.InvalidOptionError` naming it, before any search starts. ``budget`` is a
+:class:`covplan.budget.Budget`: the time limit and the optional work limit.
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from covplan.bounds import lower_bound
+from covplan.budget import Budget, checked_work_limit
 from covplan.errors import CovplanError, InvalidOptionError, UnknownMethodError
 from covplan.problem import CoverageProblem, validate_path
 from covplan.result import CoverageResult
@@ -35,12 +37,13 @@ class SolverOutput:
 
     ``path`` is a list or array of cell indices (``problem.graph`` numbering) from start to goal;
     ``lower_bound`` is the solver's own proven bound (``solve`` takes the larger of it and
-    :func:`covplan.lower_bound`); ``timed_out`` says the time limit stopped the search.
+    :func:`covplan.lower_bound`); ``stopped`` says a limit of the budget stopped the search
+    (which one, the budget knows).
     """
 
     path: NDArray[np.int64] | list[int]
     lower_bound: int = 0
-    timed_out: bool = False
+    stopped: bool = False
     history: list[tuple[float, int]] = field(default_factory=list)
     info: dict[str, Any] = field(default_factory=dict)
 
@@ -63,7 +66,7 @@ _REGISTRY: dict[str, _Method] = {}
 
 
 def register(name: str, params: type = NoParams) -> Callable[[Solver], Solver]:
-    """Decorator: make ``fn(problem, params, *, time_limit, rng)`` the method ``name``, whose
+    """Decorator: make ``fn(problem, params, *, budget, rng)`` the method ``name``, whose
     options are the fields of the frozen dataclass ``params`` (checked in its ``__post_init__``).
     """
     if not dataclasses.is_dataclass(params):
@@ -106,7 +109,7 @@ def method_options(method: str) -> dict[str, Any]:
 
 
 def solve(problem: CoverageProblem, method: str = "auto", time_limit: float = 10.0,
-          seed: Seed = None, **options: Any) -> CoverageResult:
+          seed: Seed = None, work_limit: int | None = None, **options: Any) -> CoverageResult:
     """Plan a cover walk of ``problem`` with a registered method.
 
     Parameters
@@ -118,8 +121,15 @@ def solve(problem: CoverageProblem, method: str = "auto", time_limit: float = 10
         ``"lns"`` (large grids), ``"heuristic"`` and ``"genetic"`` (the thesis algorithms).
     time_limit : float
         Seconds; anytime methods return their best walk when it runs out (status TIME_LIMIT).
+        With a work limit it is only a safety net.
     seed : int, numpy Generator or None
         Randomness of stochastic methods; the same seed gives the same walk.
+    work_limit : int or None
+        Units of work (:mod:`covplan.budget`; about a millisecond each on the reference
+        machine, :data:`covplan.DEFAULT_WORK_LIMIT` for a mission): the search stops when they
+        are spent (status WORK_LIMIT), and every choice it makes follows the units, not the
+        clock, so a seed and a work limit give the same walk whatever the machine's load, unless
+        the time limit fires first (status TIME_LIMIT). None: the time limit alone decides.
     **options
         Method-specific options: the fields of the method's parameters, listed with their
         defaults by :func:`method_options`.
@@ -140,14 +150,19 @@ def solve(problem: CoverageProblem, method: str = "auto", time_limit: float = 10
     >>> r = covplan.solve(covplan.load_instance("thesis-8x8A"), method="exact")
     >>> r.cost, r.optimal
     (65, True)
+    >>> p = covplan.generators.random_problem(30, 30, 0.15, seed=0)
+    >>> a, b = (covplan.solve(p, time_limit=60, work_limit=200, seed=1) for _ in range(2))
+    >>> a.status, bool((a.path == b.path).all())
+    (<Status.WORK_LIMIT: 'work_limit'>, True)
     """
     spec = _spec(method)
     if not (isinstance(time_limit, (int, float)) and time_limit > 0 and not math.isnan(time_limit)):
         raise CovplanError(f"time_limit must be a positive number of seconds, got {time_limit!r}")
+    t0 = time.perf_counter()
+    budget = Budget(float(time_limit), checked_work_limit(work_limit))
     params = _params(method, spec.params, options)
     rng = generator(seed)
-    t0 = time.perf_counter()
-    out = spec.solver(problem, params, time_limit=float(time_limit), rng=rng)
+    out = spec.solver(problem, params, budget=budget, rng=rng)
     runtime = time.perf_counter() - t0
     path = problem.graph.cells[np.asarray(out.path, dtype=np.int64)]
     validate_path(problem, path)
@@ -155,10 +170,13 @@ def solve(problem: CoverageProblem, method: str = "auto", time_limit: float = 10
     if bound > len(path):
         raise CovplanError(f"method {method!r} claims bound {bound} above its cost {len(path)}")
     status = (Status.OPTIMAL if bound == len(path) else
-              Status.TIME_LIMIT if out.timed_out else Status.FEASIBLE)
-    log.debug("%s: cost %d bound %d in %.4f s", method, len(path), bound, runtime)
+              budget.stop_status() if out.stopped or (budget.by_work and budget.timed)
+              else Status.FEASIBLE)
+    log.debug("%s: cost %d bound %d in %.4f s, %d work units", method, len(path), bound, runtime,
+              budget.used)
     return CoverageResult(problem=problem, path=path, lower_bound=bound, status=status,
-                          runtime_s=runtime, method=method, history=out.history, info=out.info)
+                          runtime_s=runtime, method=method, history=out.history,
+                          info={**out.info, "work": budget.used})
 
 
 def _spec(method: str) -> _Method:

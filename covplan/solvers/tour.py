@@ -31,7 +31,7 @@ def solve_tour(graph: GridGraph, s: int, g: int, need: NDArray[np.bool_], deadli
                ) -> tuple[NDArray[np.int64], NDArray[np.int32], dict[str, Any]]:
     """A walk from ``s`` to ``g`` (cell indices) that crosses every ``need`` cell, the distance
     rows of its stops (first ``s``, last ``g``) and ``info`` (kicks tried, whether the deadline
-    stopped them, the order's cost)."""
+    stopped them, whether all ``kicks`` ran, the order's cost)."""
     middle = np.flatnonzero(need & (np.arange(graph.n) != s) & (np.arange(graph.n) != g))
     cell_of = np.concatenate([[s], middle, [g]]).astype(np.int64)
     if len(cell_of) * graph.n > MAX_DISTANCE_ENTRIES:
@@ -54,7 +54,8 @@ def solve_tour(graph: GridGraph, s: int, g: int, need: NDArray[np.bool_], deadli
         best_cost, idle = _kick(best, best_cost, idle, distances, cell_of, nearest, chunk)
         tried += len(chunk)
     walk = walk_through(cell_of[best], distances, best, graph.neighbor, need, True)
-    return walk, distances, {"kicks": tried, "timed_out": timed_out, "order_cost": best_cost}
+    return walk, distances, {"kicks": tried, "timed_out": timed_out,
+                             "kicks_spent": tried == kicks > 0, "order_cost": best_cost}
 
 
 @njit(cache=True)

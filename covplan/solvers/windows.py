@@ -19,6 +19,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from covplan.bounds import forced_visits
+from covplan.budget import Budget
 from covplan.graph import GridGraph
 from covplan.model import SUPPORT_EPS, CoverMIP, component_need, cut_need, small_sets
 from covplan.multigraph import components
@@ -28,6 +29,9 @@ WINDOW_TIME_S = 0.05  # improving windows take less; the rest would only prove t
 # Most wide windows are ruled out or improved in 0.01-0.1 s; improving ones took up to 0.5 s
 # (48x48).
 WIDE_TIME_S = 0.2
+# The same caps under a work limit, in units of simplex iterations (covplan.budget).
+WINDOW_UNITS = 50
+WIDE_UNITS = 200
 BUSY_TRIES = 20  # random centres tried for a window clear of those being searched
 
 
@@ -61,39 +65,42 @@ class WindowSearch:
         visits = (self.degree + self.terminals) // 2
         return np.flatnonzero(visits > self.forced)
 
-    def descend(self, bound: int, deadline: float, rng: np.random.Generator,
+    def descend(self, bound: int, budget: Budget, rng: np.random.Generator,
                 history: list[tuple[float, int]], t0: float, best_cost: int,
                 near: NDArray[np.bool_] | None = None) -> bool:
         """Windows of each size in turn, the next whenever one no longer improves, until the
-        cost meets ``bound``; True when the deadline stopped it. ``history`` gets each cost
+        cost meets ``bound``; True when the budget stopped it. ``history`` gets each cost
         below ``best_cost``. With ``near``, windows start only around those cells, and spread
         from where they improve."""
         for size in self.sizes:
             self.window = size
-            if self.run(deadline, rng, history, t0, best_cost, near):
+            if self.run(budget, rng, history, t0, best_cost, near):
                 return True
             best_cost = min(best_cost, self.cost())
             if self.cost() == bound:
                 break
         return False
 
-    def run(self, deadline: float, rng: np.random.Generator,
+    def run(self, budget: Budget, rng: np.random.Generator,
             history: list[tuple[float, int]], t0: float, best_cost: int,
             near: NDArray[np.bool_] | None = None) -> bool:
-        """Improve until no untried excess cell is left; True when the deadline stopped it.
+        """Improve until no untried excess cell is left; True when the budget stopped it.
 
         Wide windows are searched one per thread of ``pool`` (HiGHS releases the GIL), on
         windows that share no cell: a window changes only edges between its own cells, so the
         others keep the degrees they were built with; a result is taken only if the walk it
-        joins is still connected."""
+        joins is still connected. Under a work limit each window's search ends on its units,
+        not its seconds, and results are taken in the order the windows were started, so that
+        which thread finishes first changes nothing."""
         tried = np.zeros(self.graph.n, dtype=bool) if near is None else ~near
         pool = self.pool if self.window == self.wide else None
         slots = 1 if pool is None else pool[1]
-        flying: list[tuple[Future[NDArray[np.int64] | None], int, Window]] = []
+        flying: list[tuple[Future[tuple[NDArray[np.int64] | None, int]], int, Window]] = []
         busy = np.zeros(self.graph.n, dtype=bool)
+        wide = self.window == self.wide
         stopped = False
         while True:
-            stopped = stopped or time.perf_counter() >= deadline
+            stopped = stopped or budget.exhausted()
             while not stopped and len(flying) < slots:
                 centre = self._free_centre(tried, busy, rng)
                 if centre < 0:
@@ -103,25 +110,32 @@ class WindowSearch:
                 if window is None:
                     self._tried(tried, centre)
                     continue
-                end = min(deadline, time.perf_counter() + (
-                    WIDE_TIME_S if self.window == self.wide else WINDOW_TIME_S))
-                if pool is None:
-                    future: Future[NDArray[np.int64] | None] = Future()
-                    future.set_result(window.dive(end))
+                if budget.by_work:
+                    end, units = budget.deadline, min(WIDE_UNITS if wide else WINDOW_UNITS,
+                                                      budget.work_left())
                 else:
-                    future = pool[0].submit(window.dive, end)
+                    end, units = min(budget.deadline, time.perf_counter() + (
+                        WIDE_TIME_S if wide else WINDOW_TIME_S)), None
+                if pool is None:
+                    future: Future[tuple[NDArray[np.int64] | None, int]] = Future()
+                    future.set_result(window.dive(end, units))
+                else:
+                    future = pool[0].submit(window.dive, end, units)
                 flying.append((future, centre, window))
                 busy[window.members] = True
             if not flying:
                 return stopped
-            done = next((f for f in flying if f[0].done()), None)
+            done = flying[0] if budget.by_work else next((f for f in flying if f[0].done()),
+                                                         None)
             if done is None:
                 wait([f[0] for f in flying], return_when=FIRST_COMPLETED)
                 continue
             flying.remove(done)
             future, centre, window = done
             busy[window.members] = False
-            if self._apply(window, future.result()):
+            new, used = future.result()
+            budget.spend(used)
+            if self._apply(window, new):
                 self.improved += 1
                 tried[window.members] = False
                 if self.cost() < best_cost:
@@ -204,9 +218,11 @@ class Window:
     current: NDArray[np.int64]
     base: NDArray[np.int64]
 
-    def dive(self, deadline: float) -> NDArray[np.int64] | None:
-        """A walk 2 shorter (costs have one parity, see CoverMIP), or None."""
-        return self.model.dive(self.current.sum() - 2, deadline, self._separate)
+    def dive(self, deadline: float,
+             units: int | None = None) -> tuple[NDArray[np.int64] | None, int]:
+        """A walk 2 shorter (costs have one parity, see CoverMIP), or None; and the work units
+        the search used (at most about ``units``)."""
+        return self.model.dive(self.current.sum() - 2, deadline, self._separate, units)
 
     def _separate(self, values: NDArray[np.float64]) -> bool:
         """Give the model the cut of each component of the walk with the window's edges

@@ -12,13 +12,15 @@ from covplan.peers import PEERS, distance_matrix, solve_peer, tour_to_walk
 from tests.covplan.conftest import problems
 
 SMALL = problems(max_side=5, max_cells=14)
-OPTIONS = {"ortools-routing": {"time_limit": 0.05}, "lkh3": {"runs": 1},
-           "cpsat-circuit": {"time_limit": 5.0}}
+UNHURRIED = {"time_limit": 600.0, "work_limit": covplan.DEFAULT_WORK_LIMIT}
+# work limits, the time limits only safety nets, so an example ends the same way on a busy machine
+OPTIONS = {"ortools-routing": {"time_limit": 600.0, "solution_limit": 20}, "lkh3": {"runs": 1},
+           "cpsat-circuit": {"time_limit": 600.0, "deterministic_time": 5.0}}
 PACKAGE = {"ortools-routing": "ortools", "lkh3": "elkai", "cpsat-circuit": "ortools"}
 
 
 @pytest.mark.parametrize("peer", sorted(PEERS))
-@settings(max_examples=12, deadline=None)
+@settings(max_examples=12)
 @given(problem=SMALL)
 def test_peer_walks_are_valid_and_above_the_bound(peer: str,
                                                   problem: covplan.CoverageProblem) -> None:
@@ -28,16 +30,16 @@ def test_peer_walks_are_valid_and_above_the_bound(peer: str,
     assert result.cost >= covplan.lower_bound(problem)
     assert result.lower_bound <= result.cost
     if result.optimal:
-        assert result.cost == covplan.solve(problem, method="exact").cost
+        assert result.cost == covplan.solve(problem, method="exact", **UNHURRIED).cost
 
 
-@settings(max_examples=12, deadline=None)
+@settings(max_examples=12)
 @given(problem=SMALL)
 def test_cpsat_circuit_proves_the_exact_optimum(problem: covplan.CoverageProblem) -> None:
     pytest.importorskip("ortools", reason="the CP-SAT peer needs ortools (dev extra)")
-    result = solve_peer(problem, "cpsat-circuit", time_limit=10.0)
+    result = solve_peer(problem, "cpsat-circuit", time_limit=600.0, deterministic_time=10.0)
     assert result.optimal
-    assert result.cost == covplan.solve(problem, method="exact").cost
+    assert result.cost == covplan.solve(problem, method="exact", **UNHURRIED).cost
 
 
 def test_distance_matrix_is_the_grid_metric() -> None:

@@ -66,7 +66,7 @@ def _check_drive(problem: covplan.CoverageProblem, hidden: np.ndarray,
             assert not reachable_mask(result.free, problem.goal)[cell]
 
 
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=60)
 @given(drives(), st.sampled_from(STRATEGIES))
 def test_coverage_stays_complete_under_discovered_obstacles(
         case: tuple[covplan.CoverageProblem, np.ndarray], method: str) -> None:
@@ -118,7 +118,7 @@ def _subset_optimum(free: np.ndarray, required: np.ndarray, start: tuple[int, in
     raise AssertionError("no walk covers the required cells")
 
 
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=60)
 @given(problems(max_side=5, max_cells=14), st.data())
 def test_bound_below_brute_force_optimum_below_cost(problem: covplan.CoverageProblem,
                                                     data: st.DataObject) -> None:
@@ -152,7 +152,7 @@ def test_bound_below_brute_force_optimum_below_cost(problem: covplan.CoveragePro
         assert result.required == int(required.sum())
 
 
-@settings(max_examples=30, deadline=None)
+@settings(max_examples=30)
 @given(problems(max_side=8))
 def test_with_nothing_visited_the_plans_are_cover_walks(problem: covplan.CoverageProblem) -> None:
     nothing = np.zeros(problem.grid.shape, dtype=bool)

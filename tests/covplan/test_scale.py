@@ -1,7 +1,10 @@
-"""Large-grid methods, the LP bound and the default method: validity, bounds, time limits."""
+"""Large-grid methods, the LP bound and the default method: validity, bounds, time and work
+limits."""
 
 from __future__ import annotations
 
+import itertools
+import threading
 import time
 
 import numpy as np
@@ -12,11 +15,16 @@ from hypothesis import strategies as st
 import covplan
 from covplan.bounds import parity_ceil, relaxation
 from covplan.generators import random_problem, room_problem
+from covplan.solvers import lns
 from covplan.solvers.auto import EXACT_UP_TO_CELLS
 from covplan.solvers.exact import ONE_SEARCH_CELLS
 from covplan.solvers.lns import KICKS_IN_VAIN, random_box
+from covplan.solvers.windows import WIDE_UNITS
 from covplan.walks import greedy_walk, rounded_relaxation, spliced
 from tests.covplan.conftest import problems
+
+# A work limit decides, the time limit is only a safety net: an outcome never depends on the load.
+UNHURRIED = {"time_limit": 600.0, "work_limit": covplan.DEFAULT_WORK_LIMIT}
 
 
 @st.composite
@@ -26,7 +34,7 @@ def large_problems(draw: st.DrawFn) -> covplan.CoverageProblem:
     return random_problem(side, draw(st.integers(2, 40)), density, seed=draw(st.integers(0, 999)))
 
 
-@settings(max_examples=15, deadline=None)
+@settings(max_examples=15)
 @given(large_problems(), st.sampled_from(["lns", "auto"]))
 def test_large_grid_methods_give_valid_walks_above_the_bound(
         problem: covplan.CoverageProblem, method: str) -> None:
@@ -36,23 +44,24 @@ def test_large_grid_methods_give_valid_walks_above_the_bound(
     assert result.cost >= result.lower_bound
 
 
-@settings(max_examples=40, deadline=None)
+@settings(max_examples=40)
 @given(problems(max_side=7))
 def test_lp_bound_lies_between_the_combinatorial_bound_and_the_optimum(
         problem: covplan.CoverageProblem) -> None:
-    optimum = covplan.solve(problem, method="exact").cost
+    optimum = covplan.solve(problem, method="exact", **UNHURRIED).cost
     assert covplan.lower_bound(problem) <= covplan.lower_bound(problem, lp=True) <= optimum
 
 
-@settings(max_examples=40, deadline=None)
+@settings(max_examples=40)
 @given(problems(max_side=7))
 def test_lns_and_auto_are_never_below_the_exact_optimum(problem: covplan.CoverageProblem) -> None:
-    optimum = covplan.solve(problem, method="exact").cost
+    optimum = covplan.solve(problem, method="exact", **UNHURRIED)
+    assert optimum.optimal
     for method in ("lns", "auto"):
-        assert covplan.solve(problem, method=method, seed=3).cost >= optimum
+        assert covplan.solve(problem, method=method, seed=3).cost >= optimum.cost
 
 
-@settings(max_examples=20, deadline=None)
+@settings(max_examples=20)
 @given(large_problems())
 def test_greedy_and_rounded_relaxation_are_cover_walks(problem: covplan.CoverageProblem) -> None:
     graph = problem.graph
@@ -65,13 +74,13 @@ def test_greedy_and_rounded_relaxation_are_cover_walks(problem: covplan.Coverage
     covplan.validate_path(problem, graph.cells[walk])
 
 
-@settings(max_examples=40, deadline=None)
+@settings(max_examples=40)
 @given(problems(max_side=8), st.floats(-5.0, 5.0))
 def test_every_walk_cost_has_the_parity_that_raises_bounds(
         problem: covplan.CoverageProblem, offset: float) -> None:
     graph, s, g = problem.graph, problem.start_index, problem.goal_index
     for method in ("heuristic", "exact"):
-        cost = covplan.solve(problem, method=method, seed=0).cost
+        cost = covplan.solve(problem, method=method, seed=0, **UNHURRIED).cost
         assert parity_ceil(graph, s, g, cost) == cost
         raised = parity_ceil(graph, s, g, cost + offset)
         assert cost + offset - 1e-6 <= raised < cost + offset + 2  # 1e-6: float tolerance
@@ -81,7 +90,7 @@ def test_every_walk_cost_has_the_parity_that_raises_bounds(
 def test_exact_proves_a_large_optimum_with_lns_walks() -> None:
     problem = random_problem(26, 26, 0.15, seed=2)
     assert problem.n_cells > ONE_SEARCH_CELLS
-    result = covplan.solve(problem, method="exact", time_limit=30.0, seed=0)
+    result = covplan.solve(problem, method="exact", seed=0, **UNHURRIED)
     assert result.optimal and "lns" in result.info and result.info["rounds"] == 0
     assert result.cost == covplan.lower_bound(problem, lp=True)  # the proof is the LP's bound
 
@@ -92,22 +101,59 @@ def test_relaxation_bound_is_stronger_on_a_random_grid() -> None:
 
 
 @pytest.mark.parametrize("method", ["lns", "auto", "exact"])
-def test_time_limit_is_honoured_with_a_valid_walk(method: str) -> None:
+def test_time_limit_stops_every_phase_with_a_valid_walk(method: str,
+                                                        monkeypatch: pytest.MonkeyPatch) -> None:
     problem = random_problem(40, 40, 0.15, seed=7)
-    covplan.solve(random_problem(14, 14, 0.15, seed=1), method=method)  # compile numba first
-    t0 = time.perf_counter()
+    # a stub clock that moves 10 ms each time it is read (threads too): time runs out after so
+    # many looks, whatever the machine's speed
+    clock = itertools.count(0.0, 0.01)
+    monkeypatch.setattr(time, "perf_counter", lambda: next(clock))
     result = covplan.solve(problem, method=method, time_limit=0.5, seed=0)
-    elapsed = time.perf_counter() - t0
     covplan.validate_path(problem, result.path)
-    assert elapsed < 0.5 + 2.0  # the margin covers building models and the final walk
-    assert result.status in (covplan.Status.TIME_LIMIT, covplan.Status.FEASIBLE,
-                             covplan.Status.OPTIMAL)
+    assert result.status is covplan.Status.TIME_LIMIT
+    assert result.lower_bound <= result.cost
+
+
+def _keep_a_core_busy(stop: threading.Event) -> None:
+    spin = 0
+    while not stop.is_set():
+        spin += 1
+
+
+def test_same_seed_and_work_limit_give_the_same_walk_on_a_busy_machine(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    # every thread of lns on a small grid: wide windows two at a time, k-opt trials prepared
+    # beside the first descent and run in two chains
+    monkeypatch.setattr(lns, "PARALLEL_CELLS", 200)
+    monkeypatch.setattr(lns, "TOURS_MIN_UNITS", 300)
+    problem = random_problem(20, 20, 0.15, seed=6)  # its first descent ends above the bound
+    quiet = covplan.solve(problem, method="lns", time_limit=600.0, work_limit=800, seed=3)
+    stop = threading.Event()
+    busy = threading.Thread(target=_keep_a_core_busy, args=(stop,))
+    busy.start()
+    try:
+        loaded = covplan.solve(problem, method="lns", time_limit=600.0, work_limit=800, seed=3)
+    finally:
+        stop.set()
+        busy.join()
+    assert quiet.status is loaded.status is covplan.Status.WORK_LIMIT
+    assert quiet.info["trials"] > 0 and quiet.info["workers"] == 2
+    assert np.array_equal(quiet.path, loaded.path)
+    assert quiet.info == loaded.info
+
+
+def test_auto_with_a_work_limit_stops_on_it() -> None:
+    problem = random_problem(30, 30, 0.15, seed=0)
+    result = covplan.solve(problem, time_limit=600.0, work_limit=200, seed=1)
+    assert result.status is covplan.Status.WORK_LIMIT
+    assert 200 <= result.info["work"] < 200 + 2 * WIDE_UNITS
+    covplan.validate_path(problem, result.path)
 
 
 def test_lns_same_seed_same_walk() -> None:
     problem = room_problem(20, 20, room_size=6, seed=2)
-    a = covplan.solve(problem, method="lns", seed=11)
-    b = covplan.solve(problem, method="lns", seed=11)
+    a = covplan.solve(problem, method="lns", seed=11, **UNHURRIED)
+    b = covplan.solve(problem, method="lns", seed=11, **UNHURRIED)
     assert np.array_equal(a.path, b.path)
 
 
@@ -125,20 +171,20 @@ def test_lns_kicks_keep_the_best_walk() -> None:
     assert single.info["kicks"] == 0 and single.cost >= result.cost
 
 
-@settings(max_examples=15, deadline=None)
+@settings(max_examples=15)
 @given(large_problems(), st.integers(0, 99))
 def test_wide_windows_searched_side_by_side_give_valid_walks(
         problem: covplan.CoverageProblem, seed: int) -> None:
     # small windows make grids of a few hundred cells hold several wide ones at a time
-    result = covplan.solve(problem, method="lns", time_limit=2.0, seed=seed, window=2,
-                           max_window=2, wide_window=6, workers=2)
+    result = covplan.solve(problem, method="lns", time_limit=600.0, work_limit=300, seed=seed,
+                           window=2, max_window=2, wide_window=6, workers=2)
     covplan.validate_path(problem, result.path)
     assert result.info["workers"] == 2
     assert covplan.lower_bound(problem) <= result.lower_bound <= result.cost
     assert [c for _, c in result.history] == sorted({c for _, c in result.history}, reverse=True)
 
 
-@settings(max_examples=50, deadline=None)
+@settings(max_examples=50)
 @given(large_problems(), st.one_of(st.none(), st.integers(1, 20)), st.integers(0, 99))
 def test_kick_boxes_are_never_empty(problem: covplan.CoverageProblem, side: int | None,
                                     seed: int) -> None:
@@ -153,12 +199,13 @@ def test_lns_kicks_on_a_grid_with_a_blocked_quadrant() -> None:
     free[:22, 18:] = False  # an L-shaped room: boxes placed anywhere in the grid could be empty
     problem = covplan.CoverageProblem(covplan.Grid(free), base.start, base.goal,
                                       skip_unreachable=True)
-    result = covplan.solve(problem, method="lns", time_limit=3.0, seed=0, kicks=None)
+    result = covplan.solve(problem, method="lns", time_limit=600.0, work_limit=1500, seed=0,
+                           kicks=None)
     covplan.validate_path(problem, result.path)
     assert result.info["kicks"] >= 1
 
 
-@settings(max_examples=15, deadline=None)
+@settings(max_examples=15)
 @given(large_problems(), st.integers(0, 99))
 def test_spliced_walks_are_cover_walks(problem: covplan.CoverageProblem, seed: int) -> None:
     graph, rng = problem.graph, np.random.default_rng(seed)
@@ -178,13 +225,13 @@ def test_spliced_walks_are_cover_walks(problem: covplan.CoverageProblem, seed: i
 def test_auto_proves_an_optimum_above_the_lp_bound_with_lns_then_the_mip() -> None:
     problem = random_problem(24, 24, 0.05, seed=2)  # 547 cells: LNS with kicks, then the MIP
     assert ONE_SEARCH_CELLS < problem.n_cells <= EXACT_UP_TO_CELLS
-    result = covplan.solve(problem, time_limit=10.0, seed=0)
+    result = covplan.solve(problem, seed=0, **UNHURRIED)
     assert result.optimal and result.info["lns"]["kicks"] >= 1 and result.info["rounds"] >= 1
     assert result.cost > covplan.lower_bound(problem, lp=True)
 
 
 def test_auto_is_the_default_and_proves_small_optima() -> None:
-    result = covplan.solve(random_problem(12, 12, 0.15, seed=4))
+    result = covplan.solve(random_problem(12, 12, 0.15, seed=4), **UNHURRIED)
     assert result.method == "auto" and result.optimal
 
 

@@ -14,39 +14,41 @@ from covplan.multigraph import connect, euler_walk, multiplicity, patch
 from tests.covplan.conftest import brute_force_cost, problems
 
 CORE_METHODS = ["heuristic", "exact"]
+# A work limit decides, the time limit is only a safety net: an outcome never depends on the load.
+UNHURRIED = {"time_limit": 600.0, "work_limit": covplan.DEFAULT_WORK_LIMIT}
 
 
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=60)
 @given(problems(max_side=8))
 def test_every_method_gives_a_valid_walk_above_the_bound(problem: covplan.CoverageProblem) -> None:
     bound = covplan.lower_bound(problem)
     costs = {}
     for method in CORE_METHODS:
-        result = covplan.solve(problem, method=method, time_limit=20.0, seed=1)
+        result = covplan.solve(problem, method=method, seed=1, **UNHURRIED)
         covplan.validate_path(problem, result.path)
         assert result.cost >= bound
         assert result.lower_bound >= bound
         assert result.optimal == (result.cost == result.lower_bound)
         costs[method] = result.cost
-    exact = covplan.solve(problem, method="exact", time_limit=20.0)
+    exact = covplan.solve(problem, method="exact", **UNHURRIED)
     assert exact.optimal
     assert exact.cost == min(costs.values())
 
 
-@settings(max_examples=80, deadline=None)
+@settings(max_examples=80)
 @given(problems(max_side=5, max_cells=12))
 def test_exact_equals_brute_force(problem: covplan.CoverageProblem) -> None:
-    result = covplan.solve(problem, method="exact")
+    result = covplan.solve(problem, method="exact", **UNHURRIED)
     assert result.optimal
     assert result.cost == brute_force_cost(problem)
 
 
-@settings(max_examples=20, deadline=None)
+@settings(max_examples=20)
 @given(problems(max_side=6), st.integers(0, 1000))
 def test_same_seed_same_path(problem: covplan.CoverageProblem, seed: int) -> None:
     for method in CORE_METHODS:
-        a = covplan.solve(problem, method=method, seed=seed)
-        b = covplan.solve(problem, method=method, seed=seed)
+        a = covplan.solve(problem, method=method, seed=seed, **UNHURRIED)
+        b = covplan.solve(problem, method=method, seed=seed, **UNHURRIED)
         assert np.array_equal(a.path, b.path)
 
 
@@ -54,7 +56,7 @@ def test_same_seed_same_path(problem: covplan.CoverageProblem, seed: int) -> Non
                                                ("thesis-8x8B", 61), ("thesis-8x8C", 61)])
 def test_thesis_optima_are_proven(name: str, optimum: int) -> None:
     problem = covplan.load_instance(name)
-    result = covplan.solve(problem, method="exact")
+    result = covplan.solve(problem, method="exact", **UNHURRIED)
     assert (result.cost, result.optimal, result.status) == (optimum, True, covplan.Status.OPTIMAL)
     assert covplan.lower_bound(problem) == optimum
 
@@ -81,7 +83,8 @@ def test_dead_end_corridor_bound() -> None:
     ...
     """), start=(0, 0), goal=(0, 2))
     assert covplan.lower_bound(problem) == 9 + 3 + 1
-    assert covplan.solve(problem, method="exact").cost == 13 == brute_force_cost(problem)
+    exact = covplan.solve(problem, method="exact", **UNHURRIED)
+    assert exact.cost == 13 == brute_force_cost(problem)
 
 
 def test_exact_time_limit_returns_a_valid_walk() -> None:
@@ -96,9 +99,19 @@ def test_exact_time_limit_returns_a_valid_walk() -> None:
     covplan.validate_path(problem, result.path)
     assert result.status in (covplan.Status.TIME_LIMIT, covplan.Status.OPTIMAL)
     assert result.lower_bound <= result.cost
+    spent = covplan.solve(problem, method="exact", time_limit=600.0, work_limit=1)
+    covplan.validate_path(problem, spent.path)
+    assert spent.status in (covplan.Status.WORK_LIMIT, covplan.Status.OPTIMAL)
+    assert spent.lower_bound <= spent.cost
 
 
-@settings(max_examples=40, deadline=None)
+def test_bad_work_limit_is_refused() -> None:
+    with pytest.raises(covplan.InvalidOptionError,
+                       match=r"work_limit must be a positive integer or None, got 0"):
+        covplan.solve(covplan.load_instance("thesis-5x5"), work_limit=0)
+
+
+@settings(max_examples=40)
 @given(problems(max_side=7))
 def test_multiplicities_round_trip_through_euler(problem: covplan.CoverageProblem) -> None:
     walk = covplan.solve(problem, method="heuristic").path
@@ -129,6 +142,6 @@ def test_patch_and_connect_join_two_cycles() -> None:
 
 
 def test_result_to_dict_is_json() -> None:
-    result = covplan.solve(covplan.load_instance("thesis-8x8C"), method="exact")
+    result = covplan.solve(covplan.load_instance("thesis-8x8C"), method="exact", **UNHURRIED)
     data = json.loads(json.dumps(result.to_dict()))
     assert data["cost"] == len(data["path"]) == 61 and data["status"] == "optimal"

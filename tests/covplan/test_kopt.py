@@ -9,6 +9,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import covplan
+from covplan.budget import Budget
 from covplan.generators import random_problem
 from covplan.multigraph import components, multiplicity
 from covplan.solvers import kopt
@@ -54,7 +55,7 @@ def moves(draw: st.DrawFn) -> tuple[np.ndarray, np.ndarray, int]:
     return tour, np.array(t + [0, 0], dtype=np.int64), k
 
 
-@settings(max_examples=300, deadline=None)
+@settings(max_examples=300)
 @given(moves())
 def test_a_move_is_feasible_exactly_when_it_leaves_one_tour(move):
     tour, t, k = move
@@ -74,7 +75,7 @@ def test_a_move_is_feasible_exactly_when_it_leaves_one_tour(move):
         assert _edges(tour) == set(kept + added)
 
 
-@settings(max_examples=20, deadline=None)
+@settings(max_examples=20)
 @given(st.integers(0, 10_000))
 def test_descents_and_trials_never_lengthen_a_tour(seed):
     rng = np.random.default_rng(seed)
@@ -103,7 +104,8 @@ def test_polish_returns_a_shorter_cover_walk_or_none():
     greedy = covplan.solve(problem, "heuristic", seed=0)
     x = multiplicity(graph, [int(graph.index[r, c]) for r, c in np.asarray(greedy.path)])
     search = kopt.TourSearch(problem, float(x.sum()))
-    y, trials = search.polish(x, 0.0, seed=0)  # no time for trials: the descent alone
+    # too little work for one trial: the descent alone
+    y, trials = search.polish(x, Budget(600.0, work_limit=1), seed=0)
     assert trials == 0
     assert y is not None and y.sum() < x.sum()  # the greedy walk is far from a local optimum
     degree = graph.degree(y)
@@ -120,10 +122,10 @@ def test_tour_search_needs_distinct_start_and_goal():
 def test_lns_runs_trials_on_large_grids_and_can_be_told_not_to():
     problem = random_problem(38, 38, 0.15, seed=5)
     assert problem.graph.n >= 1000
-    kopt.load_kernels()
-    with_trials = covplan.solve(problem, "lns", time_limit=2.5, seed=0)
+    work = {"time_limit": 600.0, "work_limit": covplan.DEFAULT_WORK_LIMIT}
+    with_trials = covplan.solve(problem, "lns", seed=0, **work)
     assert with_trials.info["trials"] > 0 and with_trials.info["kicks"] == 0
-    without = covplan.solve(problem, "lns", time_limit=2.5, seed=0, tours=False)
+    without = covplan.solve(problem, "lns", seed=0, tours=False, **work)
     assert without.info["trials"] == 0
     for result in (with_trials, without):
         assert result.cost >= result.lower_bound
