@@ -136,6 +136,7 @@ def test_kanayama_feeds_forward_the_reference_turn_rate(tour) -> None:
     assert (right - left) / ctrl.limits.track_width == pytest.approx(w)
 
 
+@pytest.mark.slow
 def test_same_seed_same_run(tour) -> None:
     _, ref, _ = tour
     short = Reference(ref.t[:2000], ref.xy[:2000], ref.heading[:2000], ref.speed[:2000],
@@ -216,7 +217,7 @@ def test_bad_input_is_refused() -> None:
 
 def test_true_pose_sources_need_a_simulator() -> None:
     class Blind:
-        pass
+        true_pose = None  # a real robot's: nothing knows its exact pose
 
     with pytest.raises(ControlError, match="Blind has no true_pose"):
         TruePose().reset(Blind(), (0, 0, 0))  # type: ignore[arg-type]

@@ -66,6 +66,7 @@ def test_spline_through_waypoints_with_eq_4_22_headings_and_c1(p):
         np.testing.assert_allclose(np.hypot(during.x - spin.x, during.y - spin.y), 0.0, atol=1e-12)
 
 
+@pytest.mark.slow
 @settings(max_examples=60)
 @given(grid_walks(), st.floats(0.01, 0.5))
 def test_samples_count_spacing_and_end(walk, spacing):

@@ -107,7 +107,7 @@ def run_closed_loop(
     start = reference.state(0.0)[:3] if pose0 is None else np.asarray(pose0, dtype=float)
     controller.reset(reference)
     source.reset(robot, start)
-    has_truth = getattr(robot, "true_pose", None) is not None
+    has_truth = robot.true_pose is not None
     t0 = robot.time()
     rows_t: list[float] = []
     rows_true: list[Array] = []
@@ -122,7 +122,7 @@ def run_closed_loop(
             rows_est.append(estimate)
             rows_cmd.append(command)
             if has_truth:
-                rows_true.append(robot.true_pose)  # type: ignore[attr-defined]
+                rows_true.append(np.asarray(robot.true_pose, dtype=float))
             if controller.finished:
                 break
             robot.set_wheel_speeds(*command)

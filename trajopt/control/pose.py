@@ -12,7 +12,7 @@ robot can do), lives with the filter in :mod:`localize`, which trajopt does not 
 
 from __future__ import annotations
 
-from typing import Any, Protocol
+from typing import Protocol
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -36,8 +36,8 @@ class PoseSource(Protocol):
         """The pose estimate now; called once per control period."""
 
 
-def _true_pose(robot: Any) -> Array:
-    pose = getattr(robot, "true_pose", None)
+def _true_pose(robot: Robot) -> Array:
+    pose = robot.true_pose
     if pose is None:
         raise ControlError(
             f"{type(robot).__name__} has no true_pose: this pose source needs a simulated robot"

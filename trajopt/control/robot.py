@@ -9,6 +9,8 @@ from __future__ import annotations
 
 from typing import Protocol
 
+from numpy.typing import ArrayLike
+
 
 class OdometryLike(Protocol):
     """Cumulative wheel step counts at a time (``hwio.OdometryReading`` fits)."""
@@ -42,11 +44,17 @@ class Robot(Protocol):
         Nominal geometry, metres.
     steps_per_rev : int
         Motor steps per wheel revolution.
+    true_pose : array_like or None
+        The exact pose ``[x, y, theta]`` where a simulator knows it; None on a real robot
+        (``hwio.Robot``'s default).
     """
 
     track_width_m: float
     wheel_diameter_m: float
     steps_per_rev: int
+
+    @property
+    def true_pose(self) -> ArrayLike | None: ...
 
     def set_wheel_speeds(self, left_mps: float, right_mps: float) -> None: ...
 
