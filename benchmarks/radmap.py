@@ -21,8 +21,10 @@ from typing import Any
 import numpy as np
 from scipy import stats
 
+import covplan
 import radmap
 from benchmarks.common import pyplot, table, timed
+from radscan.planning import later_pass, later_pass_cells
 
 SPEED = 0.05
 ROOM = (0.0, 4.0, 0.0, 4.0)
@@ -214,15 +216,20 @@ def survey_case(det: radmap.Detector, trigger: float, seed: int, checks: int) ->
     t, x, y = thesis_track()
     first = radmap.simulate([], det, t, x, y, seed=seed + 3000)
     v = radmap.clearance(first, det, bounds, trigger, max_sources=1, seed=seed, spacing_m=0.1)
-    sp = radmap.second_pass(v.undetermined_x, v.undetermined_y, bounds, start=(x[-1], y[-1]))
-    plan2 = radmap.plan_survey(sp.route, det, bounds, trigger, n_sim=300, seed=seed,
-                               places=(v.undetermined_x, v.undetermined_y))
+    # the application's later pass: the waypoints of the thesis grid nearest the open places
+    grid = covplan.Grid.from_room(width=4.0, height=4.0, dx=0.67, dy=0.67)
+    cells = later_pass_cells(grid, grid.free, v.undetermined_x, v.undetermined_y)
+    row, col = grid.to_cell((x[-1], y[-1]))[0]
+    walk = later_pass(grid, cells, (int(row), int(col)), seed=seed)
+    plan2 = radmap.plan_survey(grid.to_world(walk.path), det, bounds, trigger, n_sim=300,
+                               seed=seed, places=(v.undetermined_x, v.undetermined_y))
     second = radmap.simulate([], det, plan2.t + t[-1], plan2.x, plan2.y, interval_s=10.0,
                              seed=seed + 3001)
     both = radmap.clearance(radmap.Measurements.concat(first, second), det, bounds, trigger,
                             max_sources=1, seed=seed, spacing_m=0.1)
     out["second_pass"] = {"first_status": v.status, "open_places": int((~v.cleared).sum()),
-                          "cells": len(sp.cells), "route_m": sp.length_m,
+                          "cells": len(cells), "route_m": walk.length_m,
+                          "route": walk.path.tolist(),
                           "duration_s": plan2.duration_s, "status_after": both.status,
                           "total_s": float(t[-1]) + plan2.duration_s}
     return out

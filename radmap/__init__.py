@@ -8,8 +8,7 @@
 - :func:`fit_lattice`: distributed contamination as non-negative intensities on a lattice;
 - :func:`dose_map`: the dose rate over the room with its uncertainty;
 - :func:`clearance`: "clean" / "contaminated" / "undetermined" with stated error rates;
-- :func:`plan_survey`: timing along a route so that a trigger-level source is detected;
-  :func:`second_pass`: the cells a first pass left open and a route through them.
+- :func:`plan_survey`: timing along a route so that a trigger-level source is detected.
 
 Every result has a ``status`` (a :class:`Status`), ``runtime_s`` and ``to_dict()``; a lattice
 spacing is named ``spacing_m`` (``scan_spacing_m`` for the score scan's places where a function
@@ -34,7 +33,7 @@ from radmap.model import (
 )
 from radmap.spill import LatticeFit, fit_lattice
 from radmap.status import Status
-from radmap.survey import SecondPass, Survey, plan_survey, second_pass
+from radmap.survey import Survey, plan_survey
 
 logging.getLogger(__name__).addHandler(logging.NullHandler())
 
@@ -49,7 +48,6 @@ __all__ = [
     "LatticeFit",
     "Measurements",
     "RadmapError",
-    "SecondPass",
     "Source",
     "SourceFit",
     "Status",
@@ -64,7 +62,6 @@ __all__ = [
     "locate_sources",
     "plan_survey",
     "plot_dose_map",
-    "second_pass",
     "simulate",
     "track_intervals",
 ]

@@ -142,34 +142,6 @@ def test_detector_is_used_as_given() -> None:
     assert Detector().height_m == 0.10
 
 
-def test_second_pass_routes_through_the_open_cells(det) -> None:
-    rows = radmap.track_intervals([0.0, 60.0], [0.2, 1.4], [0.3, 0.3])
-    counts = np.random.default_rng(0).poisson(radmap.expected_counts(rows, det))
-    bounds = (0.2, 1.4, 0.0, 3.0)
-    v = radmap.clearance(rows.with_counts(counts), det, bounds, 0.3, max_sources=1, n_sim=60,
-                         spacing_m=0.1, n_boot=19)
-    assert v.status == "undetermined"
-    p = radmap.second_pass(v.undetermined_x, v.undetermined_y, bounds, start=(1.4, 0.3),
-                           spacing_m=0.5)
-    assert p.status is radmap.Status.CONVERGED and p.runtime_s >= 0.0
-    assert json.loads(json.dumps(p.to_dict()))["route"] == p.route.tolist()
-    # every open place lies in a listed cell; the route starts at the robot and visits each once
-    for x, y in zip(v.undetermined_x, v.undetermined_y, strict=True):
-        assert np.any((np.abs(p.cells[:, 0] - x) <= 0.25 + 1e-9)
-                      & (np.abs(p.cells[:, 1] - y) <= 0.25 + 1e-9))
-    assert p.route[0].tolist() == [1.4, 0.3] and len(p.route) == len(p.cells) + 1
-    assert sorted(map(tuple, p.route[1:].tolist())) == sorted(map(tuple, p.cells.tolist()))
-    # 2-opt only shortens the nearest-neighbour tour
-    here, left, nn_length = np.array([1.4, 0.3]), [tuple(c) for c in p.cells.tolist()], 0.0
-    while left:
-        nxt = min(left, key=lambda c: float(np.hypot(c[0] - here[0], c[1] - here[1])))
-        nn_length += float(np.hypot(nxt[0] - here[0], nxt[1] - here[1]))
-        here = np.array(nxt)
-        left.remove(nxt)
-    assert p.length_m <= nn_length + 1e-9
-    assert p.cells[:, 1].min() > 0.5  # cells at the line were cleared
-
-
 def test_plan_survey_for_some_places_only(det) -> None:
     route = [(0.4, 0.4), (1.6, 0.4)]
     bounds = (0.2, 1.8, 0.2, 1.0)
