@@ -125,11 +125,9 @@ class Drive:
 
 @dataclass(frozen=True)
 class Geometry:
-    """What the core needs of the room and the robot: cell spacings and origin, track width."""
+    """What the core needs of the room and the robot: the room's grid and the track width."""
 
-    dx: float
-    dy: float
-    origin: tuple[float, float]
+    grid: covplan.Grid
     track_width_m: float
 
 
@@ -205,7 +203,7 @@ def _command(d: Drive, leg: Leg, obs: Observation, geometry: Geometry, trackers:
 
 def _mark_reached(d: Drive, leg: Leg, pose: Array, geometry: Geometry,
                   events: list[Event]) -> None:
-    reach = REACH * min(geometry.dx, geometry.dy)
+    reach = REACH * min(geometry.grid.dx, geometry.grid.dy)
     while d.next_cell < len(leg.cells) and \
             math.dist(pose[:2], leg.waypoints[d.next_cell]) < reach:
         cell = (int(leg.cells[d.next_cell, 0]), int(leg.cells[d.next_cell, 1]))
@@ -221,11 +219,11 @@ def _blocked_ahead(d: Drive, leg: Leg, obs: Observation,
         return None
     pose = obs.pose
     heading = np.array([math.cos(pose[2]), math.sin(pose[2])])
-    step = float(np.abs(heading) @ (geometry.dx, geometry.dy))  # the spacing driven along
+    step = float(np.abs(heading) @ (geometry.grid.dx, geometry.grid.dy))  # spacing driven along
     if obs.range_m > DETECT * step:
         return None
     hit = pose[:2] + (obs.range_m + 0.05 * step) * heading
-    cell = np.rint((hit - geometry.origin) / (geometry.dx, geometry.dy))[::-1]
+    cell = geometry.grid.to_cell(hit, clip=False)[0]  # a hit beyond the wall lies off the grid
     if not np.array_equal(cell, leg.cells[d.next_cell]):
         return None  # something beside the route (a known obstacle, a wall)
     ahead, here = leg.cells[d.next_cell], leg.cells[d.next_cell - 1]

@@ -12,7 +12,9 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-from radscan.core import Phase
+import numpy as np
+
+from radscan.core import Phase, Progress
 
 
 @dataclass(frozen=True)
@@ -105,3 +107,19 @@ class Publisher:
         # one state per slot of period_s on the robot's clock: the control period does not
         # divide it, and a time-since-last rule would drift to the next tick each time
         return math.floor(t / self.period_s + 1e-9)
+
+
+def snapshot(mission_id: str, p: Progress, t: float, *, pose: np.ndarray, cov: np.ndarray,
+             paused: bool, track_width_m: float, route: list[list[float]],
+             cells: tuple[int, int], verdict: str | None) -> MissionState:
+    """The live state of a mission at robot time ``t`` with its EKF ``pose`` and position
+    covariance ``cov``; ``cells`` is (required, covered)."""
+    left, right = p.drive.command
+    return MissionState(
+        id=mission_id, phase=p.phase, paused=paused, t_s=float(t - p.t_start),
+        pose={"x": float(pose[0]), "y": float(pose[1]), "theta": float(pose[2])},
+        cov=cov.tolist(), v=(left + right) / 2, w=(right - left) / track_width_m, route=route,
+        driven=[list(xy) for xy in p.driven], cells_required=cells[0], cells_covered=cells[1],
+        blocked=[list(c) for c in p.plans.blocked], counts=p.counting.counts,
+        count_rate_cps=p.counting.rate_cps, dose_map=p.live.to_dict(), alarm=p.alarm,
+        verdict=verdict, message=p.message)

@@ -21,11 +21,13 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+from scipy import ndimage
 
 import covplan
 import radmap
 import trajopt
 from covplan.types import Seed
+from radscan.core import Plans
 from radscan.motion import WHEEL_HEADROOM, Leg, TimeLaw, make_leg, timed_leg
 from radscan.scenario import Cell, Scenario
 from trajopt.robot_model import WHEEL_SPEED_MAX_MPS
@@ -40,6 +42,10 @@ SECOND_PASS_SLOWDOWN = 3.0
 SECOND_PASS_STOP_S = 10.0
 #: Most passes after the first.
 MAX_EXTRA_PASSES = 3
+#: Safety-net time limit of a re-plan, s: its kicks (covplan.replan's work limit) end it first,
+#: so that a seed gives the same route on a busy machine (covplan.replan's own default, 0.05 s,
+#: would let the clock decide).
+REPLAN_SAFETY_S = 10.0
 
 
 @dataclass(frozen=True)
@@ -101,7 +107,11 @@ def first_pass(scenario: Scenario, track_width_m: float, rng: np.random.Generato
                time_limit_s: float) -> FirstPass:
     """Plan the coverage walk of the known map and time it (see the module's summary)."""
     problem = scenario.room.problem
-    result = covplan.solve(problem, method="auto", time_limit=time_limit_s, seed=rng)
+    result = covplan.solve(problem, method="auto", time_limit=time_limit_s, seed=rng,
+                           work_limit=covplan.DEFAULT_WORK_LIMIT)
+    if result.status is covplan.Status.TIME_LIMIT:
+        log.warning("plan: the %.0f s safety-net time limit stopped the planner before its work "
+                    "limit, so another run with this seed may plan another walk", time_limit_s)
     plan = {k: v for k, v in result.to_dict().items() if k != "path"}
     plan["cells_required"] = int(problem.n_cells)
     log.info("plan: %d waypoints for %d cells (bound %d, %s) in %.3f s", result.cost,
@@ -128,13 +138,43 @@ def pass_leg(scenario: Scenario, pass_no: int, cells: NDArray[np.int64], blocked
     return make_leg(pass_no, cells, known_grid(scenario.room.grid, blocked), pose, law)
 
 
-def around_obstacle(scenario: Scenario, visits: NDArray[np.int64], current: Cell,
-                    blocked: Sequence[Cell], rng: np.random.Generator) -> covplan.ReplanResult:
-    """The rest of the walk from ``current`` to the room's goal after the cells ``blocked``
-    (all found so far) were found blocked, over the cells not yet visited."""
+def around_obstacle(scenario: Scenario, plans: Plans, visits: NDArray[np.int64], cell: Cell,
+                    current: Cell, t_s: float, rng: np.random.Generator) -> covplan.ReplanResult:
+    """The rest of the walk from ``current`` to the room's goal, over the cells not yet
+    visited, now that ``cell`` was found blocked at mission time ``t_s`` (recorded in ``plans``
+    with the re-plan)."""
     room = scenario.room
+    plans.blocked.append(cell)
     problem = covplan.CoverageProblem(room.grid, current, room.goal, skip_unreachable=True)
-    return covplan.replan(problem, visits, current, list(blocked), seed=rng)
+    result = covplan.replan(problem, visits, current, list(plans.blocked), seed=rng,
+                            time_limit=REPLAN_SAFETY_S)
+    plans.unreachable = sorted(set(plans.unreachable) | set(result.unreachable))
+    summary = result.to_dict()
+    plans.replans.append({"t_s": t_s, "blocked": list(cell), "from": list(current),
+                          **{k: summary[k] for k in ("cost", "lower_bound", "runtime_s")}})
+    log.info("obstacle on cell %s: re-planned %d waypoints from %s (bound %d, %d cells cut "
+             "off)", list(cell), result.cost, current, result.lower_bound,
+             len(result.unreachable))
+    return result
+
+
+def later_pass_walk(scenario: Scenario, plans: Plans, verdict: radmap.Verdict,
+                    here: Cell, rng: np.random.Generator) -> covplan.ReplanResult | None:
+    """The walk of the next pass over the cells nearest the places ``verdict`` leaves
+    undetermined (recorded in ``plans``); None when it leaves none."""
+    room = scenario.room
+    if verdict.status != "undetermined":
+        return None
+    grid = known_grid(room.grid, plans.blocked)
+    cells = later_pass_cells(grid, room.problem.cover_mask & grid.free, verdict.undetermined_x,
+                             verdict.undetermined_y)
+    if not cells:
+        return None
+    plans.extra_passes.append([list(c) for c in cells])
+    result = later_pass(grid, cells, here, seed=rng)
+    log.info("pass %d over %d undetermined cells: %d waypoints", len(plans.extra_passes) + 1,
+             len(cells), result.cost)
+    return result
 
 
 def later_pass_cells(grid: covplan.Grid, reachable: NDArray[np.bool_], xs: ArrayLike,
@@ -158,18 +198,27 @@ def later_pass_cells(grid: covplan.Grid, reachable: NDArray[np.bool_], xs: Array
 
 def later_pass(grid: covplan.Grid, cells: Sequence[Cell], here: Cell, *,
                seed: Seed = None) -> covplan.ReplanResult:
-    """A walk from ``here`` over just ``cells`` (every other cell counts as visited), ending at
-    the one farthest from ``here`` so the robot does not walk back.
+    """A walk from ``here`` over ``cells``, ending at the one farthest from ``here`` so the
+    robot does not walk back.
+
+    The free cells that ``here`` reaches without crossing ``cells`` count as visited; any that
+    only ``cells`` lead to (a corner behind them) are covered too, since the walk must cross
+    them anyway.
 
     Examples
     --------
     >>> grid = covplan.Grid.from_room(2.0, 2.0, 0.5, 0.5)
     >>> later_pass(grid, [(0, 2), (2, 2)], (0, 0), seed=0).path.tolist()
     [[0, 0], [0, 1], [0, 2], [1, 2], [2, 2]]
+    >>> [0, 0] in later_pass(grid, [(0, 1), (1, 0)], (2, 2), seed=0).path.tolist()  # behind
+    True
     """
-    visited = grid.free.copy()
+    open_cells = np.zeros(grid.shape, dtype=bool)
     for cell in cells:
-        visited[cell] = False
+        open_cells[cell] = True
+    around, _ = ndimage.label(grid.free & ~open_cells)  # 4-connected pieces of the rest
+    visited = around == around[here] if not open_cells[here] else np.zeros(grid.shape, bool)
+    visited[here] = True
     goal = max(cells, key=lambda c: (abs(c[0] - here[0]) + abs(c[1] - here[1]), c))
     problem = covplan.CoverageProblem(grid, here, goal, skip_unreachable=True)
-    return covplan.replan(problem, visited, here, seed=seed)
+    return covplan.replan(problem, visited, here, seed=seed, time_limit=REPLAN_SAFETY_S)

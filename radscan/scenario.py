@@ -30,7 +30,6 @@ from __future__ import annotations
 
 import copy
 import json
-import math
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -43,6 +42,7 @@ import covplan
 import radmap
 from covplan.types import Cell
 from radscan.errors import ScenarioError
+from radscan.fields import Fields
 
 #: The thesis robot's cruise speed (section 5.3), m/s.
 DEFAULT_SPEED_MPS = 0.05
@@ -61,6 +61,7 @@ _ROOM_RECT = {"width_m", "height_m", "cell_m", "cell_dx_m", "cell_dy_m", "blocke
 _ROOM_MAP = {"map", "cell_m", "robot_radius_m", "blocked", "hidden", "start", "goal"}
 _INSTRUMENT = {"model", "serial", "calibrated", "calibration_factor"}
 
+_F = Fields(ScenarioError)
 
 @dataclass(frozen=True)
 class Source:
@@ -232,36 +233,36 @@ def _read(path: Path) -> dict[str, Any]:
 
 
 def _parse(data: dict[str, Any], base: Path) -> Scenario:
-    _known(data, _TOP, "scenario")
+    _F.known(data, _TOP, "scenario")
     if "room" not in data:
         raise ScenarioError("scenario must have a field 'room'")
     if "trigger" not in data:
         raise ScenarioError("scenario must have a field 'trigger' (uSv/h at 1 m)")
-    room = _room(_object(data["room"], "room"), base, data)
+    room = _room(_F.mapping(data["room"], "room"), base, data)
     detector = dict(DEFAULT_DETECTOR)
-    given = _object(data.get("detector", {}), "detector")
-    _known(given, set(DEFAULT_DETECTOR), "detector")
+    given = _F.mapping(data.get("detector", {}), "detector")
+    _F.known(given, set(DEFAULT_DETECTOR), "detector")
     for key, value in given.items():
-        detector[key] = _number(value, f"detector.{key}",
+        detector[key] = _F.number(value, f"detector.{key}",
                                 positive=key in ("cps_per_usv_h", "height_m"))
     sources = tuple(_source(s, f"sources[{i}]") for i, s in
-                    enumerate(_list(data.get("sources", []), "sources")))
-    instrument = _object(data.get("instrument", {}), "instrument")
-    _known(instrument, _INSTRUMENT, "instrument")
+                    enumerate(_F.sequence(data.get("sources", []), "sources")))
+    instrument = _F.mapping(data.get("instrument", {}), "instrument")
+    _F.known(instrument, _INSTRUMENT, "instrument")
     return Scenario(
-        name=_text(data.get("name", "unnamed room"), "name"),
+        name=_F.text(data.get("name", "unnamed room"), "name"),
         room=room,
         detector=radmap.Detector(
             cps_per_usv_h=detector["cps_per_usv_h"], dead_time_s=detector["dead_time_s"],
             background_usv_h=detector["background_usv_h"], height_m=detector["height_m"]),
         sources=sources,
-        trigger=_number(data["trigger"], "trigger", positive=True),
-        isotope=_text(data.get("isotope", "not stated"), "isotope"),
-        speed_mps=_number(data.get("speed_mps", DEFAULT_SPEED_MPS), "speed_mps", positive=True),
-        interval_s=_number(data.get("interval_s", 1.0), "interval_s", positive=True),
-        second_pass=_bool(data.get("second_pass", True), "second_pass"),
-        timing=_choice(data.get("timing", "survey"), "timing", TIMINGS),
-        surveyor=_text(data.get("surveyor", ""), "surveyor"),
+        trigger=_F.number(data["trigger"], "trigger", positive=True),
+        isotope=_F.text(data.get("isotope", "not stated"), "isotope"),
+        speed_mps=_F.number(data.get("speed_mps", DEFAULT_SPEED_MPS), "speed_mps", positive=True),
+        interval_s=_F.number(data.get("interval_s", 1.0), "interval_s", positive=True),
+        second_pass=_F.flag(data.get("second_pass", True), "second_pass"),
+        timing=_F.choice(data.get("timing", "survey"), "timing", TIMINGS),
+        surveyor=_F.text(data.get("surveyor", ""), "surveyor"),
         instrument=instrument,
         data=data,
     )
@@ -269,7 +270,7 @@ def _parse(data: dict[str, Any], base: Path) -> Scenario:
 
 def _room(room: dict[str, Any], base: Path, data: dict[str, Any]) -> Room:
     if "map" in room:
-        _known(room, _ROOM_MAP, "room")
+        _F.known(room, _ROOM_MAP, "room")
         grid = _map_grid(room, base)
         data["room"]["map"] = str(_map_path(room, base))
         half_x, half_y = grid.dx / 2, grid.dy / 2
@@ -277,12 +278,12 @@ def _room(room: dict[str, Any], base: Path, data: dict[str, Any]) -> Room:
         bounds = (x0 - half_x, x0 + grid.shape[1] * grid.dx - half_x,
                   y0 - half_y, y0 + grid.shape[0] * grid.dy - half_y)
     else:
-        _known(room, _ROOM_RECT, "room")
+        _F.known(room, _ROOM_RECT, "room")
         for key in ("width_m", "height_m"):
             if key not in room:
                 raise ScenarioError(f"room must have a field {key!r} (or name a 'map')")
-        width = _number(room["width_m"], "room.width_m", positive=True)
-        height = _number(room["height_m"], "room.height_m", positive=True)
+        width = _F.number(room["width_m"], "room.width_m", positive=True)
+        height = _F.number(room["height_m"], "room.height_m", positive=True)
         dx, dy = _spacing(room, width, height)
         try:
             grid = covplan.Grid.from_room(width, height, dx, dy)
@@ -318,7 +319,7 @@ def _spacing(room: dict[str, Any], width: float, height: float) -> tuple[float, 
         if pair:
             raise ScenarioError(f"room.cell_m excludes room.{pair[0]}: give either cell_m or "
                                 f"both cell_dx_m and cell_dy_m, got both cell_m and {pair[0]}")
-        cell = _number(room["cell_m"], "room.cell_m", positive=True)
+        cell = _F.number(room["cell_m"], "room.cell_m", positive=True)
         if cell >= min(width, height):
             raise ScenarioError(f"room.cell_m must be less than the room's smaller side "
                                 f"({min(width, height):g} m) to hold a waypoint, got {cell:g}")
@@ -329,8 +330,8 @@ def _spacing(room: dict[str, Any], width: float, height: float) -> tuple[float, 
     if not pair:
         raise ScenarioError("room must have a field 'cell_m' (or 'cell_dx_m' and 'cell_dy_m', "
                             "or name a 'map')")
-    dx = _number(room["cell_dx_m"], "room.cell_dx_m", positive=True)
-    dy = _number(room["cell_dy_m"], "room.cell_dy_m", positive=True)
+    dx = _F.number(room["cell_dx_m"], "room.cell_dx_m", positive=True)
+    dy = _F.number(room["cell_dy_m"], "room.cell_dy_m", positive=True)
     for name, step, side, along in (("cell_dx_m", dx, width, "width"),
                                     ("cell_dy_m", dy, height, "height")):
         if step >= side:
@@ -340,7 +341,7 @@ def _spacing(room: dict[str, Any], width: float, height: float) -> tuple[float, 
 
 
 def _map_path(room: dict[str, Any], base: Path) -> Path:
-    path = Path(_text(room["map"], "room.map"))
+    path = Path(_F.text(room["map"], "room.map"))
     return path if path.is_absolute() else (base / path).resolve()
 
 
@@ -350,74 +351,23 @@ def _map_grid(room: dict[str, Any], base: Path) -> covplan.Grid:
         raise ScenarioError(f"room.map: the map file {str(path)!r} does not exist")
     if "cell_m" not in room:
         raise ScenarioError("room must have a field 'cell_m' with its 'map'")
-    cell = _number(room["cell_m"], "room.cell_m", positive=True)
-    radius = _number(room.get("robot_radius_m", DEFAULT_ROBOT_RADIUS_M), "room.robot_radius_m")
-    from_ros_map = getattr(covplan.Grid, "from_ros_map", None)
-    if from_ros_map is None:
-        raise ScenarioError("room.map needs covplan.Grid.from_ros_map, which this covplan lacks")
+    cell = _F.number(room["cell_m"], "room.cell_m", positive=True)
+    radius = _F.number(room.get("robot_radius_m", DEFAULT_ROBOT_RADIUS_M), "room.robot_radius_m")
     try:
-        return from_ros_map(path, cell_m=cell, robot_radius_m=radius)  # type: ignore[no-any-return]
+        return covplan.Grid.from_ros_map(path, cell_m=cell, robot_radius_m=radius)
     except (ValueError, OSError) as exc:
         raise ScenarioError(f"room.map {str(path)!r}: {exc}") from None
 
 
-def _known(obj: dict[str, Any], allowed: set[str], where: str) -> None:
-    unknown = sorted(set(obj) - allowed)
-    if unknown:
-        raise ScenarioError(f"{where} has unknown field(s) {', '.join(unknown)}; "
-                            f"allowed: {', '.join(sorted(allowed))}")
-
-
-def _object(value: Any, name: str) -> dict[str, Any]:
-    if not isinstance(value, dict):
-        raise ScenarioError(f"{name} must be an object, got {value!r}")
-    return value
-
-
-def _list(value: Any, name: str) -> list[Any]:
-    if not isinstance(value, list):
-        raise ScenarioError(f"{name} must be a list, got {value!r}")
-    return value
-
-
-def _text(value: Any, name: str) -> str:
-    if not isinstance(value, str):
-        raise ScenarioError(f"{name} must be a string, got {value!r}")
-    return value
-
-
-def _choice(value: Any, name: str, choices: tuple[str, ...]) -> str:
-    if value not in choices:
-        raise ScenarioError(f"{name} must be one of {', '.join(choices)}, got {value!r}")
-    return str(value)
-
-
-def _bool(value: Any, name: str) -> bool:
-    if not isinstance(value, bool):
-        raise ScenarioError(f"{name} must be true or false, got {value!r}")
-    return value
-
-
-def _number(value: Any, name: str, positive: bool = False, signed: bool = False) -> float:
-    ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
-    if positive and not (ok and value > 0):
-        raise ScenarioError(f"{name} must be a positive number, got {value!r}")
-    if signed and not ok:
-        raise ScenarioError(f"{name} must be a finite number, got {value!r}")
-    if not (ok and (signed or value >= 0)):
-        raise ScenarioError(f"{name} must be a non-negative number, got {value!r}")
-    return float(value)
-
-
 def _source(value: Any, name: str) -> Source:
-    obj = _object(value, name)
-    _known(obj, {"x", "y", "strength"}, name)
+    obj = _F.mapping(value, name)
+    _F.known(obj, {"x", "y", "strength"}, name)
     for key in ("x", "y", "strength"):
         if key not in obj:
             raise ScenarioError(f"{name} must have a field {key!r}")
-    return Source(_number(obj["x"], f"{name}.x", signed=True),
-                  _number(obj["y"], f"{name}.y", signed=True),
-                  _number(obj["strength"], f"{name}.strength", positive=True))
+    return Source(_F.number(obj["x"], f"{name}.x", signed=True),
+                  _F.number(obj["y"], f"{name}.y", signed=True),
+                  _F.number(obj["strength"], f"{name}.strength", positive=True))
 
 
 def _cell(value: Any, name: str, grid: covplan.Grid) -> Cell:
@@ -431,7 +381,7 @@ def _cell(value: Any, name: str, grid: covplan.Grid) -> Cell:
 
 
 def _cells(value: Any, name: str, grid: covplan.Grid) -> list[Cell]:
-    return [_cell(v, f"{name}[{i}]", grid) for i, v in enumerate(_list(value, name))]
+    return [_cell(v, f"{name}[{i}]", grid) for i, v in enumerate(_F.sequence(value, name))]
 
 
 def _free_cell(value: Any, name: str, grid: covplan.Grid) -> Cell:

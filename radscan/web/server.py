@@ -152,7 +152,7 @@ def clicked_room(
     step = np.array([grid.dx, grid.dy])
     cells: list[tuple[int, int]] = []
     for i, point in enumerate(points):
-        col, row = np.rint((np.asarray(point, dtype=float) - origin) / step).astype(int)
+        row, col = grid.to_cell(point, clip=False)[0]
         near = np.abs(np.asarray(point) - (origin + step * (col, row))) <= step / 2
         if not (0 <= row < grid.shape[0] and 0 <= col < grid.shape[1] and near.all()
                 and grid.free[row, col]):

@@ -16,8 +16,6 @@ from radscan import Mission, MissionError, Phase, ResumeError, run_scan
 from radscan.files import read_measurements
 from radscan.robots import sim_robot
 
-pytest.importorskip("radmap")
-
 
 def _scan(scenario: dict[str, Any], out: Path, seed: int = 0, **kw: Any) -> dict[str, Any]:
     return run_scan(scenario, out, seed=seed, **kw).to_dict()
@@ -186,11 +184,16 @@ def test_emergency_stop_zeroes_the_wheels_and_aborts(tmp_path: Path, tiny: dict[
         if state.t_s > 6:
             mission.emergency_stop()
 
-    mission = Mission(tiny, tmp_path, seed=0, on_state=on_state,
-                      robot_factory=_recording)
+    robots: list[RecordingRobot] = []
+
+    def factory(scenario: Any, pose0: Any, rng: Any) -> RecordingRobot:
+        robots.append(_recording(scenario, pose0, rng))
+        return robots[-1]
+
+    mission = Mission(tiny, tmp_path, seed=0, on_state=on_state, robot_factory=factory)
     report = mission.run().to_dict()
-    robot = mission._robot
-    assert isinstance(robot, RecordingRobot) and robot.after_stop is not None
+    (robot,) = robots
+    assert robot.after_stop is not None
     assert all(c == (0.0, 0.0) for c in robot.after_stop)
     assert report["outcome"] == "aborted"
 

@@ -19,12 +19,8 @@ import time
 from pathlib import Path
 from typing import Any
 
-import pytest
-
 from radscan import SurveyDB, run_scan
 from radscan.files import HEADER, read_measurements
-
-pytest.importorskip("radmap")
 
 ROOT = Path(__file__).resolve().parents[2]
 KILLS = 10
