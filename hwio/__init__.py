@@ -32,7 +32,7 @@ from hwio.pozyx import THESIS_ANCHORS, Anchor, Pozyx, PozyxError
 from hwio.robot import AnchorRange, GeigerReading, OdometryReading, Robot, UwbFix
 from hwio.sim import SimRobot  # noqa: E402,F401 - the simulated robot, beside the drivers
 from hwio.udp import AppLink, RobotLink, RobotState, WheelCommand
-from hwio.urg import URG, Scan, ScanStream, SensorParameters
+from hwio.urg import URG, Scan, ScanStream, SensorParameters, forward_clearance
 
 __all__ = [
     "AuthenticationError",
@@ -69,4 +69,5 @@ __all__ = [
     "crc16_ccitt_false",
     "decode_frame",
     "encode_frame",
+    "forward_clearance",
 ]

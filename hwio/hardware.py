@@ -1,5 +1,6 @@
 """The real robot behind the :class:`~hwio.robot.Robot` interface: the Arduino motor board for the
-wheels and odometry, the Pozyx tag for UWB fixes and ranges (thesis chapter 3)."""
+wheels and odometry, the Pozyx tag for UWB fixes and ranges (thesis chapter 3), the Hokuyo URG-04LX
+for the range ahead."""
 
 from __future__ import annotations
 
@@ -20,6 +21,7 @@ from hwio.robot import (
     Robot,
     UwbFix,
 )
+from hwio.urg import URG, forward_clearance
 
 log = logging.getLogger(__name__)
 
@@ -30,10 +32,19 @@ TAG_SILENT_LIMIT = 20
 """Consecutive reads the Pozyx tag may time out or stay silent before :class:`HardwareRobot`
 raises: 2 s at the thesis's 10 Hz. A tag that answers "no fix" (occlusion, too few anchors) is an
 outage the EKF coasts through, however long; a tag that does not answer at all is a fault."""
+URG_HALF_WIDTH_M = 0.16
+"""Half width of the corridor :meth:`HardwareRobot.forward_range` keeps clear: half the thesis
+robot's 0.28 m body width (Table 3.1; the 0.255 m track width is narrower, between the wheels'
+centres) plus a 2 cm margin."""
+URG_HALF_ANGLE_RAD = math.radians(60.0)
+"""Half of the front sector :meth:`HardwareRobot.forward_range` scans: +-60 degrees covers a
+0.16 m half-width corridor from 9 cm ahead of the sensor on, inside the robot's 0.175 m half
+length."""
 
 
 class HardwareRobot(Robot):
-    """The thesis robot: a :class:`MotorBoard` and, optionally, a :class:`Pozyx` tag.
+    """The thesis robot: a :class:`MotorBoard` and, optionally, a :class:`Pozyx` tag and a
+    Hokuyo :class:`~hwio.urg.URG` for the forward range.
 
     Parameters
     ----------
@@ -46,6 +57,19 @@ class HardwareRobot(Robot):
     tag_silent_limit : int
         Consecutive tag timeouts (see :data:`TAG_SILENT_LIMIT`) before :meth:`read_uwb` and
         :meth:`read_ranges` raise :class:`~hwio.errors.DeviceTimeoutError`.
+    urg : URG or None
+        The laser range finder, mounted at the robot centre facing the heading; its laser is
+        switched on here and off by :meth:`close`, which also closes it. Without one,
+        :meth:`forward_range` is None and the mission's obstacle stop is off.
+    urg_half_width_m : float
+        Half width of the corridor ahead that :meth:`forward_range` keeps clear
+        (:data:`URG_HALF_WIDTH_M`: the body's half width plus a margin).
+    urg_half_angle_rad : float
+        Half of the front sector each :meth:`forward_range` scans (:data:`URG_HALF_ANGLE_RAD`).
+
+    Capabilities: :attr:`real_time` is True (:meth:`sleep` waits in wall-clock time);
+    :meth:`take_collision` is always False, the thesis robot has no bumper; :attr:`true_pose` is
+    None.
 
     A "no fix" from the tag is logged at INFO and reported as None; a timeout is logged at WARNING
     and counted in :attr:`tag_timeouts`; a non-finite or out-of-range wheel speed stops the wheels
@@ -69,15 +93,29 @@ class HardwareRobot(Robot):
         wheel_diameter_m: float = THESIS_WHEEL_DIAMETER_M,
         steps_per_rev: int = THESIS_STEPS_PER_REV,
         tag_silent_limit: int = TAG_SILENT_LIMIT,
+        urg: URG | None = None,
+        urg_half_width_m: float = URG_HALF_WIDTH_M,
+        urg_half_angle_rad: float = URG_HALF_ANGLE_RAD,
     ) -> None:
         for name, value in (
             ("track_width_m", track_width_m),
             ("wheel_diameter_m", wheel_diameter_m),
             ("steps_per_rev", steps_per_rev),
             ("tag_silent_limit", tag_silent_limit),
+            ("urg_half_width_m", urg_half_width_m),
         ):
             if not (math.isfinite(value) and value > 0):
                 raise ConfigError(f"{name} must be a finite number > 0, got {value!r}")
+        if not 0.0 < urg_half_angle_rad <= math.pi:
+            raise ConfigError(f"urg_half_angle_rad must be in (0, pi], got {urg_half_angle_rad!r}")
+        self.urg = urg
+        self.urg_half_width_m = urg_half_width_m
+        self._urg_steps: tuple[int, int] | None = None
+        self._urg_reach_m = math.inf
+        if urg is not None:
+            self._urg_steps = urg.params.sector(urg_half_angle_rad)
+            self._urg_reach_m = urg.params.dmax_mm / 1000.0
+            urg.laser_on()
         self.tag_silent_limit = tag_silent_limit
         self.tag_timeouts = 0
         """Consecutive tag reads that timed out (0 after any answer)."""
@@ -100,12 +138,14 @@ class HardwareRobot(Robot):
         """
         if not math.isfinite(speed_mps):
             raise ConfigError(f"wheel speed must be finite, got {speed_mps!r}")
-        sps = round(speed_mps * self.steps_per_rev / (math.pi * self.wheel_diameter_m))
-        if abs(sps) > MAX_STEPS_PER_S:
+        rate = speed_mps * self.steps_per_rev / (math.pi * self.wheel_diameter_m)
+        # checked before round(), which raises OverflowError on the inf of a huge speed;
+        # |rate| <= MAX + 0.5 is exactly |round(rate)| <= MAX (4000.5 rounds to even)
+        if abs(rate) > MAX_STEPS_PER_S + 0.5:
             raise ConfigError(
-                f"wheel speed {speed_mps} m/s needs {sps} steps/s, over {MAX_STEPS_PER_S}"
+                f"wheel speed {speed_mps} m/s needs {rate:.0f} steps/s, over {MAX_STEPS_PER_S}"
             )
-        return sps
+        return round(rate)
 
     def set_wheel_speeds(self, left_mps: float, right_mps: float) -> None:
         """Command the wheel speeds; a speed that is not finite or beyond the board's limit stops
@@ -162,6 +202,26 @@ class HardwareRobot(Robot):
             out.append(AnchorRange(self.time(), anchor.anchor_id, reading.range_m))
         return out
 
+    def forward_range(self) -> float | None:
+        """Distance ahead to the nearest obstacle in the robot's corridor, m: one scan (GD) of the
+        front sector through :func:`~hwio.urg.forward_clearance`; ``math.inf`` when nothing is
+        within the sensor's DMAX; None without a URG.
+
+        The scan blocks for the sensor's next rotation (100 ms) and the transfer of the reply.
+
+        Raises
+        ------
+        HwioError
+            Any error of the URG (:class:`~hwio.errors.DeviceTimeoutError`,
+            :class:`~hwio.errors.DeviceStatusError`, :class:`~hwio.errors.ChecksumError`, ...),
+            let through on purpose: a failing sensor must not read as a clear way ahead, so the
+            error ends the mission, which stops the wheels on an exception.
+        """
+        if self.urg is None or self._urg_steps is None:
+            return None
+        scan = self.urg.scan(*self._urg_steps)
+        return forward_clearance(scan, self.urg_half_width_m, self._urg_reach_m)
+
     def time(self) -> float:
         return time.monotonic()
 
@@ -173,11 +233,22 @@ class HardwareRobot(Robot):
             self.board.poll()
 
     def close(self) -> None:
+        """Stop the wheels and close the board; switch the URG's laser off (best effort: a failure
+        is logged) and close it, whatever happened to the board."""
         try:
-            self.stop()
-        except DeviceTimeoutError as err:
-            log.warning("could not stop the wheels: %s", err)
-        self.board.close()
+            try:
+                self.stop()
+            except DeviceTimeoutError as err:
+                log.warning("could not stop the wheels: %s", err)
+            self.board.close()
+        finally:
+            if self.urg is not None:
+                try:
+                    self.urg.laser_off()
+                except (HwioError, OSError) as err:  # OSError: pyserial's port errors
+                    log.warning("could not switch the URG's laser off: %s", err)
+                finally:
+                    self.urg.close()
 
     def _tag_failed(self, err: HwioError, what: str) -> None:
         """A missed fix or range under UWB occlusion is normal (the EKF coasts, logged at INFO);

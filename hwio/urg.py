@@ -61,6 +61,28 @@ class SensorParameters:
         """Beam angle in radians of ``step``: ``(step - AFRT) * 2 pi / ARES``, 0 straight ahead."""
         return (np.asarray(step, dtype=float) - self.afrt) * (2.0 * math.pi / self.ares)
 
+    def sector(self, half_angle_rad: float) -> tuple[int, int]:
+        """The first and last step of the sector ``-half_angle_rad..+half_angle_rad`` around
+        straight ahead (AFRT), widened to whole steps and clipped to AMIN..AMAX: the ``start`` and
+        ``end`` of :meth:`URG.scan`.
+
+        Raises
+        ------
+        ConfigError
+            When ``half_angle_rad`` is not in (0, pi].
+
+        Examples
+        --------
+        >>> URG_04LX.sector(math.radians(60))
+        (213, 555)
+        >>> URG_04LX.sector(math.pi)  # more than the sensor sees: its whole field
+        (44, 725)
+        """
+        if not 0.0 < half_angle_rad <= math.pi:  # also refuses NaN
+            raise ConfigError(f"half_angle_rad must be in (0, pi], got {half_angle_rad!r}")
+        half = math.ceil(half_angle_rad * self.ares / (2.0 * math.pi) - 1e-9)
+        return max(self.amin, self.afrt - half), min(self.amax, self.afrt + half)
+
 
 URG_04LX = SensorParameters(
     "URG-04LX(Hokuyo Automatic Co.,Ltd.)", 20, 5600, 1024, 44, 725, 384, 600
@@ -121,6 +143,50 @@ class Scan:
         ok = ~np.isnan(self.ranges_m)
         r, a = self.ranges_m[ok], self.angles_rad[ok]
         return np.column_stack((r * np.cos(a), r * np.sin(a)))
+
+
+def forward_clearance(scan: Scan, half_width_m: float, reach_m: float) -> float:
+    """Distance ahead to the nearest return in the corridor a body ``2 * half_width_m`` wide sweeps
+    driving straight on, in metres.
+
+    The sensor is taken to sit at the robot centre facing its heading. A valid return at ``x, y``
+    in the sensor frame counts when ``x > 0`` and ``|y| <= half_width_m``; the result is the
+    smallest such ``x`` (the distance along the heading, which the mission compares with the step
+    to the next cell, not the beam's range), or ``math.inf`` when no counted return has
+    ``x <= reach_m``. Error codes (NaN ranges) and non-finite ranges are ignored: they are no
+    obstacle the sensor saw.
+
+    Only the beams of ``scan`` are looked at: a corridor point at ``x`` needs a beam at least
+    ``atan(half_width_m / x)`` off the heading, so a scan of +-60 degrees covers the corridor from
+    ``x = half_width_m / tan(60 deg)`` on (9 cm for a 16 cm half width, inside the robot's body).
+
+    Raises
+    ------
+    ConfigError
+        When ``half_width_m`` is negative or ``reach_m`` is not > 0 (NaN included).
+
+    Examples
+    --------
+    >>> angles = np.radians([-30.0, 0.0, 30.0])
+    >>> scan = Scan(0, np.arange(3), angles, np.array([0.4, 2.0, np.nan]),
+    ...             np.array([400, 2000, 0]))
+    >>> round(forward_clearance(scan, half_width_m=0.25, reach_m=5.0), 4)  # -30 deg: y = -0.2
+    0.3464
+    >>> forward_clearance(scan, half_width_m=0.1, reach_m=5.0)  # only the beam straight ahead
+    2.0
+    >>> forward_clearance(scan, half_width_m=0.1, reach_m=1.5)
+    inf
+    """
+    if not half_width_m >= 0.0:
+        raise ConfigError(f"half_width_m must be >= 0, got {half_width_m!r}")
+    if not reach_m > 0.0:
+        raise ConfigError(f"reach_m must be > 0, got {reach_m!r}")
+    with np.errstate(invalid="ignore"):  # inf * sin(0) in points() is NaN, dropped below
+        pts = scan.points()
+    x, y = pts[:, 0], pts[:, 1]
+    inside = np.isfinite(x) & np.isfinite(y) & (x > 0.0) & (np.abs(y) <= half_width_m)
+    inside &= x <= reach_m
+    return float(x[inside].min()) if inside.any() else math.inf
 
 
 def decode_scan(

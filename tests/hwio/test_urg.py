@@ -1,4 +1,5 @@
-"""The URG driver end to end against the fake URG-04LX over a pty and a socket, faults included."""
+"""The URG driver end to end against the fake URG-04LX over a pty and a socket, faults included;
+the pure corridor check forward_clearance."""
 
 from __future__ import annotations
 
@@ -7,10 +8,18 @@ from collections.abc import Iterator
 
 import numpy as np
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
-from hwio.errors import ChecksumError, DeviceStatusError, DeviceTimeoutError, ProtocolError
+from hwio.errors import (
+    ChecksumError,
+    ConfigError,
+    DeviceStatusError,
+    DeviceTimeoutError,
+    ProtocolError,
+)
 from hwio.fakes import FakeURG
-from hwio.urg import URG, URG_04LX
+from hwio.urg import URG, URG_04LX, Scan, forward_clearance
 
 
 @pytest.fixture(params=["pty", "socket"])
@@ -178,3 +187,104 @@ def test_a_stream_of_foreign_replies_times_out(rig: tuple[FakeURG, URG],
         assert clock[0] <= 2.0 + 0.5  # one timeout in all, not one per reply
     finally:
         urg._port = real_port
+
+
+# --- forward_clearance: the corridor ahead -------------------------------------------------------
+
+def _scan(returns: list[tuple[float, float]]) -> Scan:
+    """A scan of ``(angle_rad, range_m)`` returns, NaN ranges for error codes."""
+    angles = np.array([a for a, _ in returns], dtype=float)
+    ranges = np.array([r for _, r in returns], dtype=float)
+    mm = np.round(np.nan_to_num(ranges, posinf=0.0) * 1000)
+    codes = np.where(np.isnan(ranges), 0, mm).astype(np.int64)
+    return Scan(0, np.arange(len(returns)), angles, ranges, codes)
+
+
+def _polar(x: float, y: float) -> tuple[float, float]:
+    return math.atan2(y, x), math.hypot(x, y)
+
+
+RETURN = st.tuples(
+    st.floats(-2.1, 2.1),  # the URG-04LX sees -120..120 degrees
+    st.one_of(st.floats(0.02, 6.0), st.just(math.nan)),
+)
+HALF_WIDTH = st.floats(0.0, 0.5)
+REACH = st.floats(0.05, 6.0)
+
+
+def test_forward_clearance_examples() -> None:
+    ahead = _scan([(0.0, 2.0), (math.radians(90), 0.3), (math.pi, 0.3), (0.2, math.nan)])
+    assert forward_clearance(ahead, 0.16, 5.6) == pytest.approx(2.0)
+    # beside the heading but inside the corridor: x, not the beam's range
+    side = _scan([_polar(1.0, 0.15), (0.0, 3.0)])
+    assert forward_clearance(side, 0.16, 5.6) == pytest.approx(1.0)
+    assert forward_clearance(side, 0.14, 5.6) == pytest.approx(3.0)  # now outside it
+    assert forward_clearance(side, 0.14, 2.0) == math.inf  # the wall is beyond reach
+    assert forward_clearance(_scan([]), 0.16, 5.6) == math.inf
+    assert forward_clearance(_scan([(0.0, math.inf)]), 0.16, 5.6) == math.inf
+    with pytest.raises(ConfigError, match="half_width_m must be >= 0"):
+        forward_clearance(ahead, -0.1, 5.6)
+    with pytest.raises(ConfigError, match="reach_m must be > 0, got nan"):
+        forward_clearance(ahead, 0.16, math.nan)
+
+
+@given(st.lists(RETURN, max_size=40), HALF_WIDTH, REACH)
+def test_forward_clearance_is_the_nearest_return_in_the_corridor(
+    returns: list[tuple[float, float]], half_width: float, reach: float
+) -> None:
+    scan = _scan(returns)
+    got = forward_clearance(scan, half_width, reach)
+    inside = [x for x, y in scan.points().tolist() if x > 0 and abs(y) <= half_width and x <= reach]
+    assert got == (min(inside) if inside else math.inf)
+    assert got == math.inf or 0 < got <= reach
+
+
+@given(
+    st.lists(RETURN, max_size=30),
+    st.lists(
+        st.one_of(
+            st.tuples(st.floats(-6.0, -1e-6), st.floats(-6.0, 6.0)),  # behind
+            st.tuples(st.floats(0.0, 6.0), st.floats(1e-6, 6.0)),  # left of the corridor
+            st.tuples(st.floats(0.0, 6.0), st.floats(-6.0, -1e-6)),  # right of it
+        ),
+        min_size=1,
+        max_size=10,
+    ),
+    HALF_WIDTH,
+    REACH,
+)
+def test_returns_outside_the_corridor_never_count(
+    returns: list[tuple[float, float]],
+    outside: list[tuple[float, float]],
+    half_width: float,
+    reach: float,
+) -> None:
+    extra = []
+    for x, y in outside:
+        if x >= 0:  # push the point past the corridor's side, clear of rounding
+            y = math.copysign(abs(y) + half_width * (1 + 1e-9) + 1e-9, y)
+        extra.append(_polar(x, y))
+    scan = _scan(returns)
+    assert forward_clearance(_scan(returns + extra), half_width, reach) == forward_clearance(
+        scan, half_width, reach
+    )
+    # nor returns beyond reach, even straight ahead
+    assert forward_clearance(_scan([*returns, (0.0, reach * 1.001 + 1e-6)]), half_width, reach) == (
+        forward_clearance(scan, half_width, reach)
+    )
+
+
+@given(st.lists(RETURN, max_size=30), RETURN, HALF_WIDTH, HALF_WIDTH, REACH)
+def test_more_returns_or_a_wider_corridor_never_increase_the_clearance(
+    returns: list[tuple[float, float]],
+    new: tuple[float, float],
+    half_width: float,
+    wider_by: float,
+    reach: float,
+) -> None:
+    scan = _scan(returns)
+    clearance = forward_clearance(scan, half_width, reach)
+    assert forward_clearance(_scan([*returns, new]), half_width, reach) <= clearance
+    assert forward_clearance(_scan([new, *returns]), half_width, reach) <= clearance
+    assert forward_clearance(scan, half_width + wider_by, reach) <= clearance
+    assert forward_clearance(scan, half_width, reach * 2) <= clearance
