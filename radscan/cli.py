@@ -1,4 +1,4 @@
-"""The ``radscan`` command line: ``scan``, ``history`` and ``serve``.
+"""The ``radscan`` command line: ``scan``, ``history``, ``check``, ``calibrate`` and ``serve``.
 
 Exit codes: 0 when the scan ended (whatever its verdict), 1 when it failed or was interrupted,
 2 for bad input (a scenario, a ``--resume`` folder or an option), with one line saying why.
@@ -16,7 +16,7 @@ from pathlib import Path
 from types import FrameType
 from typing import TYPE_CHECKING, Any
 
-from radscan.errors import RadscanError, ResumeError, ScenarioError
+from radscan.errors import RadscanError, ResumeError, RobotConfigError, ScenarioError
 
 if TYPE_CHECKING:
     from radscan.assess import ScanReport
@@ -33,7 +33,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         return int(args.run(args))
-    except (ScenarioError, ResumeError) as exc:
+    except (ScenarioError, ResumeError, RobotConfigError) as exc:
         print(f"radscan: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
     except RadscanError as exc:
@@ -42,7 +42,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 def _parser() -> argparse.ArgumentParser:
-    from radscan import __version__
+    from radscan import __version__, robotcli
 
     parser = argparse.ArgumentParser(prog="radscan", description=(
         "Scan a room for radioactive contamination with the radscan robot (simulated by "
@@ -69,6 +69,9 @@ def _parser() -> argparse.ArgumentParser:
                          help="survey database (default in the user's data folder)")
     history.add_argument("--json", action="store_true", help="print JSON")
     history.set_defaults(run=_history)
+
+    robotcli.add_check(sub)
+    robotcli.add_calibrate(sub)
 
     serve = sub.add_parser("serve", help="the operator web app (needs the web extra)")
     try:

@@ -15,3 +15,7 @@ class ResumeError(RadscanError, ValueError):
 
 class MissionError(RadscanError, RuntimeError):
     """A mission was driven out of order (run twice, resumed while running, ...)."""
+
+
+class RobotConfigError(RadscanError, ValueError):
+    """A robot configuration file breaks a rule; the message names the file and the field."""

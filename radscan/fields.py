@@ -16,13 +16,15 @@ radscan.errors.ScenarioError: room.cell_m must be a positive number, got -1
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from typing import Any
 
 
 class Fields:
-    """Field checks raising ``error`` (a subclass of Exception taking one message)."""
+    """Field checks raising ``error(message)`` (an exception class, or a function that builds
+    one, e.g. to put the file's name first)."""
 
-    def __init__(self, error: type[Exception]) -> None:
+    def __init__(self, error: Callable[[str], Exception]) -> None:
         self.error = error
 
     def known(self, obj: dict[str, Any], allowed: set[str], where: str) -> None:

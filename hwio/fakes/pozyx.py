@@ -58,6 +58,9 @@ class FakePozyx(FakeDevice):
         Fault: answer nothing.
     fail_ranging : bool
         Fault: ranging raises the error interrupt with error 0x11 (ranging error).
+    out_of_sight : set of int
+        Fault: anchors the tag cannot reach (ranging to them fails with error 0x11, and they do
+        not count towards a fix).
 
     Examples
     --------
@@ -86,6 +89,7 @@ class FakePozyx(FakeDevice):
         self.anchors: dict[int, tuple[float, float, float]] = {}
         self.silent = False
         self.fail_ranging = False
+        self.out_of_sight: set[int] = set()
         self._ranges: dict[int, tuple[int, int, int]] = {}
         self._rx = b""
 
@@ -144,7 +148,7 @@ class FakePozyx(FakeDevice):
             self.regs[ERROR_CODE] = error
 
     def _do_ranging(self, anchor_id: int) -> None:
-        if self.fail_ranging:
+        if self.fail_ranging or anchor_id in self.out_of_sight:
             self._interrupt(INT_FUNC, error=0x11)
             return
         if anchor_id not in self.anchors:
@@ -157,7 +161,7 @@ class FakePozyx(FakeDevice):
         self._interrupt(INT_FUNC)
 
     def _do_positioning(self) -> None:
-        if len(self.anchors) < 3:
+        if len(set(self.anchors) - self.out_of_sight) < 3:
             self._interrupt(INT_POS, error=ERROR_NOT_ENOUGH_ANCHORS)
             return
         x, y = np.asarray(self.position_m[:2]) + self.rng.normal(0, self.noise_m, 2)
