@@ -3,22 +3,25 @@
 Frames are those of :mod:`hwio.framing`; this module fixes what goes inside them (little-endian
 ``struct`` layouts, the same in ``firmware/radscan_motor/messages.h``):
 
-========  =============  ============  ===========================================================
-type      name           direction     payload
-========  =============  ============  ===========================================================
-0x01      SET_SPEED      host -> board ``<hh`` left, right wheel speed in steps/s
-0x02      HEARTBEAT      host -> board empty; answered with an ACK, does not feed the watchdog
-0x80      ACK            board -> host ``<BB`` sequence number acknowledged, :class:`AckStatus`
-0x81      ODOMETRY       board -> host ``<Iii`` board time ms, cumulative left, right steps
-0x82      BATTERY        board -> host ``<IHh`` board time ms, voltage mV, current mA
-0x83      STATUS         board -> host ``<IBB`` board time ms, flags (bit 0: watchdog stop), errors
-0x84      GEIGER         board -> host ``<II`` board time ms, cumulative Geiger-Muller counts
-========  =============  ============  ===========================================================
+====  ===============  =============  ============================================================
+type  name             direction      payload
+====  ===============  =============  ============================================================
+0x01  SET_SPEED        host -> board  ``<hh`` left, right wheel speed in steps/s
+0x02  HEARTBEAT        host -> board  empty; answered with an ACK, does not feed the watchdog
+0x03  VERSION_REQUEST  host -> board  empty; answered with an ACK, then a VERSION
+0x80  ACK              board -> host  ``<BB`` sequence number acknowledged, :class:`AckStatus`
+0x81  ODOMETRY         board -> host  ``<Iii`` board time ms, cumulative left, right steps
+0x82  BATTERY          board -> host  ``<IHh`` board time ms, voltage mV, current mA
+0x83  STATUS           board -> host  ``<IBB`` board time ms, flags (bit 0: watchdog stop), errors
+0x84  GEIGER           board -> host  ``<II`` board time ms, cumulative Geiger-Muller counts
+0x85  VERSION          board -> host  ``<BBBB`` protocol version, firmware major, minor, patch
+====  ===============  =============  ============================================================
 
 The board stops both wheels :data:`WATCHDOG_MS` after the last valid SET_SPEED (the 0.5 s of ROS
 diff-drive controllers, HARDWARE.md) and streams ODOMETRY every 50 ms, BATTERY, STATUS and GEIGER
 every second. Every command is acknowledged with its own sequence number, so the host knows which
-command the board took and resends one whose ACK did not come back.
+command the board took and resends one whose ACK did not come back. VERSION_REQUEST (firmware 1.1.0
+on) says which firmware runs: :meth:`MotorBoard.version`; firmware 1.0.0 answers it UNKNOWN_TYPE.
 """
 
 from __future__ import annotations
@@ -48,6 +51,9 @@ WATCHDOG_MS = 497  # mirrors kWatchdogMs: a stop within 0.5 s, latency included
 MAX_STEPS_PER_S = 4000
 """Largest wheel speed the board accepts, steps/s (about 6.3 m/s on the thesis wheels: never a limit
 in practice, it only rejects garbage)."""
+PROTOCOL_VERSION = 1
+"""Version of the link's message set and layouts this module speaks, as the board reports it in
+VERSION (``kProtocolVersion`` in messages.h)."""
 
 
 class MsgType(enum.IntEnum):
@@ -55,11 +61,13 @@ class MsgType(enum.IntEnum):
 
     SET_SPEED = 0x01
     HEARTBEAT = 0x02
+    VERSION_REQUEST = 0x03
     ACK = 0x80
     ODOMETRY = 0x81
     BATTERY = 0x82
     STATUS = 0x83
     GEIGER = 0x84
+    VERSION = 0x85
 
 
 class AckStatus(enum.IntEnum):
@@ -122,7 +130,27 @@ class Geiger:
     counts: int
 
 
-Message = Ack | Odometry | Battery | BoardStatus | Geiger
+@dataclass(frozen=True)
+class FirmwareVersion:
+    """What the board's VERSION reports: the link's ``protocol`` version and the firmware's
+    ``major.minor.patch`` (``str()`` gives the latter).
+
+    Examples
+    --------
+    >>> str(FirmwareVersion(protocol=1, major=1, minor=1, patch=0))
+    '1.1.0'
+    """
+
+    protocol: int
+    major: int
+    minor: int
+    patch: int
+
+    def __str__(self) -> str:
+        return f"{self.major}.{self.minor}.{self.patch}"
+
+
+Message = Ack | Odometry | Battery | BoardStatus | Geiger | FirmwareVersion
 
 _LAYOUTS: dict[MsgType, tuple[struct.Struct, Any]] = {
     MsgType.ACK: (struct.Struct("<BB"), lambda s, st: Ack(s, AckStatus(st))),
@@ -130,6 +158,7 @@ _LAYOUTS: dict[MsgType, tuple[struct.Struct, Any]] = {
     MsgType.BATTERY: (struct.Struct("<IHh"), Battery),
     MsgType.STATUS: (struct.Struct("<IBB"), lambda t, f, e: BoardStatus(t, bool(f & 1), e)),
     MsgType.GEIGER: (struct.Struct("<II"), Geiger),
+    MsgType.VERSION: (struct.Struct("<BBBB"), FirmwareVersion),
 }
 _SPEED = struct.Struct("<hh")
 
@@ -248,6 +277,8 @@ class MotorBoard:
         """Newest board status report."""
         self.geiger: Geiger | None = None
         """Newest Geiger count report."""
+        self.version_info: FirmwareVersion | None = None
+        """Newest VERSION report (None until :meth:`version` asked for one)."""
         self.lost_frames = 0
         """Board frames that never arrived whole, from gaps in the board's sequence numbers."""
         self._last_rx_seq: int | None = None
@@ -284,6 +315,60 @@ class MotorBoard:
     def heartbeat(self) -> Ack:
         """Check the link: send a HEARTBEAT and wait for its ACK (the wheels keep their speed)."""
         return self._command(MsgType.HEARTBEAT, b"")
+
+    def version(self, timeout_s: float = 1.0) -> FirmwareVersion:
+        """Ask the board which firmware it runs: send VERSION_REQUEST, wait for its ACK (resent
+        like any command) and then for the VERSION frame, up to ``timeout_s`` after the ACK.
+
+        The answer is also kept in :attr:`version_info`.
+
+        Raises
+        ------
+        ConfigError
+            When ``timeout_s`` is not > 0.
+        DeviceStatusError
+            When the board refuses the request; status UNKNOWN_TYPE means firmware 1.0.0 (or
+            older), which predates the version message.
+        DeviceTimeoutError
+            When no ACK arrives after ``retries`` sends, or no VERSION within ``timeout_s`` of it.
+
+        Examples
+        --------
+        >>> from hwio.fakes import FakeMotorBoard
+        >>> with FakeMotorBoard() as fake, MotorBoard(fake.url) as board:
+        ...     str(board.version(timeout_s=5.0))
+        '1.1.0'
+        >>> with FakeMotorBoard(firmware_version=None) as fake, MotorBoard(fake.url) as board:
+        ...     board.version()
+        Traceback (most recent call last):
+        ...
+        hwio.errors.DeviceStatusError: 'VERSION_REQUEST' failed with status 'UNKNOWN_TYPE': ...
+        """
+        if not timeout_s > 0:
+            raise ConfigError(f"timeout_s must be > 0, got {timeout_s}")
+        before = self.version_info
+        try:
+            self._command(MsgType.VERSION_REQUEST, b"")
+        except DeviceStatusError as err:
+            if err.status != AckStatus.UNKNOWN_TYPE.name:
+                raise
+            raise DeviceStatusError(
+                err.command,
+                err.status,
+                "the motor board does not know the version message: its firmware predates it "
+                "(firmware 1.0.0 or older; update the board's firmware)",
+            ) from None
+        deadline = time.monotonic() + timeout_s
+        # the VERSION frame may have come in the same read as the ACK: _wait_ack kept it
+        while self.version_info is None or self.version_info is before:
+            if time.monotonic() >= deadline:
+                raise DeviceTimeoutError(
+                    f"motor board acknowledged VERSION_REQUEST but sent no VERSION within "
+                    f"{timeout_s} s: the frame was lost, or its firmware may predate the version "
+                    f"message"
+                )
+            self.poll()
+        return self.version_info
 
     def poll(self) -> list[Message]:
         """Read whatever the board sent, update the newest reports and return the messages."""
@@ -387,3 +472,5 @@ class MotorBoard:
             self.status = msg
         elif isinstance(msg, Geiger):
             self.geiger = msg
+        elif isinstance(msg, FirmwareVersion):
+            self.version_info = msg

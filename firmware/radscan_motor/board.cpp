@@ -47,8 +47,10 @@ void Board::receive(uint8_t byte, uint32_t now_ms) {
 }
 
 void Board::handle(const Frame& frame, uint32_t now_ms) {
-  if (frame.type == kHeartbeat) {
-    send_ack(frame.seq, frame.len == 0 ? kAckOk : kAckBadLength);
+  if (frame.type == kHeartbeat || frame.type == kVersionRequest) {
+    uint8_t status = frame.len == 0 ? kAckOk : kAckBadLength;
+    send_ack(frame.seq, status);
+    if (frame.type == kVersionRequest && status == kAckOk) send_version();
     return;
   }
   if (frame.type != kSetSpeed) {
@@ -119,6 +121,16 @@ void Board::set_geiger(uint32_t counts) { geiger_ = counts; }
 void Board::send_ack(uint8_t seq, uint8_t status) {
   uint8_t p[2] = {seq, status};
   send(kAck, p, 2);
+}
+
+// byte by byte: avr-gcc keeps the initializer of a local array in RAM (.data)
+void Board::send_version() {
+  uint8_t p[4];
+  p[0] = kProtocolVersion;
+  p[1] = kFirmwareMajor;
+  p[2] = kFirmwareMinor;
+  p[3] = kFirmwarePatch;
+  send(kVersion, p, 4);
 }
 
 void Board::send(uint8_t type, const uint8_t* payload, uint8_t len) {

@@ -1,6 +1,7 @@
 // Board-side logic of the motor board, free of Arduino calls so the host can test it: decodes
-// commands, answers them, runs the 0.5 s watchdog and queues the periodic reports. The sketch feeds
-// it bytes and the time, and drives the steppers with the speeds it returns.
+// commands, answers them (VERSION_REQUEST with an ACK, then VERSION), runs the 0.5 s watchdog and
+// queues the periodic reports. The sketch feeds it bytes and the time, and drives the steppers
+// with the speeds it returns.
 #ifndef RADSCAN_BOARD_H
 #define RADSCAN_BOARD_H
 
@@ -32,6 +33,7 @@ class Board {
   void handle(const Frame& frame, uint32_t now_ms);
   void send(uint8_t type, const uint8_t* payload, uint8_t len);
   void send_ack(uint8_t seq, uint8_t status);
+  void send_version();
   void send_reports(uint32_t now_ms, bool slow);
 
   FrameDecoder decoder_;

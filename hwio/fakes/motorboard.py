@@ -8,10 +8,13 @@ from collections.abc import Callable
 
 from hwio.fakes.base import FakeDevice, monotonic_ms
 from hwio.framing import Frame, FrameDecoder, encode_frame
-from hwio.motorboard import MAX_STEPS_PER_S, WATCHDOG_MS, AckStatus, MsgType
+from hwio.motorboard import MAX_STEPS_PER_S, PROTOCOL_VERSION, WATCHDOG_MS, AckStatus, MsgType
 
 ODOMETRY_PERIOD_MS = 50
 SLOW_PERIOD_MS = 1000
+FIRMWARE_VERSION = (1, 1, 0)
+"""(major, minor, patch) the fake reports by default: the firmware's kFirmwareMajor, kFirmwareMinor
+and kFirmwarePatch (firmware/radscan_motor/messages.h)."""
 
 
 class FakeMotorBoard(FakeDevice):
@@ -26,6 +29,9 @@ class FakeMotorBoard(FakeDevice):
         Board time in ms; the monotonic clock by default.
     drop_acks : int
         Faults: swallow this many ACKs before answering (tests the host's resend).
+    firmware_version : (int, int, int) or None
+        (major, minor, patch) answered to VERSION_REQUEST; None emulates firmware 1.0.0, which
+        predates the message and answers it with an ACK UNKNOWN_TYPE.
 
     Attributes
     ----------
@@ -35,6 +41,10 @@ class FakeMotorBoard(FakeDevice):
         True while the watchdog holds the wheels.
     battery_mv, battery_ma, geiger_counts : int
         Values reported in BATTERY and GEIGER.
+    firmware_version : (int, int, int) or None
+        As the parameter; settable (under :attr:`lock`) while the fake runs.
+    protocol_version : int
+        The protocol version reported in VERSION (:data:`~hwio.motorboard.PROTOCOL_VERSION`).
 
     Examples
     --------
@@ -48,6 +58,7 @@ class FakeMotorBoard(FakeDevice):
         transport: str = "pty",
         clock_ms: Callable[[], int] = monotonic_ms,
         drop_acks: int = 0,
+        firmware_version: tuple[int, int, int] | None = FIRMWARE_VERSION,
     ) -> None:
         super().__init__(transport)
         self._clock_ms = clock_ms
@@ -59,6 +70,8 @@ class FakeMotorBoard(FakeDevice):
         self.battery_mv = 12000
         self.battery_ma = 350
         self.geiger_counts = 0
+        self.firmware_version = firmware_version
+        self.protocol_version = PROTOCOL_VERSION
         self.commands: list[Frame] = []
         """Every valid frame received, in order."""
         self._steps = [0.0, 0.0]
@@ -98,11 +111,18 @@ class FakeMotorBoard(FakeDevice):
         status = self._apply(frame, now)
         if self.drop_acks > 0:
             self.drop_acks -= 1
-            return b""
-        return self._send(MsgType.ACK, bytes((frame.seq, status)))
+            out = b""
+        else:
+            out = self._send(MsgType.ACK, bytes((frame.seq, status)))
+        version = self.firmware_version
+        if frame.msg_type == MsgType.VERSION_REQUEST and status == AckStatus.OK and version:
+            out += self._send(MsgType.VERSION, bytes((self.protocol_version, *version)))
+        return out
 
     def _apply(self, frame: Frame, now: int) -> AckStatus:
-        if frame.msg_type == MsgType.HEARTBEAT:
+        if frame.msg_type == MsgType.HEARTBEAT or (
+            frame.msg_type == MsgType.VERSION_REQUEST and self.firmware_version is not None
+        ):
             return AckStatus.OK if not frame.payload else AckStatus.BAD_LENGTH
         if frame.msg_type != MsgType.SET_SPEED:
             return AckStatus.UNKNOWN_TYPE

@@ -4,6 +4,7 @@ board logic's watchdog, replies and reports. The same board scenarios also run a
 
 from __future__ import annotations
 
+import re
 import struct
 from collections.abc import Callable
 from pathlib import Path
@@ -14,12 +15,15 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from hwio.fakes import FakeMotorBoard
+from hwio.fakes.motorboard import FIRMWARE_VERSION
 from hwio.framing import MAX_PAYLOAD, FrameDecoder, crc16_ccitt_false, encode_frame
 from hwio.motorboard import (
+    PROTOCOL_VERSION,
     WATCHDOG_MS,
     Ack,
     AckStatus,
     BoardStatus,
+    FirmwareVersion,
     MsgType,
     Odometry,
     parse_message,
@@ -29,6 +33,24 @@ from tests.strategies import FAST, frames
 FIRMWARE = Path(__file__).resolve().parents[2] / "firmware"
 Harness = Any  # the conftest's Harness: ask(), decode(), close()
 
+
+def messages_h_constants() -> dict[str, int]:
+    """``kName = value`` of firmware/radscan_motor/messages.h (enumerators and constants)."""
+    text = (FIRMWARE / "radscan_motor" / "messages.h").read_text()
+    pairs = re.findall(r"\b(k\w+) = (0x[0-9a-fA-F]+|\d+)\b", text)
+    return {name: int(value, 0) for name, value in pairs}
+
+
+def test_messages_h_has_the_python_message_types_and_version() -> None:
+    consts = messages_h_constants()
+    for msg_type in MsgType:
+        name = "k" + msg_type.name.title().replace("_", "")  # VERSION_REQUEST -> kVersionRequest
+        assert consts[name] == msg_type.value, name
+    assert consts["kProtocolVersion"] == PROTOCOL_VERSION
+    # the fake board reports what the firmware reports
+    firmware = (consts["kFirmwareMajor"], consts["kFirmwareMinor"], consts["kFirmwarePatch"])
+    assert firmware == FIRMWARE_VERSION == FakeMotorBoard().firmware_version
+    assert firmware > (1, 0, 0)  # 1.0.0 was the firmware before VERSION existed
 
 
 def read_vectors() -> list[tuple[int, int, bytes, bytes]]:
@@ -179,11 +201,25 @@ def test_board_refuses_bad_commands_and_keeps_speeds(board: CppBoard | PyBoard) 
         (encode_frame(3, MsgType.SET_SPEED, b"\x01\x02"), AckStatus.BAD_LENGTH),
         (encode_frame(4, 0x42, b""), AckStatus.UNKNOWN_TYPE),
         (encode_frame(5, MsgType.HEARTBEAT, b"x"), AckStatus.BAD_LENGTH),
+        (encode_frame(6, MsgType.VERSION_REQUEST, b"\x00"), AckStatus.BAD_LENGTH),
     ]
     for wire, status in cases:
         left, right, _, msgs = board.step(1, wire)
         assert acks(msgs)[0].status == status
         assert (left, right) == (10, 20)
+        assert not any(isinstance(m, FirmwareVersion) for m in msgs)
+
+
+def test_board_answers_version_request_with_ack_then_version(board: CppBoard | PyBoard) -> None:
+    expected = FirmwareVersion(PROTOCOL_VERSION, *FIRMWARE_VERSION)
+    left, right, stopped, msgs = board.step(1, encode_frame(7, MsgType.VERSION_REQUEST))
+    assert msgs == [Ack(7, AckStatus.OK), expected]  # in this order
+    assert (left, right, stopped) == (0, 0, True)  # it moves nothing
+    # the request does not feed the watchdog either
+    board.step(10, speed(8, 30, 30))
+    msgs = board.step(300, encode_frame(9, MsgType.VERSION_REQUEST))[3]
+    assert [m for m in msgs if not isinstance(m, Odometry)] == [Ack(9, AckStatus.OK), expected]
+    assert board.step(10 + WATCHDOG_MS)[:3] == (0, 0, True)
 
 
 def test_board_reports_odometry_and_status(board: CppBoard | PyBoard) -> None:

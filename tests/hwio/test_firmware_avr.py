@@ -28,13 +28,16 @@ from hwio.fakes.avr import (
     missing_tools,
     step_rate,
 )
+from hwio.fakes.motorboard import FIRMWARE_VERSION
 from hwio.framing import FrameDecoder, encode_frame
 from hwio.motorboard import (
     MAX_STEPS_PER_S,
+    PROTOCOL_VERSION,
     WATCHDOG_MS,
     Ack,
     AckStatus,
     Battery,
+    FirmwareVersion,
     Geiger,
     MotorBoard,
     MsgType,
@@ -80,6 +83,16 @@ def test_firmware_fits_the_uno(avr_build: Build) -> None:
     assert 0 < avr_build.flash <= UNO_FLASH
     # static RAM must leave a quarter of the 2 KiB to the stack
     assert 0 < avr_build.ram <= UNO_RAM * 3 // 4
+
+
+def test_firmware_reports_its_version(simulate: Callable[..., SimulatedBoard]) -> None:
+    sim = simulate()
+    with open_board(sim) as board:
+        board.wait_ready(timeout_s=60.0)  # generous: a loaded machine runs the AVR slower
+        version = board.version(timeout_s=60.0)
+        assert version == FirmwareVersion(PROTOCOL_VERSION, *FIRMWARE_VERSION)
+        assert board.version_info is version and str(version) == "1.1.0"
+        assert (board.lost_frames, board.bad_frames) == (0, 0)
 
 
 @pytest.mark.parametrize(

@@ -18,8 +18,18 @@ from hwio.errors import (
     ProtocolError,
 )
 from hwio.fakes import FakeMotorBoard
+from hwio.fakes.motorboard import FIRMWARE_VERSION
 from hwio.framing import Frame, encode_frame
-from hwio.motorboard import Ack, AckStatus, MsgType, Odometry, parse_message, speed_payload
+from hwio.motorboard import (
+    PROTOCOL_VERSION,
+    Ack,
+    AckStatus,
+    FirmwareVersion,
+    MsgType,
+    Odometry,
+    parse_message,
+    speed_payload,
+)
 
 
 @pytest.mark.parametrize("transport", ["pty", "socket"])
@@ -87,6 +97,59 @@ def test_silent_board_times_out() -> None:
         MotorBoard("loop://").wait_ready(timeout_s=0.05)
 
 
+@pytest.mark.parametrize("transport", ["pty", "socket"])
+def test_version_is_read_and_kept(transport: str) -> None:
+    # generous ACK and VERSION waits: they only bound a hang, a busy machine never fails them
+    with (
+        FakeMotorBoard(transport=transport) as fake,
+        MotorBoard(fake.url, ack_timeout_s=5.0) as board,
+    ):
+        assert board.version_info is None
+        version = board.version(timeout_s=30.0)
+        assert version == FirmwareVersion(PROTOCOL_VERSION, *FIRMWARE_VERSION)
+        assert (str(version), FIRMWARE_VERSION) == ("1.1.0", (1, 1, 0))
+        assert board.version_info is version
+        with fake.lock:
+            fake.firmware_version = (2, 0, 7)
+        newer = board.version(timeout_s=30.0)
+        assert (str(newer), board.version_info) == ("2.0.7", newer)
+        requests = [f for f in fake.commands if f.msg_type == MsgType.VERSION_REQUEST]
+        assert [f.payload for f in requests] == [b"", b""]
+        assert board.lost_frames == 0 and board.bad_frames == 0
+
+
+def test_old_firmware_without_the_version_message_gives_a_clear_error() -> None:
+    # firmware 1.0.0 answers VERSION_REQUEST like any type it does not know
+    with (
+        FakeMotorBoard(firmware_version=None) as fake,
+        MotorBoard(fake.url, ack_timeout_s=5.0) as board,
+    ):
+        with pytest.raises(DeviceStatusError, match="predates") as err:
+            board.version(timeout_s=30.0)
+        assert (err.value.command, err.value.status) == ("VERSION_REQUEST", "UNKNOWN_TYPE")
+        assert "motor board" in str(err.value) and "1.0.0" in str(err.value)
+        assert board.version_info is None
+        assert board.heartbeat().status == AckStatus.OK  # the link is fine, only the message is new
+
+
+class VersionLosingBoard(FakeMotorBoard):
+    """A board that acknowledges VERSION_REQUEST but whose VERSION frame never arrives."""
+
+    def _send(self, msg_type: MsgType, payload: bytes) -> bytes:
+        return b"" if msg_type == MsgType.VERSION else super()._send(msg_type, payload)
+
+
+def test_missing_version_frame_times_out_naming_the_board() -> None:
+    with VersionLosingBoard() as fake, MotorBoard(fake.url, ack_timeout_s=5.0) as board:
+        with pytest.raises(
+            DeviceTimeoutError, match="motor board .* no VERSION within 0.05 s.*may predate"
+        ):
+            board.version(timeout_s=0.05)
+        assert board.version_info is None
+        with pytest.raises(ConfigError, match="timeout_s must be > 0, got 0"):
+            board.version(timeout_s=0)
+
+
 def test_gaps_and_garbage_are_counted() -> None:
     port = serial.serial_for_url("loop://", timeout=0.01)
     odo = encode_frame(0, MsgType.ODOMETRY, b"\x05\0\0\0\1\0\0\0\2\0\0\0")
@@ -116,6 +179,11 @@ def test_parse_message_errors() -> None:
         parse_message(Frame(0, 0x81, b"abc"))
     with pytest.raises(ProtocolError, match="ACK payload invalid"):
         parse_message(Frame(0, 0x80, b"\x01\x09"))
+    with pytest.raises(ProtocolError, match="VERSION payload must be 4 bytes, got 3"):
+        parse_message(Frame(0, 0x85, b"\x01\x01\x01"))
+    with pytest.raises(ProtocolError, match="msg_type 0x03 is not a board-to-host message"):
+        parse_message(Frame(0, 0x03, b""))
+    assert parse_message(Frame(0, 0x85, bytes([1, 1, 1, 0]))) == FirmwareVersion(1, 1, 1, 0)
 
 
 def test_speed_and_constructor_validation() -> None:
