@@ -122,7 +122,9 @@ def build_report(scenario: Scenario, p: Progress, legs: list[Leg], verdict: radm
     s = scenario
     room, grid, d = s.room, s.room.grid, p.drive
     report: dict[str, Any] = {
-        "title": "Radiological clearance survey",
+        "title": ("SIMULATED radiological clearance survey" if facts["simulated"]
+                  else "Radiological clearance survey"),
+        "simulated": facts["simulated"],
         "radscan_version": __version__,
         "mission_id": facts["mission_id"],
         "outcome": facts["outcome"],

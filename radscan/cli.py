@@ -16,6 +16,7 @@ from pathlib import Path
 from types import FrameType
 from typing import TYPE_CHECKING, Any
 
+from radscan import robotcli
 from radscan.errors import RadscanError, ResumeError, RobotConfigError, ScenarioError
 
 if TYPE_CHECKING:
@@ -42,7 +43,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 def _parser() -> argparse.ArgumentParser:
-    from radscan import __version__, robotcli
+    from radscan import __version__
 
     parser = argparse.ArgumentParser(prog="radscan", description=(
         "Scan a room for radioactive contamination with the radscan robot (simulated by "
@@ -62,6 +63,10 @@ def _parser() -> argparse.ArgumentParser:
     scan.add_argument("--resume", type=Path, metavar="DIR",
                       help="continue the mission kept in DIR after it was killed")
     scan.add_argument("--quiet", action="store_true", help="no progress line")
+    scan.add_argument("--robot", type=Path, metavar="FILE", help="drive the real robot of this "
+                      "configuration (radscan check first); the scenario gives the room only")
+    scan.add_argument("--allow-stale-calibration", action="store_true",
+                      help="scan with a calibration older than 12 months (the report says so)")
     scan.set_defaults(run=_scan)
 
     history = sub.add_parser("history", help="list the surveys of the database")
@@ -102,26 +107,35 @@ def _no_web(reason: str) -> int:
 
 
 def _scan(args: argparse.Namespace) -> int:
-    from radscan.db import SurveyDB
+    from radscan.db import SurveyDB, default_db_path
 
+    real = robotcli.ready_to_scan(args) if args.robot is not None else None
     progress = None if args.quiet else _Progress()
-    db = None if args.no_db else SurveyDB(args.db)
+    # a simulated scan's records never join the real robot's
+    db = None if args.no_db else SurveyDB(args.db or default_db_path(simulated=real is None))
     try:
-        return _run_scan(args, db, progress)
+        return _run_scan(args, db, progress, real)
     finally:
         if db is not None:
             db.close()
 
 
-def _run_scan(args: argparse.Namespace, db: Any, progress: Any) -> int:
+def _run_scan(args: argparse.Namespace, db: Any, progress: Any,
+              real: robotcli.RealScan | None) -> int:
     from radscan.mission import Mission
 
     if args.resume is not None:
         if args.scenario is not None or args.out is not None or args.seed is not None:
             raise ResumeError("--resume takes the scenario, the folder and the seed from DIR: "
                               "drop --scenario, --out and --seed")
+        if real is not None:
+            raise ResumeError("--resume of a real robot's mission is not supported yet: its "
+                              "ports cannot be kept in the checkpoint")
         mission = Mission.resume_from(args.resume, db=db, speedup=args.speedup,
                                       on_state=progress)
+    elif real is not None:
+        mission = Mission(real.scenario, args.out, db=db, seed=args.seed, on_state=progress,
+                          robot_factory=real.robot_factory)
     else:
         mission = Mission(args.scenario, args.out, db=db, seed=args.seed, speedup=args.speedup,
                           on_state=progress)
@@ -162,7 +176,9 @@ def _print_summary(scan: ScanReport, out_dir: Path, wall_s: float, quiet: bool) 
                   f"y = {s['y']:.3f} +- {s['sigma_y']:.3f} m, strength {s['strength']:.3f} "
                   f"+- {s['sigma_strength']:.3f} uSv/h at 1 m")
     outcome = "" if report["outcome"] == "done" else f" (scan {report['outcome']})"
-    print(f"verdict: {verdict.upper()} at trigger {report['trigger']:g} uSv/h at 1 m{outcome}")
+    simulated = " [SIMULATED: no robot drove]" if report.get("simulated") else ""
+    print(f"verdict: {verdict.upper()} at trigger {report['trigger']:g} uSv/h at 1 m{outcome}"
+          f"{simulated}")
     print(f"report: {(out_dir / 'report.html').resolve()}")
 
 
@@ -212,8 +228,10 @@ def _history(args: argparse.Namespace) -> int:
     if not rows:
         print(f"no surveys in {db.path}")
         return EXIT_OK
-    header = ("started (UTC)", "room", "outcome", "verdict", "sources", "rows", "id")
-    table = [header] + [(r["started_at"], r["room"], r["outcome"] or "open",
+    header = ("started (UTC)", "room", "robot", "outcome", "verdict", "sources", "rows", "id")
+    kinds = {None: "-", True: "SIMULATED", False: "real"}
+    table = [header] + [(r["started_at"], r["room"], kinds[r["simulated"]],
+                         r["outcome"] or "open",
                          r["status"] or "-", str(r["sources"] if r["sources"] is not None else "-"),
                          str(r["measurements"]), r["id"]) for r in rows]
     widths = [max(len(row[i]) for row in table) for i in range(len(header))]

@@ -58,16 +58,18 @@ class SurveyStore(Protocol):
                     sources: int, report: dict[str, Any]) -> None: ...
 
 
-def default_db_path() -> Path:
-    """``$XDG_DATA_HOME/radscan/surveys.sqlite`` (``~/.local/share`` when unset).
+def default_db_path(simulated: bool = False) -> Path:
+    """``$XDG_DATA_HOME/radscan/surveys.sqlite`` (``~/.local/share`` when unset), and beside it
+    ``surveys-simulated.sqlite`` for simulated scans, so that they never join the real records.
 
     Examples
     --------
-    >>> default_db_path().name
-    'surveys.sqlite'
+    >>> default_db_path().name, default_db_path(simulated=True).name
+    ('surveys.sqlite', 'surveys-simulated.sqlite')
     """
     base = os.environ.get("XDG_DATA_HOME") or str(Path.home() / ".local" / "share")
-    return Path(base) / "radscan" / "surveys.sqlite"
+    name = "surveys-simulated.sqlite" if simulated else "surveys.sqlite"
+    return Path(base) / "radscan" / name
 
 
 def _now() -> str:
@@ -161,13 +163,18 @@ class SurveyDB:
         rows = self._write(
             "SELECT s.id, r.name, s.started_at, v.finished_at, v.outcome, v.status, v.trigger, "
             "v.sources, s.out_dir, s.seed, "
-            "(SELECT COUNT(*) FROM measurements m WHERE m.survey_id = s.id) "
+            "(SELECT COUNT(*) FROM measurements m WHERE m.survey_id = s.id), "
+            "CASE WHEN v.report_json IS NULL THEN NULL "
+            "ELSE json_extract(v.report_json, '$.simulated') IS 1 "
+            "OR json_extract(v.report_json, '$.simulation') IS NOT NULL END "
             "FROM surveys s JOIN rooms r ON r.id = s.room_id "
             "LEFT JOIN verdicts v ON v.survey_id = s.id ORDER BY s.started_at, s.rowid", ()
         ).fetchall()
         keys = ("id", "room", "started_at", "finished_at", "outcome", "status", "trigger",
                 "sources", "out_dir", "seed", "measurements")
-        return [dict(zip(keys, row, strict=True)) for row in rows]
+        # real or simulated is known from the verdict's report (None while a survey is open)
+        return [{**dict(zip(keys, row[:-1], strict=True)),
+                 "simulated": None if row[-1] is None else bool(row[-1])} for row in rows]
 
     def measurements(self, survey_id: str) -> list[tuple[Any, ...]]:
         """The counting intervals of a survey in order: ``(t0, t1, x0, y0, x1, y1, counts)``."""

@@ -6,6 +6,10 @@ It shows the room, date and time, the instrument and its calibration, background
 isotope and decay reference time, the route and the dose-rate map, the sources found with their
 uncertainty, the decision threshold and detection limit per place, the verdict, and lines for the
 surveyor's name and signature.
+
+A simulated survey never passes for a real one: its report opens with a SIMULATED banner and has
+no sign-off block. A calibration used past its 12 months (``--allow-stale-calibration``) is
+stated in red.
 """
 
 from __future__ import annotations
@@ -46,6 +50,7 @@ def render_html(report: dict[str, Any]) -> str:
         "<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'>",
         f"<title>{_e(report.get('title', 'report'))}: {_e(report['room'].get('name', ''))}</title>",
         f"<style>{_CSS}</style></head><body>",
+        _simulated_banner(report),
         f"<h1>{_e(report.get('title', 'Survey report'))}</h1>",
         f"<p class='sub'>{_e(report['room'].get('name', ''))} &middot; mission "
         f"{_e(report.get('mission_id', ''))} &middot; {_e(report.get('outcome', ''))}</p>",
@@ -61,7 +66,7 @@ def render_html(report: dict[str, Any]) -> str:
         "</div>",
         _sources_table(report),
         _table("Coverage", _coverage_rows(report)),
-        _signature(report),
+        _no_signature() if is_simulated(report) else _signature(report),
         "</body></html>",
     ]
     return "\n".join(parts)
@@ -78,7 +83,8 @@ def _fmt(value: Any, digits: int = 3) -> str:
 
 
 def _table(title: str, rows: list[tuple[str, Any]]) -> str:
-    body = "".join(f"<tr><th>{_e(k)}</th><td>{_fmt(v)}</td></tr>" for k, v in rows)
+    body = "".join(f"<tr{' class=warn' if 'WARNING' in k else ''}><th>{_e(k)}</th>"
+                   f"<td>{_fmt(v)}</td></tr>" for k, v in rows)
     return f"<section><h2>{_e(title)}</h2><table>{body}</table></section>"
 
 
@@ -103,7 +109,8 @@ def _instrument_rows(r: dict[str, Any]) -> list[tuple[str, Any]]:
              "calibration_factor": "Calibration factor",
              "cps_per_usv_h": "Sensitivity (cps per uSv/h)",
              "dead_time_s": "Dead time (s)", "background_usv_h": "Nominal background (uSv/h)",
-             "height_m": "Height above floor (m)"}
+             "height_m": "Height above floor (m)", "reference": "Calibration reference",
+             "calibration_warning": "Calibration WARNING"}
     return [(names.get(k, k), v) for k, v in inst.items()]
 
 
@@ -147,6 +154,23 @@ def _sources_table(r: dict[str, Any]) -> str:
 def _activity(source: dict[str, Any]) -> str:
     mbq = source.get("activity_mbq")
     return "" if mbq is None else _pm(mbq, source.get("sigma_activity_mbq")) + " MBq"
+
+
+def is_simulated(report: dict[str, Any]) -> bool:
+    """Whether the report is of a simulated robot (no robot drove in a room)."""
+    return bool(report.get("simulated", "simulation" in report))
+
+
+def _simulated_banner(r: dict[str, Any]) -> str:
+    if not is_simulated(r):
+        return ""
+    return ("<div class='simulated'>SIMULATED SURVEY: no robot drove and no room was measured. "
+            "The counts come from a simulated detector; this is not a survey record.</div>")
+
+
+def _no_signature() -> str:
+    return ("<section class='sign'><h2>Sign-off</h2><p class='note'>None: a simulated survey "
+            "is not signed.</p></section>")
 
 
 def _signature(r: dict[str, Any]) -> str:
@@ -283,4 +307,7 @@ figure{margin:0}figcaption{font-size:12px;color:#444;max-width:460px}
 .note{font-size:12px;color:#555}
 .sign .line{display:inline-block;min-width:260px;border-bottom:1px solid #111;margin:0 12px}
 .sign .short{min-width:120px}
+.simulated{background:#5c2d91;color:#fff;font-weight:700;font-size:18px;padding:10px 14px;
+border-radius:6px;margin-bottom:12px;letter-spacing:.5px}
+tr.warn th,tr.warn td{color:#b3261e;font-weight:700}
 """

@@ -1,4 +1,5 @@
-"""The real robot's commands: ``radscan check`` and ``radscan calibrate``.
+"""The real robot's commands: ``radscan check``, ``radscan calibrate`` and what
+``radscan scan --robot`` does before the wheels move.
 
 Exit codes as the rest of the command line: 0 when every check passed (or the calibration was
 written), 2 with one line naming the cause otherwise (a bad configuration, a failed check).
@@ -7,15 +8,73 @@ written), 2 with one line naming the cause otherwise (a bad configuration, a fai
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import datetime
 import math
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from hwio.errors import HwioError
 from radscan.errors import RobotConfigError
 
+if TYPE_CHECKING:
+    from radscan.robots import RobotFactory
+    from radscan.scenario import Scenario
+
 EXIT_OK, EXIT_USAGE = 0, 2
+#: Counting time of the tube check before a scan, s, as ``radscan check``'s: at a background
+#: of 0.1 uSv/h a 2.9 cps/(uSv/h) tube gives no count in 10 s 5 % of the time, in 30 s 0.02 %.
+SCAN_PREFLIGHT_COUNT_S = 30.0
+
+
+@dataclasses.dataclass(frozen=True)
+class RealScan:
+    """A scan of the real robot, ready to start: the scenario with the configured tube as its
+    detector and instrument, and the robot's factory."""
+
+    scenario: Scenario
+    robot_factory: RobotFactory
+
+
+def ready_to_scan(args: argparse.Namespace) -> RealScan:
+    """Load the robot configuration of ``scan --robot``, refuse a stale calibration (unless
+    ``--allow-stale-calibration``, then the report says so) and run the preflight; the wheels
+    move only when every check passed.
+
+    Raises
+    ------
+    RobotConfigError
+        The cause in one line: a bad configuration, a stale calibration, a failed check.
+    """
+    from radscan.preflight import preflight
+    from radscan.robotconfig import load_robot_config
+    from radscan.robots import hardware_robot
+    from radscan.scenario import load_scenario
+
+    config = load_robot_config(args.robot)
+    today = datetime.date.today()
+    stale = config.calibration_problem(today)
+    if stale is not None and not args.allow_stale_calibration:
+        raise RobotConfigError(f"{config.path}: {stale}; calibrate the tube (radscan calibrate) "
+                               f"or scan with --allow-stale-calibration")
+    scenario = load_scenario(args.scenario)
+    checks = preflight(config, records=args.out or Path("radscan-scans"), today=today,
+                       count_seconds=SCAN_PREFLIGHT_COUNT_S)
+    print(f"preflight of {config.name}:")
+    for check in checks:
+        print("  " + check.line())
+    failed = [c.name for c in checks if not c.passed and not (
+        c.name == "calibration" and args.allow_stale_calibration)]
+    if failed:
+        raise RobotConfigError(f"{config.path}: preflight failed ({', '.join(failed)}): the "
+                               f"wheels were not moved")
+    tube = config.detector
+    instrument = tube.record()
+    if stale is not None:
+        instrument["calibration_warning"] = f"{stale}: scanned with --allow-stale-calibration"
+    return RealScan(dataclasses.replace(scenario, detector=tube.detector(),
+                                        instrument=instrument), hardware_robot(config))
 
 
 def add_check(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:

@@ -6,12 +6,14 @@ so tests, fault injection and the real robot plug in without touching the runner
 Geiger-Muller counter and its blocked and hidden cells are boxes on the floor.
 
 A robot a mission should be able to resume after a kill must pickle (the checkpoint holds it);
-the simulated one does.
+the simulated one does. :func:`hardware_robot` is the real robot of a configuration
+(:class:`hwio.HardwareRobot` with its board, tag and optional URG).
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
@@ -19,6 +21,9 @@ from numpy.typing import NDArray
 import hwio
 import radmap
 from radscan.scenario import Cell, Scenario
+
+if TYPE_CHECKING:
+    from radscan.robotconfig import RobotConfig
 
 RobotFactory = Callable[[Scenario, NDArray[np.float64], np.random.Generator], hwio.Robot]
 
@@ -57,3 +62,31 @@ def sim_robot(scenario: Scenario, pose0: NDArray[np.float64],
                           dead_time_s=det.dead_time_s)
     rate.clock = robot.time  # the sources' strengths are those at the start of the scan
     return robot
+
+
+def hardware_robot(config: RobotConfig) -> RobotFactory:
+    """The factory of the configured real robot: it opens the motor board, the Pozyx tag with
+    the configured anchors and the URG when one is configured (the scenario's hidden truth is
+    not used: the real room has its own). The robot must stand at the mission's start pose."""
+
+    def build(scenario: Scenario, pose0: NDArray[np.float64],
+              rng: np.random.Generator) -> hwio.HardwareRobot:
+        from hwio.motorboard import MotorBoard
+        from hwio.pozyx import Anchor, Pozyx
+        from hwio.urg import URG
+
+        board = MotorBoard(config.board_port)
+        try:  # a device that fails to open must not leave the board's port open
+            board.wait_ready()
+            tag = (None if config.uwb_port is None else
+                   Pozyx(config.uwb_port, [Anchor(a.id, a.x, a.y, a.z) for a in config.anchors]))
+            urg = (URG(config.range_port) if config.range_kind == "urg" and config.range_port
+                   else None)
+            return hwio.HardwareRobot(board, tag, urg=urg, track_width_m=config.track_width_m,
+                                      wheel_diameter_m=config.wheel_diameter_m,
+                                      steps_per_rev=config.steps_per_rev)
+        except BaseException:
+            board.close()
+            raise
+
+    return build

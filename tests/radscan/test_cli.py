@@ -29,14 +29,32 @@ def test_scan_then_history(tmp_path: Path, tiny: dict[str, Any],
                  "--seed", "0", "--db", str(db), "--quiet"])
     out = capsys.readouterr().out.splitlines()
     assert code == 0
-    assert out == ["verdict: CONTAMINATED at trigger 0.15 uSv/h at 1 m",
+    assert out == ["verdict: CONTAMINATED at trigger 0.15 uSv/h at 1 m [SIMULATED: no robot "
+                   "drove]",
                    f"report: {(tmp_path / 'out' / 'report.html').resolve()}"]
     assert main(["history", "--db", str(db), "--json"]) == 0
     (row,) = json.loads(capsys.readouterr().out)
-    assert row["status"] == "contaminated" and row["room"] == "tiny room"
+    assert row["status"] == "contaminated" and row["room"] == "tiny room" and row["simulated"]
     assert main(["history", "--db", str(db)]) == 0
     table = capsys.readouterr().out.splitlines()
-    assert table[0].split()[:3] == ["started", "(UTC)", "room"] and "contaminated" in table[1]
+    assert table[0].split()[:4] == ["started", "(UTC)", "room", "robot"]
+    assert "contaminated" in table[1] and "SIMULATED" in table[1]
+
+
+def test_a_simulated_scan_never_joins_the_real_records(
+        tmp_path: Path, tiny: dict[str, Any], monkeypatch: pytest.MonkeyPatch,
+        capsys: pytest.CaptureFixture[str]) -> None:
+    monkeypatch.setenv("XDG_DATA_HOME", str(tmp_path / "data"))
+    scenario = _write(tmp_path / "room.json", tiny)
+    assert main(["scan", "--scenario", str(scenario), "--out", str(tmp_path / "out"),
+                 "--seed", "0", "--quiet"]) == 0
+    assert (tmp_path / "data" / "radscan" / "surveys-simulated.sqlite").exists()
+    assert not (tmp_path / "data" / "radscan" / "surveys.sqlite").exists()
+    report = json.loads((tmp_path / "out" / "report.json").read_text())
+    assert report["simulated"] is True and report["title"].startswith("SIMULATED")
+    page = (tmp_path / "out" / "report.html").read_text()
+    assert "SIMULATED SURVEY: no robot drove" in page
+    assert "Signature:" not in page and "a simulated survey is not signed" in page
 
 
 BAD = [

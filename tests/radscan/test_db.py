@@ -64,6 +64,7 @@ def test_survey_of_another_database_is_refused(tmp_path: Path) -> None:
 def test_default_path_follows_xdg(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
     monkeypatch.setenv("XDG_DATA_HOME", str(tmp_path))
     assert default_db_path() == tmp_path / "radscan" / "surveys.sqlite"
+    assert default_db_path(simulated=True) == tmp_path / "radscan" / "surveys-simulated.sqlite"
 
 
 def test_unopenable_path(tmp_path: Path) -> None:

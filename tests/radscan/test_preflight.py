@@ -174,3 +174,50 @@ def test_calibrate_writes_the_sensitivity_and_the_date(
     assert tube.reference.startswith("Cs-137 check source, 10.0 uSv/h:")
     assert "written to" in capsys.readouterr().out
 
+
+
+def _scan(path: Path, *extra: str) -> int:
+    return main(["scan", "--robot", str(path), "--out", str(path.parent / "out"), "--no-db",
+                 "--quiet", *extra])
+
+
+def test_scan_refuses_a_stale_calibration_before_opening_a_port(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    with CountingBoard(cps=0.3) as board:
+        assert _scan(_robot_file(tmp_path, board.url, None, "2024-01-01")) == 2
+        assert board.commands == []
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "days old" in err and "--allow-stale-calibration" in err
+
+
+@pytest.mark.usefixtures("pty_tag")
+def test_scan_moves_no_wheel_when_a_check_fails(
+        tmp_path: Path, tag: FakePozyx, capsys: pytest.CaptureFixture[str]) -> None:
+    with CountingBoard(cps=0.0) as board:
+        assert _scan(_robot_file(tmp_path, board.url, tag.url)) == 2
+        speeds = {f.payload for f in board.commands if f.msg_type == MsgType.SET_SPEED}
+    assert speeds == {bytes(4)}
+    captured = capsys.readouterr()
+    assert "gm tube      FAIL" in captured.out
+    assert "preflight failed (gm tube): the wheels were not moved" in captured.err
+
+
+def test_a_real_robot_mission_cannot_be_resumed_yet(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    path = _robot_file(tmp_path, "/dev/null", None)
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr("radscan.robotcli.ready_to_scan", lambda args: object())
+        assert main(["scan", "--robot", str(path), "--resume", str(tmp_path), "--no-db"]) == 2
+    assert "--resume of a real robot's mission is not supported yet" in capsys.readouterr().err
+
+
+def test_a_real_report_is_signed_and_a_stale_calibration_is_red() -> None:
+    from radscan.report import render_html
+
+    report = {"title": "t", "room": {"name": "r", "bounds": [0, 1, 0, 1]}, "simulated": False,
+              "verdict": {"status": "clean"}, "trigger": 0.15, "sources": [],
+              "instrument": {"model": "SBM-20", "serial": "T-1", "calibrated": "2025-01-01",
+                             "calibration_warning": "718 days old"}}
+    page = render_html(report)
+    assert "SIMULATED" not in page and "Signature:" in page
+    assert "<tr class=warn><th>Calibration WARNING</th><td>718 days old</td></tr>" in page
