@@ -216,8 +216,9 @@ def survey_case(det: radmap.Detector, trigger: float, seed: int, checks: int) ->
     t, x, y = thesis_track()
     first = radmap.simulate([], det, t, x, y, seed=seed + 3000)
     v = radmap.clearance(first, det, bounds, trigger, max_sources=1, seed=seed, spacing_m=0.1)
-    # the application's later pass: the waypoints of the thesis grid nearest the open places
-    grid = covplan.Grid.from_room(width=4.0, height=4.0, dx=0.67, dy=0.67)
+    # the application's later pass on a grid of 0.5 m cells (radmap.second_pass's tiles before
+    # it was merged into radscan.planning): the cells nearest the open places, walked cell to cell
+    grid = covplan.Grid.from_room(width=4.0, height=4.0, dx=0.5, dy=0.5)
     cells = later_pass_cells(grid, grid.free, v.undetermined_x, v.undetermined_y)
     row, col = grid.to_cell((x[-1], y[-1]))[0]
     walk = later_pass(grid, cells, (int(row), int(col)), seed=seed)

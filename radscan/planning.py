@@ -212,13 +212,16 @@ def later_pass(grid: covplan.Grid, cells: Sequence[Cell], here: Cell, *,
     [[0, 0], [0, 1], [0, 2], [1, 2], [2, 2]]
     >>> [0, 0] in later_pass(grid, [(0, 1), (1, 0)], (2, 2), seed=0).path.tolist()  # behind
     True
+    >>> len(later_pass(grid, [(2, 2), (0, 0)], (2, 2), seed=0).path)  # from one of the cells
+    5
     """
     open_cells = np.zeros(grid.shape, dtype=bool)
     for cell in cells:
         open_cells[cell] = True
-    around, _ = ndimage.label(grid.free & ~open_cells)  # 4-connected pieces of the rest
-    visited = around == around[here] if not open_cells[here] else np.zeros(grid.shape, bool)
-    visited[here] = True
+    rest = grid.free & ~open_cells
+    rest[here] = True  # the robot stands here, among the cells or not
+    around, _ = ndimage.label(rest)  # 4-connected pieces: the one the robot is in counts visited
+    visited = around == around[here]
     goal = max(cells, key=lambda c: (abs(c[0] - here[0]) + abs(c[1] - here[1]), c))
     problem = covplan.CoverageProblem(grid, here, goal, skip_unreachable=True)
     return covplan.replan(problem, visited, here, seed=seed, time_limit=REPLAN_SAFETY_S)
