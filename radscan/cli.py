@@ -17,7 +17,7 @@ from types import FrameType
 from typing import TYPE_CHECKING, Any
 
 from radscan import robotcli
-from radscan.errors import RadscanError, ResumeError, RobotConfigError, ScenarioError
+from radscan.errors import RadscanError, ResumeError
 
 if TYPE_CHECKING:
     from radscan.assess import ScanReport
@@ -34,12 +34,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         return int(args.run(args))
-    except (ScenarioError, ResumeError, RobotConfigError) as exc:
-        print(f"radscan: error: {exc}", file=sys.stderr)
-        return EXIT_USAGE
     except RadscanError as exc:
         print(f"radscan: error: {exc}", file=sys.stderr)
-        return EXIT_FAILED
+        # bad input (a scenario, a configuration, a setting: the ValueErrors) is exit code 2
+        return EXIT_USAGE if isinstance(exc, ValueError) else EXIT_FAILED
 
 
 def _parser() -> argparse.ArgumentParser:

@@ -19,6 +19,7 @@ from hwio.errors import HwioError
 from radscan.errors import RobotConfigError
 
 if TYPE_CHECKING:
+    from radscan.robotconfig import RobotConfig
     from radscan.robots import RobotFactory
     from radscan.scenario import Scenario
 
@@ -30,17 +31,24 @@ SCAN_PREFLIGHT_COUNT_S = 30.0
 
 @dataclasses.dataclass(frozen=True)
 class RealScan:
-    """A scan of the real robot, ready to start: the scenario with the configured tube as its
-    detector and instrument, and the robot's factory."""
+    """Scans of the real robot, ready to start: its configuration, the calibration's warning
+    (None when it holds), the default scenario measured with the configured tube and the
+    robot's factory."""
 
+    config: RobotConfig
+    stale: str | None
     scenario: Scenario
     robot_factory: RobotFactory
 
+    def measured(self, scenario: Scenario) -> Scenario:
+        """Another scenario measured with the configured tube."""
+        return with_tube(scenario, self.config, self.stale)
+
 
 def ready_to_scan(args: argparse.Namespace) -> RealScan:
-    """Load the robot configuration of ``scan --robot``, refuse a stale calibration (unless
-    ``--allow-stale-calibration``, then the report says so) and run the preflight; the wheels
-    move only when every check passed.
+    """Load the robot configuration of ``scan --robot`` (or ``serve --robot``), refuse a stale
+    calibration (unless ``--allow-stale-calibration``, then the report says so) and run the
+    preflight; the wheels move only when every check passed.
 
     Raises
     ------
@@ -69,12 +77,17 @@ def ready_to_scan(args: argparse.Namespace) -> RealScan:
     if failed:
         raise RobotConfigError(f"{config.path}: preflight failed ({', '.join(failed)}): the "
                                f"wheels were not moved")
+    return RealScan(config, stale, with_tube(scenario, config, stale), hardware_robot(config))
+
+
+def with_tube(scenario: Scenario, config: RobotConfig, stale: str | None) -> Scenario:
+    """``scenario`` measured with the configured tube: its detector and instrument record (with
+    the warning of a calibration used past its date)."""
     tube = config.detector
     instrument = tube.record()
     if stale is not None:
         instrument["calibration_warning"] = f"{stale}: scanned with --allow-stale-calibration"
-    return RealScan(dataclasses.replace(scenario, detector=tube.detector(),
-                                        instrument=instrument), hardware_robot(config))
+    return dataclasses.replace(scenario, detector=tube.detector(), instrument=instrument)
 
 
 def add_check(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:

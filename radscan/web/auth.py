@@ -13,6 +13,7 @@ import logging
 import os
 import re
 import secrets
+from pathlib import Path
 
 from fastapi import HTTPException, Request, Security, WebSocket, status
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
@@ -129,3 +130,34 @@ class BearerAuth:
 def _log_refusal(method: str, path: str, client: object, reason: str) -> None:
     where = f"{client.host}:{client.port}" if client is not None else "unknown"  # type: ignore[attr-defined]
     logger.warning("refused %s %s from %s: %s", method, path, where, reason)
+
+
+def tls_files(host: str, cert: Path | None, key: Path | None,
+              insecure_http: bool) -> tuple[Path, Path] | None:
+    """The certificate and key ``serve`` listens with (None: plain HTTP).
+
+    Off the loopback address the token would cross the hospital's network, so plain HTTP needs
+    ``insecure_http``; the files must exist and come together.
+
+    Examples
+    --------
+    >>> tls_files("127.0.0.1", None, None, insecure_http=False) is None
+    True
+    >>> tls_files("0.0.0.0", None, None, insecure_http=False)  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    radscan.web.errors.WebConfigError: host: '0.0.0.0' is not a loopback address: ...
+    """
+    if (cert is None) != (key is None):
+        raise WebConfigError("tls: --tls-cert and --tls-key go together: give both or neither")
+    if cert is not None and key is not None:
+        for path in (cert, key):
+            if not path.is_file():
+                raise WebConfigError(f"tls: {path} is not a file")
+        return cert, key
+    if is_loopback(host) or insecure_http:
+        return None
+    raise WebConfigError(
+        f"host: {host!r} is not a loopback address: the token must not cross the network in "
+        f"clear text; give --tls-cert and --tls-key (or [web] in the robot configuration), "
+        f"or --insecure-http")

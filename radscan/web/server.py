@@ -16,8 +16,10 @@ from typing import Any
 import numpy as np
 from fastapi import FastAPI
 
+from radscan.robotcli import RealScan, ready_to_scan
+from radscan.robotconfig import load_robot_config
 from radscan.web.app import PUSH_HZ, create_app
-from radscan.web.auth import TOKEN_ENV, resolve_token
+from radscan.web.auth import TOKEN_ENV, resolve_token, tls_files
 from radscan.web.errors import WebConfigError
 from radscan.web.session import MissionSession
 
@@ -34,17 +36,19 @@ def build_app(
     out: str | Path = "radscan-runs",
     seed: int | None = None,
     robot_factory: Callable[..., Any] | None = None,
+    real: RealScan | None = None,
 ) -> FastAPI:
-    """The web app driving ``radscan.Mission`` on the simulated robot.
+    """The web app driving ``radscan.Mission`` on the simulated robot or the real one.
 
     Parameters
     ----------
     token : str
         The operator token.
     sim : bool
-        Drive the simulated robot; the real one is driven by ``radscan scan`` only (for now).
+        Drive the simulated robot; False needs ``real``.
     db : path, optional
-        The survey database (``radscan.SurveyDB``'s default location when omitted).
+        The survey database (``radscan.SurveyDB``'s default location when omitted: the
+        simulated scans' own for ``sim``).
     speedup : float
         Simulated seconds per wall-clock second.
     scenario : path or name, optional
@@ -56,6 +60,9 @@ def build_app(
         Seed of the simulation.
     robot_factory : callable, optional
         ``radscan.Mission``'s ``robot_factory`` (the simulated thesis robot by default).
+    real : radscan.robotcli.RealScan, optional
+        The real robot, checked (``radscan.robotcli.ready_to_scan``): its factory drives every
+        mission, in real time, measured with its tube.
 
     Examples
     --------
@@ -64,23 +71,28 @@ def build_app(
     ...
     radscan.web.errors.WebConfigError: speedup: must be a positive number, got 0
     """
-    if not sim:
-        raise WebConfigError("sim: only the simulated robot can be served for now; pass --sim")
+    if sim == (real is not None):
+        raise WebConfigError("robot: serve either the simulated robot (--sim) or a configured "
+                             "one (--robot FILE)")
     if not (math.isfinite(speedup) and speedup > 0):
         raise WebConfigError(f"speedup: must be a positive number, got {speedup!r}")
     from radscan import Mission, SurveyDB, load_scenario  # the mission runner, on top of it all
+    from radscan.db import default_db_path
 
     loaded = load_scenario(scenario)
     default = loaded.data
-    survey_db = SurveyDB(db)
+    survey_db = SurveyDB(db or default_db_path(simulated=sim))
+    if real is not None:
+        robot_factory, speedup = real.robot_factory, 1.0
     room = {"room": room_view(loaded), "background": map_background(default)}
 
     def factory(data: dict[str, Any], out_dir: Path, on_state: Callable[[Any], None]) -> Any:
         points = data.pop("waypoints", None)
         if points is not None:
             data = clicked_room(data, points, load_scenario(data).room.grid)
+        measured = load_scenario(data) if real is None else real.measured(load_scenario(data))
         # one state per push period of wall-clock time, whatever the speed-up
-        return Mission(data, out_dir, db=survey_db, seed=seed, speedup=speedup,
+        return Mission(measured, out_dir, db=survey_db, seed=seed, speedup=speedup,
                        on_state=on_state, state_period_s=speedup / PUSH_HZ,
                        robot_factory=robot_factory)
 
@@ -184,6 +196,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", type=Path, default=Path("radscan-runs"),
                         help="folder that receives one sub-folder per scan")
     parser.add_argument("--seed", type=int, help="seed of the simulation")
+    parser.add_argument("--robot", type=Path, metavar="FILE",
+                        help="drive the real robot of this configuration (checked first)")
+    parser.add_argument("--allow-stale-calibration", action="store_true",
+                        help="serve with a calibration older than 12 months (reports say so)")
+    parser.add_argument("--tls-cert", type=Path, help="TLS certificate (PEM) to serve HTTPS")
+    parser.add_argument("--tls-key", type=Path, help="TLS private key (PEM)")
+    parser.add_argument("--insecure-http", action="store_true",
+                        help="plain HTTP on a non-loopback host (the token crosses in clear)")
 
 
 def main(args: argparse.Namespace) -> int:
@@ -192,17 +212,29 @@ def main(args: argparse.Namespace) -> int:
 
     if not 0 < args.port < 65536:
         raise WebConfigError(f"port: must be in 1..65535, got {args.port}")
+    if args.sim == (args.robot is not None):
+        raise WebConfigError("robot: give --sim (the simulated robot) or --robot FILE (a "
+                             "configured one), not both")
     token, generated = resolve_token(args.host)
-    app = build_app(token, sim=args.sim, db=args.db, speedup=args.speedup,
-                    scenario=args.scenario, out=args.out, seed=args.seed)
+    config = None if args.robot is None else load_robot_config(args.robot)
+    cert = args.tls_cert if args.tls_cert or config is None else config.tls_cert
+    key = args.tls_key if args.tls_key or config is None else config.tls_key
+    tls = tls_files(args.host, cert, key, args.insecure_http)
+    real = None if args.robot is None else ready_to_scan(args)
+    app = build_app(token, sim=real is None, db=args.db, speedup=args.speedup,
+                    scenario=args.scenario, out=args.out, seed=args.seed, real=real)
     host = f"[{args.host}]" if ":" in args.host else args.host
+    scheme = "http" if tls is None else "https"
     if generated:
         print(f"{TOKEN_ENV} not set; this run's token: {token}")
-        print(f"open http://{host}:{args.port}/#token={token}", flush=True)
+        print(f"open {scheme}://{host}:{args.port}/#token={token}", flush=True)
     else:
-        print(f"open http://{host}:{args.port}/ and give the token from {TOKEN_ENV}", flush=True)
+        print(f"open {scheme}://{host}:{args.port}/ and give the token from {TOKEN_ENV}",
+              flush=True)
     # the operator's console shows refused requests, mission events and emergency stops
     logging.basicConfig(level=logging.INFO,
                         format="%(asctime)s %(levelname)s %(name)s: %(message)s")
-    uvicorn.run(app, host=args.host, port=args.port, log_level="info")
+    uvicorn.run(app, host=args.host, port=args.port, log_level="info",
+                ssl_certfile=None if tls is None else str(tls[0]),
+                ssl_keyfile=None if tls is None else str(tls[1]))
     return 0

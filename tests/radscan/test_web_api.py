@@ -311,7 +311,7 @@ def test_serve_refuses_a_bad_host_port_or_robot_before_listening(
         server.main(parser.parse_args(["--sim", "--host", "10.0.0.7"]))
     with pytest.raises(WebConfigError, match="port: must be in 1..65535, got 70000"):
         server.main(parser.parse_args(["--sim", "--port", "70000"]))
-    with pytest.raises(WebConfigError, match="sim: only the simulated robot"):
+    with pytest.raises(WebConfigError, match=r"robot: give --sim .* or --robot FILE"):
         server.main(parser.parse_args([]))
 
 
