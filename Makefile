@@ -19,8 +19,10 @@ $(STAMP): pyproject.toml
 scan: setup
 	$(VENV)/bin/radscan scan
 
+# Hypothesis's ci profile (derandomized, tests/conftest.py) unless CI says otherwise: the same
+# examples on every run; `pytest` alone explores at random (the dev profile)
 test: setup firmware-deps browser-deps lint
-	$(PY) -m pytest
+	CI=$${CI:-true} $(PY) -m pytest
 
 bench: setup
 	$(PY) -m benchmarks thesis
