@@ -25,7 +25,14 @@ from numpy.typing import NDArray
 
 from radmap.detector import Decay, Detector
 from radmap.measurements import Bounds, Measurements
-from radmap.model import FloatArray, Nodes, decay_factor, kernel, quadrature_nodes
+from radmap.model import (
+    FloatArray,
+    Nodes,
+    decay_factor,
+    interval_kernel,
+    kernel,
+    quadrature_nodes,
+)
 
 
 def place_lattice(bounds: Bounds, spacing_m: float) -> tuple[FloatArray, FloatArray]:
@@ -110,20 +117,12 @@ class Likelihood:
         self.nodes: Nodes = quadrature_nodes(meas, det.height_m)
         self.decay = decay_factor(self.nodes, decay)
         self.counts = meas.counts.astype(float)
-        self._place_kernel: tuple[bytes, FloatArray] | None = None
 
     def with_counts(self, counts: NDArray[np.int64]) -> Likelihood:
-        """The same survey with other counts (shares the nodes and cached kernels)."""
+        """The same survey with other counts (shares the nodes)."""
         other = copy.copy(self)
         other.counts = np.asarray(counts, dtype=float)
         return other
-
-    def place_kernel(self, px: FloatArray, py: FloatArray) -> FloatArray:
-        """``1 / r^2`` from the places to the nodes, kept for the next scan of the same places."""
-        key = np.concatenate([px, py]).tobytes()
-        if self._place_kernel is None or self._place_kernel[0] != key:
-            self._place_kernel = (key, kernel(self.nodes, px, py, self.det.height_m))
-        return self._place_kernel[1]
 
     def _node_rates(self, theta: FloatArray) -> tuple[FloatArray, FloatArray]:
         src = theta[1:].reshape(-1, 3)
@@ -167,7 +166,7 @@ class Likelihood:
         mu, jac = self.jacobian(theta)
         _, n = self._node_rates(theta)
         g = self.nodes.w * self.det.recorded_slope(n) * self.det.cps_per_usv_h * self.decay
-        a = self.nodes.per_interval(g[:, None] * self.place_kernel(px, py))
+        a = interval_kernel(self.nodes, px, py, self.det.height_m, g)
         wj = jac / mu[:, None]
         i_nn = jac.T @ wj
         i_pn = a.T @ wj

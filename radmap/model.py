@@ -152,6 +152,27 @@ def kernel(nodes: Nodes, xs: ArrayLike, ys: ArrayLike, height_m: float) -> Float
     return 1.0 / (dx * dx + dy * dy + height_m * height_m)
 
 
+#: Places per block when a node x place kernel is summed into intervals: only one block's
+#: kernel (nodes x PLACE_BLOCK) is held, not nodes x places (52622 x 10101 doubles, 4 GB, for
+#: the 10 x 8 m ward).
+PLACE_BLOCK = 128
+
+
+def interval_kernel(nodes: Nodes, xs: ArrayLike, ys: ArrayLike, height_m: float,
+                    node_weights: FloatArray,
+                    transform: Callable[[FloatArray], FloatArray] | None = None) -> FloatArray:
+    """``per_interval(node_weights[:, None] * transform(kernel(...)))``, intervals x places,
+    built :data:`PLACE_BLOCK` places at a time (the same numbers as in one piece)."""
+    xs, ys = np.asarray(xs, dtype=float).ravel(), np.asarray(ys, dtype=float).ravel()
+    out = np.empty((nodes.starts.size, xs.size))
+    for lo in range(0, xs.size, PLACE_BLOCK):
+        k = kernel(nodes, xs[lo:lo + PLACE_BLOCK], ys[lo:lo + PLACE_BLOCK], height_m)
+        if transform is not None:
+            k = transform(k)
+        out[:, lo:lo + PLACE_BLOCK] = nodes.per_interval(node_weights[:, None] * k)
+    return out
+
+
 def decay_factor(nodes: Nodes, decay: Decay | None) -> FloatArray:
     """Source strength at each node's time over its reference strength."""
     return np.ones_like(nodes.t) if decay is None else decay.factor(nodes.t)

@@ -25,7 +25,7 @@ from radmap.errors import InputError, RadmapError
 from radmap.likelihood import place_lattice
 from radmap.locate import _check_common, locate_sources
 from radmap.measurements import Bounds, Measurements
-from radmap.model import FloatArray, kernel, quadrature_nodes
+from radmap.model import FloatArray, interval_kernel, quadrature_nodes
 from radmap.status import Status
 
 #: cvxpy's statuses that come with a solution, in radmap's words.
@@ -107,7 +107,7 @@ def fit_lattice(
     else:
         live = np.clip(1.0 - recorded * tau, 0.05, 1.0)
     scale = det.cps_per_usv_h * live
-    a = nodes.per_interval(nodes.w[:, None] * kernel(nodes, px, py, det.height_m)) * scale[:, None]
+    a = interval_kernel(nodes, px, py, det.height_m, nodes.w) * scale[:, None]
     e = dt * scale
     if background_usv_h is None:
         background_usv_h = locate_sources(meas, det, b).background_usv_h

@@ -36,7 +36,7 @@ from radmap.detector import Detector
 from radmap.errors import InputError, RadmapError
 from radmap.likelihood import Likelihood, place_lattice
 from radmap.measurements import Bounds, Measurements, check_bounds
-from radmap.model import FloatArray, kernel, quadrature_nodes, track_intervals
+from radmap.model import FloatArray, interval_kernel, quadrature_nodes, track_intervals
 from radmap.status import Status
 from trajopt import Limits
 
@@ -109,10 +109,9 @@ def _info_rates(ends: FloatArray, det: Detector, trigger: float, px: FloatArray,
     rows = Measurements(np.zeros(k), np.ones(k), ends[:-1, 0], ends[:-1, 1], ends[1:, 0],
                         ends[1:, 1], np.zeros(k, dtype=np.int64))
     nodes = quadrature_nodes(rows, det.height_m)
-    kern = kernel(nodes, px, py, det.height_m)
     bg = max(det.background_usv_h, 1e-6)
-    integrand = det.cps_per_usv_h * kern**2 / (bg + trigger * kern)
-    return nodes.per_interval(nodes.w[:, None] * integrand).T
+    return interval_kernel(nodes, px, py, det.height_m, nodes.w,
+                           lambda k: det.cps_per_usv_h * k**2 / (bg + trigger * k)).T
 
 
 def _ramp_time(length: float, v0: float, v1: float, vcap: float, accel: float) -> float:
