@@ -31,7 +31,7 @@ from numpy.typing import NDArray
 
 from radmap.detector import Decay, Detector
 from radmap.errors import InputError
-from radmap.likelihood import Likelihood, place_lattice
+from radmap.likelihood import THRESHOLD_BLOCK, Likelihood, place_lattice
 from radmap.locate import SourceFit, _check_common, _refine, _result, _starts, fit_order
 from radmap.measurements import Bounds, Measurements
 from radmap.model import FloatArray
@@ -148,7 +148,19 @@ def _maximise(base: FloatArray, e: FloatArray, a: FloatArray, c: FloatArray, s: 
 
 def _place_tests(lik: Likelihood, theta: FloatArray, px: FloatArray, py: FloatArray,
                  trigger: float) -> tuple[NDArray[np.bool_], FloatArray, FloatArray]:
-    """Per place: whether a trigger-level extra source is rejected, and Currie's S_C and S_D."""
+    """Per place: whether a trigger-level extra source is rejected, and Currie's S_C and S_D.
+
+    Each place's test is its own, so the places go :data:`THRESHOLD_BLOCK` at a time and no
+    intervals x places array is held whole (a 10 x 8 m room: 3283 x 7296)."""
+    parts = [_block_tests(lik, theta, px[lo:lo + THRESHOLD_BLOCK], py[lo:lo + THRESHOLD_BLOCK],
+                          trigger) for lo in range(0, px.size, THRESHOLD_BLOCK)]
+    return (np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts]),
+            np.concatenate([p[2] for p in parts]))
+
+
+def _block_tests(lik: Likelihood, theta: FloatArray, px: FloatArray, py: FloatArray,
+                 trigger: float) -> tuple[NDArray[np.bool_], FloatArray, FloatArray]:
+    """:func:`_place_tests` at the places ``(px, py)``, all at once."""
     scan = lik.scan(theta, px, py)
     base, e, a, c = scan.mu, scan.jac[:, 0], scan.a, lik.counts
     s0 = np.maximum(scan.score(c) * scan.inv_info, 0.0)  # the score's one-step estimate
@@ -168,6 +180,16 @@ def _place_tests(lik: Likelihood, theta: FloatArray, px: FloatArray, py: FloatAr
         info_s = efficiency * np.einsum("ip,ip->p", a, a / (base[:, None] + s_d[None, :] * a))
         s_d = s_c + Z95 / np.sqrt(np.maximum(info_s, 1e-300))
     return cleared, s_c, s_d
+
+
+def _trigger_loglik(lik: Likelihood, theta: FloatArray, px: FloatArray, py: FloatArray,
+                    trigger: float) -> FloatArray:
+    """Per place: the log-likelihood with a trigger-level source added there, the background
+    profiled."""
+    scan = lik.scan(theta, px, py)
+    trig = np.full(px.size, trigger)
+    _, beta = _maximise(scan.mu, scan.jac[:, 0], scan.a, lik.counts, trig, free=False, iters=3)
+    return _loglik(scan.mu, scan.jac[:, 0], scan.a, lik.counts, beta, trig)
 
 
 def _constrained(lik: Likelihood, theta: FloatArray, s_idx: int, trigger: float,
@@ -214,10 +236,9 @@ def _source_below(lik: Likelihood, theta: FloatArray, j: int, trigger: float, bo
     # background profiled
     others = np.delete(theta, [s_idx - 2, s_idx - 1, s_idx])
     px, py = place_lattice(bounds, spacing_m)
-    scan = lik.scan(others, px, py)
-    trig = np.full(px.size, trigger)
-    _, beta = _maximise(scan.mu, scan.jac[:, 0], scan.a, lik.counts, trig, free=False, iters=3)
-    ll = _loglik(scan.mu, scan.jac[:, 0], scan.a, lik.counts, beta, trig)
+    ll = np.concatenate([_trigger_loglik(lik, others, px[lo:lo + THRESHOLD_BLOCK],
+                                         py[lo:lo + THRESHOLD_BLOCK], trigger)
+                         for lo in range(0, px.size, THRESHOLD_BLOCK)])
     for c in _starts(px, py, ll - ll.min(), k=3):
         start = theta.copy()
         start[s_idx - 2 : s_idx] = px[c], py[c]

@@ -26,6 +26,7 @@ from numpy.typing import NDArray
 from radmap.detector import Decay, Detector
 from radmap.measurements import Bounds, Measurements
 from radmap.model import (
+    PLACE_BLOCK,
     FloatArray,
     Nodes,
     decay_factor,
@@ -33,6 +34,9 @@ from radmap.model import (
     kernel,
     quadrature_nodes,
 )
+
+#: Places per block of :meth:`Likelihood.null_threshold` (a block's scan: intervals x this).
+THRESHOLD_BLOCK = 1024
 
 
 def place_lattice(bounds: Bounds, spacing_m: float) -> tuple[FloatArray, FloatArray]:
@@ -91,22 +95,34 @@ class Scan:
 
     def _null_maxima(self, n_sim: int, rng: np.random.Generator, observed: float,
                      alpha: float) -> FloatArray:
-        # single precision halves the cost of the products; the statistic needs no more
-        a, jac = self.a.astype(np.float32), self.jac.astype(np.float32)
-        proj, inv_info = self.proj.astype(np.float32), self.inv_info.astype(np.float32)
         limit = alpha * (n_sim + 1) - 1  # more exceedances than this settle "not significant"
         maxima: list[FloatArray] = []
         done = 0
         while done < n_sim:
             size = min(100, n_sim - done)
-            sims = rng.poisson(self.mu, size=(size, self.mu.size)).astype(np.float32)
-            r = sims / self.mu.astype(np.float32) - 1.0
-            u = r @ a - (r @ jac) @ proj.T
-            maxima.append((np.maximum(u, 0.0) ** 2 * inv_info).max(axis=1).astype(float))
+            maxima.append(self.max_statistic(rng.poisson(self.mu, size=(size, self.mu.size))))
             done += size
             if np.sum(np.concatenate(maxima) >= observed) > limit:
                 break
         return np.concatenate(maxima)
+
+    def max_statistic(self, sims: NDArray[np.int64]) -> FloatArray:
+        """``max_p T_p`` of each simulated count vector (rows of ``sims``).
+
+        Single precision halves the cost of the products and the statistic needs no more; the
+        places go :data:`PLACE_BLOCK` at a time, so that no single-precision copy of all of
+        ``a`` (intervals x places) is held beside it.
+        """
+        r = sims.astype(np.float32) / self.mu.astype(np.float32) - 1.0
+        rj = r @ self.jac.astype(np.float32)
+        best = np.zeros(r.shape[0], dtype=np.float32)
+        for lo in range(0, self.a.shape[1], PLACE_BLOCK):
+            block = slice(lo, lo + PLACE_BLOCK)
+            u = r @ self.a[:, block].astype(np.float32) - rj @ self.proj[block].T.astype(
+                np.float32)
+            t = np.maximum(u, 0.0) ** 2 * self.inv_info[block].astype(np.float32)
+            best = np.maximum(best, t.max(axis=1))
+        return best.astype(float)
 
 
 class Likelihood:
@@ -161,6 +177,19 @@ class Likelihood:
         mu, jac = self.jacobian(theta)
         return float(np.sum(mu - self.counts * np.log(mu))), (1.0 - self.counts / mu) @ jac
 
+    def null_threshold(self, theta: FloatArray, px: FloatArray, py: FloatArray, alpha: float,
+                       n_sim: int, rng: np.random.Generator) -> float:
+        """``scan(theta, px, py).threshold(alpha, n_sim, rng)``, the same simulated counts,
+        scanned :data:`THRESHOLD_BLOCK` places at a time: the intervals x places scan of a long
+        track (a survey planner's slow baseline) is never held whole."""
+        mu = self.mu(theta)
+        sims = rng.poisson(mu, size=(n_sim, mu.size))
+        best = np.zeros(n_sim)
+        for lo in range(0, px.size, THRESHOLD_BLOCK):
+            block = slice(lo, lo + THRESHOLD_BLOCK)
+            best = np.maximum(best, self.scan(theta, px[block], py[block]).max_statistic(sims))
+        return float(np.quantile(best, 1.0 - alpha))
+
     def scan(self, theta: FloatArray, px: FloatArray, py: FloatArray) -> Scan:
         """The efficient score scan of a new source at the places ``(px, py)``."""
         mu, jac = self.jacobian(theta)
@@ -171,7 +200,7 @@ class Likelihood:
         i_nn = jac.T @ wj
         i_pn = a.T @ wj
         proj = i_pn @ np.linalg.pinv(i_nn, hermitian=True)  # a source at 0 has no position info
-        raw = np.einsum("ip,ip->p", a, a / mu[:, None])
+        raw = np.einsum("ip,ip,i->p", a, a, 1.0 / mu)  # no intervals x places temporary
         info = raw - np.einsum("pj,pj->p", proj, i_pn)
         ok = info > 1e-9 * raw
         info = np.where(ok, info, 1e-9 * raw)

@@ -114,6 +114,34 @@ def _info_rates(ends: FloatArray, det: Detector, trigger: float, px: FloatArray,
                            lambda k: det.cps_per_usv_h * k**2 / (bg + trigger * k)).T
 
 
+#: Places the covering LP starts with (evenly spread); the rest join only when violated.
+FIRST_ROWS = 200
+
+
+def _covering_times(g: FloatArray, need: float, least: FloatArray) -> FloatArray:
+    """The least total time on the pieces (at least ``least`` each) such that every place ``p``
+    collects ``g[p] @ t >= need``: the covering LP, solved by row generation.
+
+    Most places are covered once their neighbours are, so the LP starts with
+    :data:`FIRST_ROWS` of them and adds every violated place until none is: the same optimum
+    as the LP over all places, without its places x pieces constraint matrix (10 x 8 m at
+    0.1 m: 7296 x 1420) in HiGHS.
+    """
+    rows = np.zeros(g.shape[0], dtype=bool)
+    rows[np.linspace(0, g.shape[0] - 1, min(FIRST_ROWS, g.shape[0])).astype(int)] = True
+    bounds = np.column_stack([least, np.full(least.size, np.inf)])
+    while True:
+        res = optimize.linprog(np.ones(least.size), A_ub=-g[rows],
+                               b_ub=-np.full(int(rows.sum()), need), bounds=bounds,
+                               method="highs")
+        if res.status != 0:
+            raise RadmapError(f"the covering LP failed: {res.message}")
+        violated = (g @ res.x < need * (1 - 1e-9)) & ~rows
+        if not violated.any():
+            return np.asarray(res.x)
+        rows |= violated
+
+
 def _ramp_time(length: float, v0: float, v1: float, vcap: float, accel: float) -> float:
     """Least time over ``length`` from speed v0 to v1, never above vcap, |a| <= accel."""
     d_up = (vcap**2 - v0**2) / (2 * accel)
@@ -162,8 +190,8 @@ def _threshold(t: FloatArray, x: FloatArray, y: FloatArray, det: Detector, bound
     places ``spacing_m`` apart."""
     lik = Likelihood(track_intervals(t, x, y), det)
     px, py = place_lattice(bounds, spacing_m)
-    scan = lik.scan(np.array([max(det.background_usv_h, 1e-6)]), px, py)
-    return scan.threshold(alpha, n_sim, rng)
+    return lik.null_threshold(np.array([max(det.background_usv_h, 1e-6)]), px, py, alpha,
+                              n_sim, rng)
 
 
 def plan_survey(
@@ -264,14 +292,7 @@ def plan_survey(
     u_plan = u_base = float(stats.norm.isf(alpha / max(1, px.size // 4))) ** 2
     for _ in range(max(1, rounds)):
         need = ((math.sqrt(u_plan) + z_beta) / trigger) ** 2
-        res = optimize.linprog(
-            np.ones(lengths.size), A_ub=-g, b_ub=-np.full(px.size, need),
-            bounds=np.column_stack([lengths / v_max, np.full(lengths.size, np.inf)]),
-            method="highs",
-        )
-        if res.status != 0:
-            raise RadmapError(f"the covering LP failed: {res.message}")
-        speeds = np.minimum(lengths / res.x, v_max)
+        speeds = np.minimum(lengths / _covering_times(g, need, lengths / v_max), v_max)
         track = _profile(ends, lengths, corners, speeds, limits)
         u_plan = _threshold(*track, det, b, alpha, scan_spacing_m, n_sim, rng)
         need_b = ((math.sqrt(u_base) + z_beta) / trigger) ** 2
