@@ -66,6 +66,9 @@ class HardwareRobot(Robot):
         (:data:`URG_HALF_WIDTH_M`: the body's half width plus a margin).
     urg_half_angle_rad : float
         Half of the front sector each :meth:`forward_range` scans (:data:`URG_HALF_ANGLE_RAD`).
+    simulated : bool
+        The devices are simulated hardware behind real ports (``radscan hil``), not a robot in a
+        room: :attr:`simulated`, so that its surveys are reported as SIMULATED.
 
     Capabilities: :attr:`real_time` is True (:meth:`sleep` waits in wall-clock time);
     :meth:`take_collision` is always False, the thesis robot has no bumper; :attr:`true_pose` is
@@ -96,6 +99,7 @@ class HardwareRobot(Robot):
         urg: URG | None = None,
         urg_half_width_m: float = URG_HALF_WIDTH_M,
         urg_half_angle_rad: float = URG_HALF_ANGLE_RAD,
+        simulated: bool = False,
     ) -> None:
         for name, value in (
             ("track_width_m", track_width_m),
@@ -124,6 +128,7 @@ class HardwareRobot(Robot):
         self.track_width_m = track_width_m
         self.wheel_diameter_m = wheel_diameter_m
         self.steps_per_rev = steps_per_rev
+        self.simulated = simulated
         self._command = (0, 0)
         self._sent_at = time.monotonic()
         self._offset: float | None = None

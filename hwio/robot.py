@@ -108,6 +108,9 @@ class Robot(abc.ABC):
 
     #: Whether :meth:`sleep` waits in wall-clock time (a real robot) or advances a simulation.
     real_time: bool = True
+    #: Whether no real robot drives: a simulation, or simulated hardware behind real ports (the
+    #: ``radscan hil``); a survey of such a robot is reported as SIMULATED, never as a record.
+    simulated: bool = False
 
     def read_geiger(self) -> GeigerReading | None:
         """The newest cumulative Geiger-Muller reading, or None when the robot has no counter."""

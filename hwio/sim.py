@@ -323,6 +323,7 @@ class SimRobot(Robot):
         self._counts = 0
 
     real_time = False
+    simulated = True
 
     # --- Robot interface -------------------------------------------------------------------
     def set_wheel_speeds(self, left_mps: float, right_mps: float) -> None:

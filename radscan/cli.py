@@ -1,4 +1,5 @@
-"""The ``radscan`` command line: ``scan``, ``history``, ``check``, ``calibrate`` and ``serve``.
+"""The ``radscan`` command line: ``scan``, ``history``, ``check``, ``calibrate``, ``hil`` and
+``serve``.
 
 Exit codes: 0 when the scan ended (whatever its verdict), 1 when it failed or was interrupted,
 2 for bad input (a scenario, a ``--resume`` folder or an option), with one line saying why.
@@ -16,7 +17,7 @@ from pathlib import Path
 from types import FrameType
 from typing import TYPE_CHECKING, Any
 
-from radscan import robotcli
+from radscan import hil, robotcli
 from radscan.errors import RadscanError, ResumeError
 
 if TYPE_CHECKING:
@@ -75,6 +76,7 @@ def _parser() -> argparse.ArgumentParser:
 
     robotcli.add_check(sub)
     robotcli.add_calibrate(sub)
+    hil.add_hil(sub)
 
     serve = sub.add_parser("serve", help="the operator web app (needs the web extra)")
     try:

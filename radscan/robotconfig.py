@@ -1,6 +1,7 @@
 """The real robot's configuration: one TOML file that names its ports, anchors and tube.
 
-Sections (DESIGN.md, "The real robot"): ``[robot]`` (name, geometry), ``[board]`` (port),
+Sections (DESIGN.md, "The real robot"): ``[robot]`` (name, geometry, ``simulated``: simulated
+hardware behind real ports, as ``radscan hil`` writes, default false), ``[board]`` (port),
 ``[uwb]`` (port, anchors: id, x, y, z), ``[detector]`` (model, serial, cps_per_usv_h,
 dead_time_s, calibrated = date, reference), ``[range]`` (optional forward sensor: kind, port),
 ``[link]`` (key_file), ``[web]`` (tls_cert, tls_key). Every field is checked and unknown keys
@@ -103,6 +104,8 @@ class RobotConfig:
     link_key_file: Path | None
     tls_cert: Path | None
     tls_key: Path | None
+    simulated: bool = False
+    """The devices are simulated hardware (``radscan hil``): its surveys are SIMULATED."""
 
     def calibration_problem(self, today: datetime.date) -> str | None:
         """Why the tube's calibration does not hold on ``today`` (None when it does)."""
@@ -143,7 +146,8 @@ def load_robot_config(path: str | Path) -> RobotConfig:
     robot, board = _section(f, data, "robot"), _section(f, data, "board")
     uwb, rng = _section(f, data, "uwb"), _section(f, data, "range")
     link, web = _section(f, data, "link"), _section(f, data, "web")
-    f.known(robot, {"name", "track_width_m", "wheel_diameter_m", "steps_per_rev"}, "[robot]")
+    f.known(robot, {"name", "track_width_m", "wheel_diameter_m", "steps_per_rev", "simulated"},
+            "[robot]")
     f.known(board, {"port"}, "[board]")
     f.known(uwb, {"port", "anchors"}, "[uwb]")
     f.known(rng, {"kind", "port"}, "[range]")
@@ -169,7 +173,8 @@ def load_robot_config(path: str | Path) -> RobotConfig:
         detector=_tube(f, _section(f, data, "detector")),
         range_kind=kind, range_port=_port(f, rng, "range") if kind != "none" else None,
         link_key_file=_file(f, path, link, "key_file", "link"),
-        tls_cert=tls[0], tls_key=tls[1])
+        tls_cert=tls[0], tls_key=tls[1],
+        simulated=f.flag(robot.get("simulated", False), "robot.simulated"))
 
 
 def _section(f: Fields, data: dict[str, Any], name: str) -> dict[str, Any]:

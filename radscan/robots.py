@@ -78,13 +78,16 @@ def hardware_robot(config: RobotConfig) -> RobotFactory:
         board = MotorBoard(config.board_port)
         try:  # a device that fails to open must not leave the board's port open
             board.wait_ready()
+            # a simulated robot's tag is a pty, which pypozyx cannot identify as a Pozyx
             tag = (None if config.uwb_port is None else
-                   Pozyx(config.uwb_port, [Anchor(a.id, a.x, a.y, a.z) for a in config.anchors]))
+                   Pozyx(config.uwb_port, [Anchor(a.id, a.x, a.y, a.z) for a in config.anchors],
+                         suppress_warnings=config.simulated))
             urg = (URG(config.range_port) if config.range_kind == "urg" and config.range_port
                    else None)
             return hwio.HardwareRobot(board, tag, urg=urg, track_width_m=config.track_width_m,
                                       wheel_diameter_m=config.wheel_diameter_m,
-                                      steps_per_rev=config.steps_per_rev)
+                                      steps_per_rev=config.steps_per_rev,
+                                      simulated=config.simulated)
         except BaseException:
             board.close()
             raise

@@ -323,7 +323,7 @@ class MissionRun:
         facts = {"mission_id": self.id, "outcome": outcome.value, "seed": self.config.seed,
                  "started_at": self.folder.info()["created_at"], "finished_at": utc_now(),
                  "cells_required": self.cells_required, "cells_visited": self.cells_covered,
-                 "robot": io.capabilities(), "simulated": not io.robot.real_time}
+                 "robot": io.capabilities(), "simulated": io.robot.simulated}
         legs = [self.folder.leg(i) for i in range(p.drive.legs)]
         report = assess.build_report(self.scenario, p, legs, self._verdict() if ok else None,
                                      facts)

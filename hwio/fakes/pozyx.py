@@ -11,9 +11,11 @@ from __future__ import annotations
 
 import math
 import struct
+from collections.abc import Sequence
 
 import numpy as np
 
+from hwio.errors import ConfigError
 from hwio.fakes.base import FakeDevice, monotonic_ms
 
 WHO_AM_I, FIRMWARE_VERSION, HARDWARE_VERSION, ERROR_CODE, INTERRUPT_STATUS = (
@@ -44,14 +46,20 @@ class FakePozyx(FakeDevice):
     position_m : (float, float, float)
         True tag position.
     noise_m : float
-        Standard deviation of range and position noise.
+        Standard deviation of range noise, and of position noise (per axis) unless ``cov_m2``.
     seed : int, Generator or None
         Seed of the noise.
     firmware : int
         Firmware version reported; 0x11 or lower keeps pypozyx on its plain positioning path.
+    bias_m : (float, float)
+        Mean error of a position fix, x and y (the thesis's eq. 3.8-3.9: (-0.074, -0.013)).
+    cov_m2 : 2x2 nested sequence or None
+        Covariance of a fix's noise (eq. 3.10's R), instead of the isotropic ``noise_m``.
 
     Attributes
     ----------
+    position_m : (float, float, float)
+        The true tag position; rebind it while the fake runs to move the tag.
     anchors : dict of int to (float, float, float)
         Anchor positions in metres, as added through ADD_DEVICE.
     silent : bool
@@ -75,10 +83,21 @@ class FakePozyx(FakeDevice):
         noise_m: float = 0.0,
         seed: int | np.random.Generator | None = 0,
         firmware: int = 0x11,
+        bias_m: tuple[float, float] = (0.0, 0.0),
+        cov_m2: Sequence[Sequence[float]] | None = None,
     ) -> None:
         super().__init__("pty")
         self.position_m = position_m
         self.noise_m = noise_m
+        self.bias_m = bias_m
+        self._chol: np.ndarray | None = None
+        if cov_m2 is not None:
+            cov = np.asarray(cov_m2, dtype=float)
+            if cov.shape != (2, 2) or not np.allclose(cov, cov.T) or min(
+                    np.linalg.eigvalsh(cov)) <= 0:
+                raise ConfigError(f"cov_m2 must be a symmetric positive definite 2x2 matrix, "
+                                  f"got {cov.tolist()}")
+            self._chol = np.linalg.cholesky(cov)
         self.rng = np.random.default_rng(seed)
         self.regs = bytearray(256)
         self.regs[WHO_AM_I], self.regs[FIRMWARE_VERSION], self.regs[HARDWARE_VERSION] = (
@@ -164,7 +183,11 @@ class FakePozyx(FakeDevice):
         if len(set(self.anchors) - self.out_of_sight) < 3:
             self._interrupt(INT_POS, error=ERROR_NOT_ENOUGH_ANCHORS)
             return
-        x, y = np.asarray(self.position_m[:2]) + self.rng.normal(0, self.noise_m, 2)
+        if self._chol is None:
+            noise = self.rng.normal(0, self.noise_m, 2)
+        else:
+            noise = self._chol @ self.rng.standard_normal(2)
+        x, y = np.asarray(self.position_m[:2]) + noise + self.bias_m
         dimension = self.regs[POSITIONING_ALGORITHM] >> 4
         if dimension == DIMENSION_2_5D:  # the height the host wrote at POSITION_Z
             z_mm = struct.unpack_from("<i", self.regs, POSITION_Z)[0]

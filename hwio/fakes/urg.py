@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -96,9 +97,14 @@ class FakeURG(FakeDevice):
         See :class:`~hwio.fakes.base.FakeDevice`.
     scan_period_s : float
         Time between continuous scans (100 ms on the real sensor).
+    walls_m : sequence of (x0, y0, x1, y1) or None
+        The wall segments, metres, in place of the rectangle of ``room_m``: a room of any shape,
+        with the sides of the boxes in it.
 
     Attributes
     ----------
+    sensor_pose : (float, float, float)
+        As the parameter; rebind it while the fake runs to move the sensor (a sensor on a robot).
     faults : URGFaults
         Faults to inject; change them while the fake runs.
     laser_on : bool
@@ -122,10 +128,13 @@ class FakeURG(FakeDevice):
         seed: int | np.random.Generator | None = 0,
         transport: str = "pty",
         scan_period_s: float = 0.1,
+        walls_m: Sequence[tuple[float, float, float, float]] | None = None,
     ) -> None:
         super().__init__(transport)
         w, h = room_m
         self.walls = np.array([[0, 0, w, 0], [w, 0, w, h], [w, h, 0, h], [0, h, 0, 0]], float)
+        if walls_m is not None:
+            self.walls = np.array(walls_m, float).reshape(-1, 4)
         self.sensor_pose = sensor_pose
         self.robot_xy = robot_xy
         self.robot_radius_m = robot_radius_m
