@@ -112,7 +112,8 @@ def _scan(args: argparse.Namespace) -> int:
     real = robotcli.ready_to_scan(args) if args.robot is not None else None
     progress = None if args.quiet else _Progress()
     # a simulated scan's records never join the real robot's
-    db = None if args.no_db else SurveyDB(args.db or default_db_path(simulated=real is None))
+    simulated = real is None or real.config.simulated
+    db = None if args.no_db else SurveyDB(args.db or default_db_path(simulated=simulated))
     try:
         return _run_scan(args, db, progress, real)
     finally:

@@ -4,8 +4,8 @@ The checks, in order: the motor board answers and reports its firmware version; 
 stops the wheels (commanded to 0, so nothing moves: the board clears its stop flag on any
 command and must set it again within 0.5 s of silence); the battery voltage; the Pozyx tag gives
 fixes and ranges to every configured anchor; the fixes' scatter at rest; the Geiger-Muller tube's
-counts over a window against the expected background (a dead tube fails, and so does a field far
-above the background); the calibration date within 12 months; free disk for the records.
+counts over a window against the expected background (a dead tube fails; a field far above the
+background is noted); the calibration date within 12 months; free disk for the records.
 
 The judging functions take figures and return a :class:`Check` (no device); :func:`preflight`
 opens the devices, measures and judges. A check that cannot run because an earlier one failed
@@ -97,8 +97,9 @@ def judge_scatter(fixes: Sequence[tuple[float, float]]) -> Check:
 
 
 def judge_counts(counts: int, seconds: float, expected_cps: float) -> Check:
-    """The tube counted what the background gives: neither improbably few (a dead tube) nor
-    improbably many (a source nearby or a faulty tube), each side at :data:`COUNT_TAIL_P`.
+    """The tube counts: improbably few under the background (at :data:`COUNT_TAIL_P`) fail it
+    as dead or insensitive; improbably many pass with a note (a source nearby, which is what a
+    survey looks for, or a noisy tube): they cannot make a contaminated room look clean.
 
     >>> judge_counts(0, 30.0, 0.29).line()  # doctest: +ELLIPSIS
     'gm tube      FAIL  0 counts in 30 s, expected 8.7 from the background: dead or ...'
@@ -110,7 +111,7 @@ def judge_counts(counts: int, seconds: float, expected_cps: float) -> Check:
     if stats.poisson.cdf(counts, mean) < COUNT_TAIL_P:
         return Check("gm tube", False, text + ": dead or insensitive tube")
     if stats.poisson.sf(counts - 1, mean) < COUNT_TAIL_P:
-        return Check("gm tube", False, text + ": far above it (a source nearby, or a faulty tube)")
+        return Check("gm tube", True, text + ": far above it (a source nearby, or a noisy tube)")
     return Check("gm tube", True, text)
 
 
@@ -242,7 +243,8 @@ def _open_pozyx(config: RobotConfig) -> Any:
     from hwio.pozyx import Pozyx
 
     assert config.uwb_port is not None
-    return Pozyx(config.uwb_port, anchors=())
+    # a simulated robot's tag is a pty, which pypozyx cannot identify as a Pozyx
+    return Pozyx(config.uwb_port, anchors=(), suppress_warnings=config.simulated)
 
 
 def _tag_checks(config: RobotConfig, open_tag: Callable[[RobotConfig], Any]) -> list[Check]:

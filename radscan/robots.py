@@ -12,6 +12,7 @@ the simulated one does. :func:`hardware_robot` is the real robot of a configurat
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable
 from typing import TYPE_CHECKING
 
@@ -26,6 +27,10 @@ if TYPE_CHECKING:
     from radscan.robotconfig import RobotConfig
 
 RobotFactory = Callable[[Scenario, NDArray[np.float64], np.random.Generator], hwio.Robot]
+
+#: Longest wait for the motor board's first Geiger report when a real robot opens, s (the
+#: board sends one a second).
+FIRST_GEIGER_S = 3.0
 
 #: Half the side of the box an obstacle puts on its cell, as a share of the cell size.
 OBSTACLE_HALF_SIZE = 0.25
@@ -84,10 +89,15 @@ def hardware_robot(config: RobotConfig) -> RobotFactory:
                          suppress_warnings=config.simulated))
             urg = (URG(config.range_port) if config.range_kind == "urg" and config.range_port
                    else None)
-            return hwio.HardwareRobot(board, tag, urg=urg, track_width_m=config.track_width_m,
-                                      wheel_diameter_m=config.wheel_diameter_m,
-                                      steps_per_rev=config.steps_per_rev,
-                                      simulated=config.simulated)
+            robot = hwio.HardwareRobot(board, tag, urg=urg, track_width_m=config.track_width_m,
+                                       wheel_diameter_m=config.wheel_diameter_m,
+                                       steps_per_rev=config.steps_per_rev,
+                                       simulated=config.simulated)
+            # the board reports the tube once a second: the mission's first reading must wait
+            deadline = time.monotonic() + FIRST_GEIGER_S
+            while robot.read_geiger() is None and time.monotonic() < deadline:
+                robot.sleep(0.05)
+            return robot
         except BaseException:
             board.close()
             raise

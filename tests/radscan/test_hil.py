@@ -22,7 +22,6 @@ import numpy as np
 import pytest
 
 from hwio.motorboard import MsgType
-from hwio.pozyx import Pozyx
 from hwio.robot import THESIS_STEPS_PER_REV, THESIS_TRACK_WIDTH_M, THESIS_WHEEL_DIAMETER_M
 from radscan import preflight, robots
 from radscan.cli import main
@@ -130,14 +129,6 @@ def test_the_counts_do_not_depend_on_how_often_the_board_ticks() -> None:
 SEED = 4
 
 
-@pytest.fixture
-def pty_tag(monkeypatch: pytest.MonkeyPatch) -> None:
-    # pypozyx cannot identify a pty as a Pozyx: the preflight must open it with its warnings off
-    monkeypatch.setattr(preflight, "_open_pozyx", lambda config: Pozyx(
-        config.uwb_port, anchors=(), suppress_warnings=True, timeout_s=1.0))
-
-
-@pytest.mark.usefixtures("pty_tag")
 def test_the_written_configuration_passes_radscan_check(
         tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     scenario = load_scenario(_room([]))
@@ -269,40 +260,10 @@ def hil_of_the_spill(tmp_path: Path) -> Iterator[tuple[subprocess.Popen[str], Pa
 
 
 @pytest.mark.slow
-@pytest.mark.usefixtures("pty_tag")
 def test_a_scan_over_the_hil_finds_the_source(
         tmp_path: Path, hil_of_the_spill: tuple[subprocess.Popen[str], Path],
         monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]) -> None:
     hil, config = hil_of_the_spill
-    run_preflight, seen = preflight.preflight, []
-
-    def preflight_at_a_hot_start(config: Any, **kwargs: Any) -> list[preflight.Check]:
-        # the tube check at the start rightly fails here: the source is 0.58 m away, the field
-        # far above the background; every other check must pass, and this one is let through
-        checks = run_preflight(config, **kwargs)
-        seen.extend(checks)
-        return [dataclasses.replace(c, passed=True) if c.name == "gm tube" else c
-                for c in checks]
-
-    monkeypatch.setattr(preflight, "preflight", preflight_at_a_hot_start)
-    real_robot = robots.hardware_robot
-
-    def robot_with_counts(config: Any) -> Any:
-        build = real_robot(config)
-
-        def first_geiger(*args: Any) -> Any:
-            # the runner asks for a Geiger reading the moment the robot is built, but the board
-            # reports its counts once a second (the firmware too): wait for the first report
-            robot = build(*args)
-            for _ in range(100):
-                if robot.read_geiger() is not None:
-                    break
-                robot.sleep(0.1)
-            return robot
-
-        return first_geiger
-
-    monkeypatch.setattr(robots, "hardware_robot", robot_with_counts)
     out = tmp_path / "scan"
     rc = main(["scan", "--robot", str(config), "--scenario", str(tmp_path / "room.json"),
                "--out", str(out), "--no-db", "--seed", "1"])
@@ -311,8 +272,9 @@ def test_a_scan_over_the_hil_finds_the_source(
     printed = captured.out + captured.err
     print(printed)
     assert rc == 0, printed
-    failed = {c.name: c.figure for c in seen if not c.passed}
-    assert list(failed) == ["gm tube"] and "far above it" in failed["gm tube"]
+    # the source is 0.58 m from the start: the tube check notes a field far above the
+    # background, and lets the survey that looks for it start
+    assert re.search(r"gm tube +ok +.*far above it", captured.out), captured.out
     report = json.loads((out / "report.json").read_text())
     assert report["outcome"] == "done" and report["simulated"] is True
     assert report["robot"]["kind"] == "HardwareRobot" and report["robot"]["range_sensor"]

@@ -7,6 +7,7 @@ import datetime
 import time
 from collections.abc import Iterator
 from pathlib import Path
+from types import SimpleNamespace
 
 import pytest
 
@@ -99,7 +100,6 @@ def test_a_healthy_robot_passes_every_check_without_moving(
 @pytest.mark.usefixtures("pty_tag")
 @pytest.mark.parametrize(("fault", "name", "says"), [
     ("dead tube", "gm tube", "dead or insensitive tube"),
-    ("hot tube", "gm tube", "far above it"),
     ("low battery", "battery", "10.50 V (at least 11.0 V)"),
     ("two anchors", "anchors", "2 of 4 anchors answer; missing 0x6837, 0x6830"),
     ("stale calibration", "calibration", "days old (at most 365: 10 CFR 35.61)"),
@@ -142,8 +142,9 @@ def test_counts_are_judged_both_ways_on_the_poisson_tails() -> None:
     assert judge_counts(0, 30.0, 0.3).passed is False  # P(0) = 1.2e-4
     assert judge_counts(1, 30.0, 0.3).passed is True  # P(X <= 1) = 1.2e-3
     assert judge_counts(round(mean), 30.0, 0.3).passed is True
-    assert judge_counts(22, 30.0, 0.3).passed is False  # P(X >= 22) = 2.1e-4
-    assert judge_counts(20, 30.0, 0.3).passed is True  # P(X >= 20) = 1.3e-3
+    hot = judge_counts(22, 30.0, 0.3)  # P(X >= 22) = 2.1e-4: a source nearby, noted
+    assert hot.passed is True and "far above it" in hot.figure
+    assert "far above" not in judge_counts(20, 30.0, 0.3).figure  # P(X >= 20) = 1.3e-3
 
 
 def test_fix_scatter_is_the_rms_about_the_mean() -> None:
@@ -206,7 +207,8 @@ def test_a_real_robot_mission_cannot_be_resumed_yet(
         tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     path = _robot_file(tmp_path, "/dev/null", None)
     with pytest.MonkeyPatch.context() as patch:
-        patch.setattr("radscan.robotcli.ready_to_scan", lambda args: object())
+        checked = SimpleNamespace(config=SimpleNamespace(simulated=False))
+        patch.setattr("radscan.robotcli.ready_to_scan", lambda args: checked)
         assert main(["scan", "--robot", str(path), "--resume", str(tmp_path), "--no-db"]) == 2
     assert "--resume of a real robot's mission is not supported yet" in capsys.readouterr().err
 
