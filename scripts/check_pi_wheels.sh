@@ -16,17 +16,20 @@ PYEOF
 out=$(mktemp -d)
 trap 'rm -rf "$out"' EXIT
 echo "$deps" > "$out/requirements.txt"
+# does the index answer at all? one small pure-Python wheel, nothing resolved
+if ! "$PY" -m pip download --quiet --no-deps --only-binary=:all: --dest "$out/probe" \
+        --platform manylinux_2_28_aarch64 --python-version 3.11 pyserial==3.5 \
+        > "$out/probe.log" 2>&1; then
+    echo "check_pi_wheels: the package index did not answer; nothing checked" >&2
+    tail -3 "$out/probe.log" >&2
+    exit 3
+fi
 "$PY" -m pip install --dry-run --ignore-installed --quiet --report "$out/report.json" \
     --only-binary=:all: --platform manylinux_2_28_aarch64 --platform manylinux2014_aarch64 \
     --python-version 3.11 --implementation cp --abi cp311 \
     -r "$out/requirements.txt" > "$out/log" 2>&1
 rc=$?
 if [ $rc -ne 0 ]; then
-    if grep -qiE "connection|network|temporary failure|name resolution|timed out" "$out/log"; then
-        echo "check_pi_wheels: the package index did not answer; nothing checked" >&2
-        tail -3 "$out/log" >&2
-        exit 3
-    fi
     echo "check_pi_wheels: a dependency has no aarch64 wheel for CPython 3.11:" >&2
     tail -5 "$out/log" >&2
     exit 1
