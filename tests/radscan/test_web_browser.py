@@ -9,8 +9,6 @@ from __future__ import annotations
 
 import os
 import shutil
-import socket
-import threading
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -27,6 +25,7 @@ pytestmark = [
 ]
 
 from radscan.web.server import build_app  # noqa: E402
+from tests.radscan.serving import served  # noqa: E402
 
 TOKEN = "browser-test-token-0123"
 SPEEDUP = 25.0  # the thesis room's scan in about 20 s of wall-clock time
@@ -36,18 +35,8 @@ SPEEDUP = 25.0  # the thesis room's scan in about 20 s of wall-clock time
 def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict[str, Any]]:
     root = tmp_path_factory.mktemp("serve")
     app = build_app(TOKEN, db=root / "surveys.sqlite", out=root / "runs", speedup=SPEEDUP, seed=0)
-    sock = socket.socket()
-    sock.bind(("127.0.0.1", 0))
-    server = uvicorn.Server(uvicorn.Config(app, log_level="warning"))
-    thread = threading.Thread(target=server.run, kwargs={"sockets": [sock]}, daemon=True)
-    thread.start()
-    hang = time.monotonic() + 60  # ends a run that would hang; the server starts in well under 1 s
-    while not server.started:
-        assert time.monotonic() < hang, "the server did not start within 60 s: the test hangs"
-        time.sleep(0.05)
-    yield {"url": f"http://127.0.0.1:{sock.getsockname()[1]}", "root": root}
-    server.should_exit = True
-    thread.join(20)
+    with served(app) as port:
+        yield {"url": f"http://127.0.0.1:{port}", "root": root}
 
 
 @pytest.fixture(scope="module")

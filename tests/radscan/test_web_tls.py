@@ -5,11 +5,8 @@ from __future__ import annotations
 
 import json
 import shutil
-import socket
 import ssl
 import subprocess
-import threading
-import time
 import urllib.request
 from collections.abc import Iterator
 from pathlib import Path
@@ -17,12 +14,11 @@ from pathlib import Path
 import pytest
 
 pytest.importorskip("fastapi", reason="the web extra is not installed")
-import uvicorn  # noqa: E402
-
 from radscan.cli import main  # noqa: E402
 from radscan.web.auth import tls_files  # noqa: E402
 from radscan.web.errors import WebConfigError  # noqa: E402
 from radscan.web.server import build_app  # noqa: E402
+from tests.radscan.serving import served  # noqa: E402
 
 TOKEN = "tls-test-token-0123456"
 
@@ -70,19 +66,8 @@ def test_serve_refuses_plain_http_off_loopback_with_exit_2(
 @pytest.fixture
 def https_server(tmp_path: Path, pem: tuple[Path, Path]) -> Iterator[str]:
     app = build_app(TOKEN, db=tmp_path / "s.sqlite", out=tmp_path / "runs", seed=0)
-    sock = socket.socket()
-    sock.bind(("127.0.0.1", 0))
-    server = uvicorn.Server(uvicorn.Config(app, log_level="warning", ssl_certfile=str(pem[0]),
-                                           ssl_keyfile=str(pem[1])))
-    thread = threading.Thread(target=server.run, kwargs={"sockets": [sock]}, daemon=True)
-    thread.start()
-    hang = time.monotonic() + 60  # ends a run that would hang; the server starts in well under 1 s
-    while not server.started:
-        assert time.monotonic() < hang, "the server did not start within 60 s: the test hangs"
-        time.sleep(0.05)
-    yield f"127.0.0.1:{sock.getsockname()[1]}"
-    server.should_exit = True
-    thread.join(20)
+    with served(app, ssl_certfile=str(pem[0]), ssl_keyfile=str(pem[1])) as port:
+        yield f"127.0.0.1:{port}"
 
 
 def test_the_served_certificate_carries_the_api(https_server: str,
