@@ -62,6 +62,9 @@ def _parser() -> argparse.ArgumentParser:
     scan.add_argument("--resume", type=Path, metavar="DIR",
                       help="continue the mission kept in DIR after it was killed")
     scan.add_argument("--quiet", action="store_true", help="no progress line")
+    scan.add_argument("--log", type=_mcap_path, metavar="FILE.mcap", help="also write the run "
+                      "as an MCAP log (poses, route, room, dose map, counts, events) for "
+                      "Foxglove or Lichtblick")
     scan.add_argument("--robot", type=Path, metavar="FILE", help="drive the real robot of this "
                       "configuration (radscan check first); the scenario gives the room only")
     scan.add_argument("--allow-stale-calibration", action="store_true",
@@ -98,6 +101,15 @@ def _positive(text: str) -> float:
     if not value > 0 or value == float("inf"):
         raise argparse.ArgumentTypeError(f"must be a positive number, got {text!r}")
     return value
+
+
+def _mcap_path(text: str) -> Path:
+    path = Path(text)
+    if path.suffix != ".mcap":
+        raise argparse.ArgumentTypeError(f"must be a file name ending in .mcap, got {text!r}")
+    if not path.parent.is_dir():
+        raise argparse.ArgumentTypeError(f"folder {str(path.parent)!r} does not exist")
+    return path
 
 
 def _no_web(reason: str) -> int:
@@ -141,6 +153,14 @@ def _run_scan(args: argparse.Namespace, db: Any, progress: Any,
         mission = Mission(args.scenario, args.out, db=db, seed=args.seed, speedup=args.speedup,
                           on_state=progress)
 
+    mcap_log = None
+    if args.log is not None:
+        from radscan.mcaplog import McapLog
+
+        mcap_log = McapLog(args.log, mission.scenario,
+                           simulated=real is None or real.config.simulated)
+        mission.add_observer(mcap_log)
+
     def interrupt(signum: int, frame: FrameType | None) -> None:
         mission.abort()  # the loop stops the robot and writes the partial report
 
@@ -156,6 +176,8 @@ def _run_scan(args: argparse.Namespace, db: Any, progress: Any,
         return EXIT_FAILED
     finally:
         signal.signal(signal.SIGINT, previous)
+        if mcap_log is not None:
+            mcap_log.close(mission.report)
     if progress is not None:
         progress.close()
     _print_summary(report, mission.out_dir, time.perf_counter() - started, args.quiet)

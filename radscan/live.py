@@ -1,7 +1,8 @@
 """The live state of a mission, what the web app shows: a :class:`MissionState` snapshot.
 
 :class:`Publisher` makes a snapshot once per slot of ``period_s`` on the robot's clock and at
-each transition, keeps the latest for other threads and hands it to the ``on_state`` callback.
+each transition, keeps the latest for other threads and hands it to the ``on_state`` callback
+and to the observers added later (:meth:`Publisher.add_observer`: the MCAP log).
 """
 
 from __future__ import annotations
@@ -37,6 +38,8 @@ class MissionState:
         Cells found blocked while driving.
     counts, count_rate_cps : int, float
         Counts so far and the rate of the last interval.
+    intervals : int
+        Counting intervals closed so far (rows of ``measurements.csv``).
     dose_map : dict
         Coarse live map: mean dose rate (uSv/h, background included, no dead-time correction) of
         the intervals nearest each cell, ``None`` where none yet: ``{"origin", "dx", "dy",
@@ -64,6 +67,7 @@ class MissionState:
     blocked: list[list[int]]
     counts: int
     count_rate_cps: float
+    intervals: int
     dose_map: dict[str, Any]
     alarm: bool
     verdict: str | None
@@ -83,7 +87,7 @@ class Publisher:
     def __init__(self, period_s: float,
                  on_state: Callable[[MissionState], None] | None = None) -> None:
         self.period_s = period_s
-        self.on_state = on_state
+        self._observers = [] if on_state is None else [on_state]
         self._lock = threading.Lock()
         self._latest: MissionState | None = None
         self._slot = -1
@@ -96,8 +100,12 @@ class Publisher:
         self._slot = self._slot_of(t)
         with self._lock:
             self._latest = snapshot
-        if self.on_state is not None:
-            self.on_state(snapshot)
+        for observer in self._observers:
+            observer(snapshot)
+
+    def add_observer(self, observer: Callable[[MissionState], None]) -> None:
+        """Hand every later snapshot to ``observer`` too (after those added before it)."""
+        self._observers.append(observer)
 
     def latest(self) -> MissionState | None:
         with self._lock:
@@ -121,5 +129,5 @@ def snapshot(mission_id: str, p: Progress, t: float, *, pose: np.ndarray, cov: n
         cov=cov.tolist(), v=(left + right) / 2, w=(right - left) / track_width_m, route=route,
         driven=[list(xy) for xy in p.driven], cells_required=cells[0], cells_covered=cells[1],
         blocked=[list(c) for c in p.plans.blocked], counts=p.counting.counts,
-        count_rate_cps=p.counting.rate_cps, dose_map=p.live.to_dict(), alarm=p.alarm,
-        verdict=verdict, message=p.message)
+        count_rate_cps=p.counting.rate_cps, intervals=p.counting.rows, dose_map=p.live.to_dict(),
+        alarm=p.alarm, verdict=verdict, message=p.message)

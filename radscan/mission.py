@@ -176,6 +176,11 @@ class Mission:
         self._controls.abort.set()
         self._run.stop_robot()
 
+    def add_observer(self, observer: Callable[[MissionState], None]) -> None:
+        """Call ``observer`` with every later :class:`MissionState`, as ``on_state`` is called
+        (a log such as :class:`radscan.mcaplog.McapLog`)."""
+        self._publisher.add_observer(observer)
+
     def state(self) -> MissionState | None:
         """The latest snapshot (None before the mission started)."""
         return self._publisher.latest()

@@ -1,0 +1,138 @@
+"""The MCAP log of ``radscan scan --log``: read back with the ``mcap`` reader, every channel a
+Foxglove schema with Foxglove's field names, every message valid against its jsonschema."""
+
+from __future__ import annotations
+
+import base64
+import csv
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from radscan.cli import main
+
+jsonschema = pytest.importorskip("jsonschema")
+reader = pytest.importorskip("mcap.reader")
+
+#: The top-level fields of the Foxglove schemas the log uses, as Foxglove's schema definitions
+#: spell them (written out here, apart from radscan.mcaplog, so a misspelt field fails).
+FOXGLOVE_FIELDS: dict[str, set[str]] = {
+    "foxglove.PoseInFrame": {"timestamp", "frame_id", "pose"},
+    "foxglove.PosesInFrame": {"timestamp", "frame_id", "poses"},
+    "foxglove.Grid": {"timestamp", "frame_id", "pose", "column_count", "cell_size", "row_stride",
+                      "cell_stride", "fields", "data"},
+    "foxglove.PointCloud": {"timestamp", "frame_id", "pose", "point_stride", "fields", "data"},
+    "foxglove.SceneUpdate": {"deletions", "entities"},
+    "foxglove.Log": {"timestamp", "level", "message", "name", "file", "line"},
+}
+SCENE_ENTITY_FIELDS = {"timestamp", "frame_id", "id", "lifetime", "frame_locked", "metadata",
+                       "arrows", "cubes", "spheres", "cylinders", "lines", "triangles", "texts",
+                       "models"}
+BINARY = {"foxglove.Grid", "foxglove.PointCloud"}  # their `data` is base64 in JSON
+
+
+@pytest.fixture(scope="module")
+def logged(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
+    """One small scan with a source, logged: the MCAP file's channels and messages, the
+    report and the measurements."""
+    tmp = tmp_path_factory.mktemp("mcap")
+    scenario = {"name": "tiny room", "room": {"width_m": 2.0, "height_m": 2.0, "cell_m": 0.5},
+                "trigger": 0.15, "speed_mps": 0.2, "timing": "constant",
+                "second_pass": False, "sources": [{"x": 1.4, "y": 0.6, "strength": 0.3}]}
+    (tmp / "s.json").write_text(json.dumps(scenario))
+    path = tmp / "run.mcap"
+    assert main(["scan", "--scenario", str(tmp / "s.json"), "--out", str(tmp / "out"),
+                 "--seed", "3", "--no-db", "--quiet", "--log", str(path)]) == 0
+    with path.open("rb") as f:
+        mcap = reader.make_reader(f)
+        summary = mcap.get_summary()
+        channels = {c.topic: (c, summary.schemas[c.schema_id])
+                    for c in summary.channels.values()}
+        messages = [(channel.topic, msg.log_time, json.loads(msg.data))
+                    for _, channel, msg in mcap.iter_messages(log_time_order=False)]
+        metadata = {m.name: m.metadata for m in mcap.iter_metadata()}
+    with (tmp / "out" / "measurements.csv").open() as f:
+        rows = list(csv.DictReader(f))
+    return {"channels": channels, "messages": messages, "metadata": metadata,
+            "report": json.loads((tmp / "out" / "report.json").read_text()), "rows": rows}
+
+
+def test_every_channel_is_json_with_a_foxglove_jsonschema(logged: dict[str, Any]) -> None:
+    channels = logged["channels"]
+    assert set(channels) == {"/robot/pose", "/robot/driven", "/room", "/route", "/dose_map",
+                             "/counts", "/events", "/sources"}
+    for topic, (channel, schema) in channels.items():
+        assert schema.name in FOXGLOVE_FIELDS, topic
+        assert (schema.encoding, channel.message_encoding) == ("jsonschema", "json"), topic
+        spec = json.loads(schema.data)
+        assert spec["title"] == schema.name
+        if schema.name in BINARY:  # Lichtblick decodes base64 only where the schema says so
+            assert spec["properties"]["data"]["contentEncoding"] == "base64"
+
+
+def test_every_message_validates_and_uses_foxglove_field_names(logged: dict[str, Any]) -> None:
+    channels = logged["channels"]
+    seen = set()
+    for topic, _, message in logged["messages"]:
+        schema = channels[topic][1]
+        jsonschema.validate(message, json.loads(schema.data))
+        assert set(message) <= FOXGLOVE_FIELDS[schema.name], topic
+        for entity in message.get("entities", []):
+            assert set(entity) <= SCENE_ENTITY_FIELDS, topic
+        seen.add(topic)
+    assert seen == set(channels)  # every channel has a message
+
+
+def test_the_counts_and_times_are_the_missions(logged: dict[str, Any]) -> None:
+    """The /counts points hold each counting interval's counts where it ended, at its robot time."""
+    counts, times = [], []
+    for topic, t_ns, message in logged["messages"]:
+        if topic == "/counts":
+            point = np.frombuffer(base64.b64decode(message["data"]), dtype=np.dtype(
+                [("x", "<f4"), ("y", "<f4"), ("z", "<f4"), ("counts", "<u4"),
+                 ("rate_cps", "<f4")]))
+            assert message["point_stride"] == point.dtype.itemsize
+            counts.append(int(point["counts"][0]))
+            times.append(t_ns / 1e9)
+    rows = logged["rows"]
+    assert counts == [int(r["counts"]) for r in rows]
+    assert times == pytest.approx([float(r["t1"]) for r in rows], abs=0.05)
+    assert sum(counts) == logged["report"]["measurements"]["counts"]
+
+
+def test_the_dose_map_grid_decodes_to_the_rooms_cells(logged: dict[str, Any]) -> None:
+    grids = [m for topic, _, m in logged["messages"] if topic == "/dose_map"]
+    last = grids[-1]
+    values = np.frombuffer(base64.b64decode(last["data"]), dtype="<f4")
+    shape = logged["report"]["room"]["grid_shape"]
+    assert values.size == shape[0] * shape[1] == last["column_count"] * shape[0]
+    assert last["row_stride"] == 4 * last["column_count"]
+    # every cell the robot counted in has a dose rate: none of the 9 cells is left empty
+    assert np.isfinite(values).all() and (values > 0).all()
+    assert len(grids) == len(logged["rows"])  # once per counting interval, not per state
+
+
+def test_events_sources_and_metadata(logged: dict[str, Any]) -> None:
+    report = logged["report"]
+    events = [m["message"] for topic, _, m in logged["messages"] if topic == "/events"]
+    assert events[0] == "simulated mission: no robot drove"
+    assert f"verdict: {report['verdict']['status']}" in events
+    assert any(e.endswith(": done") for e in events)
+    texts = [t["text"] for topic, _, m in logged["messages"] if topic == "/sources"
+             for e in m["entities"] for t in e["texts"]]
+    assert len(texts) == len(report["sources"]) >= 1
+    s = report["sources"][0]
+    assert f"x = {s['x']:.2f} m, y = {s['y']:.2f} m" in texts[0]
+    assert logged["metadata"]["radscan"]["simulated"] == "true"
+
+
+@pytest.mark.parametrize("name", ["run.json", "no-such-folder/run.mcap"])
+def test_a_bad_log_path_is_exit_code_2(tmp_path: Path, name: str,
+                                       capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit) as exc:
+        main(["scan", "--no-db", "--log", str(tmp_path / name)])
+    assert exc.value.code == 2
+    assert "--log" in capsys.readouterr().err
