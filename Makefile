@@ -4,7 +4,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: setup scan test bench lint clean firmware firmware-deps browser-deps
+.PHONY: setup scan test bench lint clean firmware firmware-deps browser-deps postgres-deps docs
 
 setup: $(STAMP)
 
@@ -21,11 +21,16 @@ scan: setup
 
 # Hypothesis's ci profile (derandomized, tests/conftest.py) unless CI says otherwise: the same
 # examples on every run; `pytest` alone explores at random (the dev profile)
-test: setup firmware-deps browser-deps lint
+test: setup firmware-deps browser-deps postgres-deps lint
 	CI=$${CI:-true} $(PY) -m pytest
 
 bench: setup
 	$(PY) -m benchmarks thesis
+
+# the documentation site in build/docs/index.html, warnings as errors; tests/test_docs.py builds
+# it too (so `make test` does) and checks that no internal link is broken
+docs: setup
+	$(VENV)/bin/sphinx-build -E -W --keep-going -j auto -q -b html docs build/docs
 
 # every package of the project that exists (radmap and radscan join when they do)
 PACKAGES := $(wildcard covplan trajopt localize hwio radmap radscan benchmarks)
@@ -42,9 +47,14 @@ firmware: firmware-deps
 firmware-deps:
 	@sh scripts/apt-deps.sh firmware-deps gcc-avr avr-libc arduino-core-avr simavr libsimavr-dev libelf-dev
 
-# Debian's chromium for the browser tests (report.html, the operator page), only when missing
+# Debian's chromium for the browser tests (report.html, report.pdf, the operator page) and
+# poppler-utils (pdftotext, pdftoppm) to read the PDF back, only when missing
 browser-deps:
-	@sh scripts/apt-deps.sh browser-deps chromium
+	@sh scripts/apt-deps.sh browser-deps chromium poppler-utils
+
+# Debian's PostgreSQL server: the records tests start their own (initdb, pg_ctl), only when missing
+postgres-deps:
+	@sh scripts/apt-deps.sh postgres-deps postgresql
 
 clean:
 	rm -rf $(VENV) build *.egg-info

@@ -101,12 +101,14 @@ def clearance(meas: radmap.Measurements, scenario: Scenario, t_start: float) -> 
 
 
 def write_report(folder: Path, report: dict[str, Any]) -> ScanReport:
-    """Write ``report.json`` and ``report.html`` into ``folder``; the report as read back."""
-    from radscan.report import render_html
+    """Write ``report.html``, ``report.pdf`` (where a browser can print it) and ``report.json``
+    into ``folder``; the report as read back (its ``pdf`` says what became of the PDF)."""
+    from radscan.report import render_html, write_pdf
 
     data = json.loads(json.dumps(report))  # as report.json reads
-    write_json(folder / "report.json", data)
     write_atomic(folder / "report.html", render_html(data).encode())
+    data["pdf"] = write_pdf(folder, data)  # never fails the scan: no PDF says why
+    write_json(folder / "report.json", data)
     return ScanReport.from_dict(data, folder)
 
 

@@ -18,7 +18,7 @@ from types import FrameType
 from typing import TYPE_CHECKING, Any
 
 from radscan import hil, robotcli
-from radscan.errors import RadscanError, ResumeError
+from radscan.errors import OutDirError, RadscanError, ResumeError
 
 if TYPE_CHECKING:
     from radscan.assess import ScanReport
@@ -55,7 +55,8 @@ def _parser() -> argparse.ArgumentParser:
                       "(default: thesis-room, the thesis room with a simulated F-18 spill)")
     scan.add_argument("--out", type=Path, help="output folder (default radscan-scans/<time>-<id>)")
     scan.add_argument("--seed", type=int, help="seed of the plan and the simulation")
-    scan.add_argument("--db", type=Path, help="survey database (default in the user's data folder)")
+    scan.add_argument("--db", metavar="PATH|URL", help="survey database: a SQLite file or a "
+                      "postgresql:// URL (default: a file in the user's data folder)")
     scan.add_argument("--no-db", action="store_true", help="keep no database record")
     scan.add_argument("--speedup", type=_positive, help="simulated seconds per second "
                       "(default: as fast as it computes)")
@@ -72,8 +73,8 @@ def _parser() -> argparse.ArgumentParser:
     scan.set_defaults(run=_scan)
 
     history = sub.add_parser("history", help="list the surveys of the database")
-    history.add_argument("--db", type=Path,
-                         help="survey database (default in the user's data folder)")
+    history.add_argument("--db", metavar="PATH|URL", help="survey database: a SQLite file or "
+                         "a postgresql:// URL (default: a file in the user's data folder)")
     history.add_argument("--json", action="store_true", help="print JSON")
     history.set_defaults(run=_history)
 
@@ -121,6 +122,8 @@ def _no_web(reason: str) -> int:
 def _scan(args: argparse.Namespace) -> int:
     from radscan.db import SurveyDB, default_db_path
 
+    if args.out is not None:
+        _refuse_earlier_survey(args.out)
     real = robotcli.ready_to_scan(args) if args.robot is not None else None
     progress = None if args.quiet else _Progress()
     # a simulated scan's records never join the real robot's
@@ -131,6 +134,19 @@ def _scan(args: argparse.Namespace) -> int:
     finally:
         if db is not None:
             db.close()
+
+
+#: The files that mark a folder as holding a survey.
+_SURVEY_FILES = ("mission.json", "report.json", "measurements.csv")
+
+
+def _refuse_earlier_survey(out: Path) -> None:
+    """Records are never overwritten: ``--out`` may not name a folder with a survey in it."""
+    kept = [name for name in _SURVEY_FILES if (out / name).exists()]
+    if kept:
+        raise OutDirError(f"--out {str(out)!r} holds an earlier survey ({kept[0]}): records are "
+                          f"never overwritten; choose another folder, or continue it with "
+                          f"--resume {str(out)!r}")
 
 
 def _run_scan(args: argparse.Namespace, db: Any, progress: Any,
@@ -249,7 +265,7 @@ def _history(args: argparse.Namespace) -> int:
         print(json.dumps(rows, indent=1))
         return EXIT_OK
     if not rows:
-        print(f"no surveys in {db.path}")
+        print(f"no surveys in {db.where}")
         return EXIT_OK
     header = ("started (UTC)", "room", "robot", "outcome", "verdict", "sources", "rows", "id")
     kinds = {None: "-", True: "SIMULATED", False: "real"}

@@ -1,45 +1,51 @@
-"""The survey database: rooms, surveys, measurements and verdicts in one SQLite file.
+"""The survey database: rooms, surveys, measurements and verdicts, in SQLite or PostgreSQL.
 
-Clearance records are kept for years, so nothing in it is ever changed or deleted: every table has
-triggers that refuse ``UPDATE`` and ``DELETE``, and a record is added in its own transaction (WAL
-mode). A survey is keyed by the mission's id, so a resumed mission adds to the same survey, and a
-measurement by ``(survey, seq)``: the row a resumed mission computes again is not stored twice.
+:class:`SurveyDB` is the one front door: ``SurveyDB(path)`` opens (or creates) a SQLite file,
+the default for one robot; ``SurveyDB("postgresql://user:pw@host/db")`` a hospital's
+PostgreSQL server (psycopg 3, :mod:`radscan.dbpg`), where several robots keep their records. A
+text that names a URL scheme is never taken as a file name.
+
+Both keep the same schema and the same guarantees. Clearance records are kept for years, so
+nothing is ever changed or deleted: on every table a trigger refuses ``UPDATE`` and ``DELETE``
+(and on PostgreSQL ``TRUNCATE``), and each record is one ``INSERT`` committed on its own. A
+survey is keyed by the mission's id, so a resumed mission adds to the same survey, and a
+measurement by ``(survey, seq)``: a row a resumed mission computes again is not stored twice
+(``ON CONFLICT DO NOTHING``). Several missions may write at once (SQLite in WAL mode; a
+PostgreSQL connection each). The schema has a version, kept in ``schema_version``: opening a
+database brings it to :data:`SCHEMA_VERSION` in one transaction, and one written by a newer
+radscan is refused.
 """
 
 from __future__ import annotations
 
 import hashlib
 import json
+import logging
 import os
+import re
 import sqlite3
 import threading
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
+from dataclasses import dataclass
 from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any, Protocol
 
 from radscan.errors import RadscanError
 
-_SCHEMA = """
-CREATE TABLE IF NOT EXISTS rooms (
-    id INTEGER PRIMARY KEY, name TEXT NOT NULL, fingerprint TEXT NOT NULL UNIQUE,
-    room_json TEXT NOT NULL, created_at TEXT NOT NULL);
-CREATE TABLE IF NOT EXISTS surveys (
-    id TEXT PRIMARY KEY, room_id INTEGER NOT NULL REFERENCES rooms(id), started_at TEXT NOT NULL,
-    out_dir TEXT NOT NULL, seed INTEGER, version TEXT NOT NULL, scenario_json TEXT NOT NULL);
-CREATE TABLE IF NOT EXISTS measurements (
-    survey_id TEXT NOT NULL REFERENCES surveys(id), seq INTEGER NOT NULL,
-    t0 REAL NOT NULL, t1 REAL NOT NULL, x0 REAL NOT NULL, y0 REAL NOT NULL,
-    x1 REAL NOT NULL, y1 REAL NOT NULL, counts INTEGER NOT NULL, PRIMARY KEY (survey_id, seq));
-CREATE TABLE IF NOT EXISTS verdicts (
-    survey_id TEXT PRIMARY KEY REFERENCES surveys(id), finished_at TEXT NOT NULL,
-    outcome TEXT NOT NULL, status TEXT NOT NULL, trigger REAL NOT NULL, sources INTEGER NOT NULL,
-    report_json TEXT NOT NULL);
-"""
-_TABLES = ("rooms", "surveys", "measurements", "verdicts")
+log = logging.getLogger(__name__)
+
+_TABLES = ("rooms", "surveys", "measurements", "verdicts", "schema_version")
 
 
 class DatabaseError(RadscanError, RuntimeError):
     """The survey database cannot be opened or refuses a record."""
+
+
+class DatabaseUnavailable(DatabaseError, ValueError):
+    """The ``--db`` given cannot be opened: a bad path or URL, a server that does not answer,
+    wrong credentials (bad input: exit code 2 from the command line)."""
 
 
 class SurveyStore(Protocol):
@@ -58,6 +64,145 @@ class SurveyStore(Protocol):
                     sources: int, report: dict[str, Any]) -> None: ...
 
 
+# --- the schema, shared by both dialects ----------------------------------------------------------
+@dataclass(frozen=True)
+class Dialect:
+    """What differs between the databases; every other statement is shared (``?`` parameters).
+
+    Attributes
+    ----------
+    name : str
+    identity : str
+        The type of an id the database numbers itself.
+    keep_triggers : tuple of str
+        The statements that make every table refuse changes (``{table}`` in each).
+    simulated : str
+        SQL of whether a verdict's ``report_json`` is of a simulated survey.
+    tiebreak : str
+        The order of surveys started in the same second.
+    """
+
+    name: str
+    identity: str
+    keep_triggers: tuple[str, ...]
+    simulated: str
+    tiebreak: str
+
+
+def _migrations(d: Dialect) -> list[list[str]]:
+    """The statements of each schema version, in order: version ``k + 1`` is entry ``k``."""
+    tables = [
+        f"CREATE TABLE IF NOT EXISTS rooms (id {d.identity}, name TEXT NOT NULL, "
+        "fingerprint TEXT NOT NULL UNIQUE, room_json TEXT NOT NULL, created_at TEXT NOT NULL)",
+        "CREATE TABLE IF NOT EXISTS surveys (id TEXT PRIMARY KEY, room_id BIGINT NOT NULL "
+        "REFERENCES rooms(id), started_at TEXT NOT NULL, out_dir TEXT NOT NULL, seed BIGINT, "
+        "version TEXT NOT NULL, scenario_json TEXT NOT NULL)",
+        "CREATE TABLE IF NOT EXISTS measurements (survey_id TEXT NOT NULL REFERENCES surveys(id), "
+        "seq INTEGER NOT NULL, t0 DOUBLE PRECISION NOT NULL, t1 DOUBLE PRECISION NOT NULL, "
+        "x0 DOUBLE PRECISION NOT NULL, y0 DOUBLE PRECISION NOT NULL, "
+        "x1 DOUBLE PRECISION NOT NULL, y1 DOUBLE PRECISION NOT NULL, counts INTEGER NOT NULL, "
+        "PRIMARY KEY (survey_id, seq))",
+        "CREATE TABLE IF NOT EXISTS verdicts (survey_id TEXT PRIMARY KEY REFERENCES surveys(id), "
+        "finished_at TEXT NOT NULL, outcome TEXT NOT NULL, status TEXT NOT NULL, "
+        "trigger DOUBLE PRECISION NOT NULL, sources INTEGER NOT NULL, report_json TEXT NOT NULL)",
+    ]
+    keep = [sql.format(table=t) for t in _TABLES for sql in d.keep_triggers]
+    return [
+        tables + keep,  # 1: the records and their keep triggers
+        # 2: the export and the history select surveys by date
+        ["CREATE INDEX IF NOT EXISTS surveys_started_at ON surveys (started_at)"],
+    ]
+
+
+#: The schema version this radscan writes.
+SCHEMA_VERSION = 2
+
+_VERSION_TABLE = ("CREATE TABLE IF NOT EXISTS schema_version (version INTEGER PRIMARY KEY, "
+                  "applied_at TEXT NOT NULL, radscan TEXT NOT NULL)")
+
+_HISTORY = (
+    "SELECT s.id, r.name, s.started_at, v.finished_at, v.outcome, v.status, v.trigger, "
+    "v.sources, s.out_dir, s.seed, "
+    "(SELECT COUNT(*) FROM measurements m WHERE m.survey_id = s.id), "
+    "CASE WHEN v.report_json IS NULL THEN NULL ELSE {simulated} END{extra} "
+    "FROM surveys s JOIN rooms r ON r.id = s.room_id "
+    "LEFT JOIN verdicts v ON v.survey_id = s.id{where} ORDER BY s.started_at, {tiebreak}")
+_HISTORY_KEYS = ("id", "room", "started_at", "finished_at", "outcome", "status", "trigger",
+                 "sources", "out_dir", "seed", "measurements")
+
+
+class Backend(Protocol):
+    """One database's connection: what :class:`SurveyDB` runs its shared statements on."""
+
+    dialect: Dialect
+    where: str  # the database as messages name it (a URL without its password)
+
+    def run(self, sql: str, args: Sequence[Any] = ()) -> list[tuple[Any, ...]]:
+        """Run one statement (committed at once, outside :meth:`transaction`); its rows."""
+        ...
+
+    def transaction(self) -> Any:
+        """A context manager: the statements run inside it commit together, and no other
+        connection migrates at the same time."""
+        ...
+
+    def has_table(self, name: str) -> bool: ...
+
+    def close(self) -> None: ...
+
+
+# --- SQLite --------------------------------------------------------------------------------------
+SQLITE = Dialect(
+    name="sqlite",
+    identity="INTEGER PRIMARY KEY",
+    keep_triggers=tuple(
+        f"CREATE TRIGGER IF NOT EXISTS keep_{{table}}_{op.lower()} BEFORE {op} ON {{table}} "
+        f"BEGIN SELECT RAISE(ABORT, 'survey records are kept: no {op} on {{table}}'); END"
+        for op in ("UPDATE", "DELETE")),
+    simulated=("json_extract(v.report_json, '$.simulated') IS 1 "
+               "OR json_extract(v.report_json, '$.simulation') IS NOT NULL"),
+    tiebreak="s.rowid",
+)
+
+
+class _SQLite:
+    """A SQLite file (WAL mode; one connection in autocommit mode)."""
+
+    dialect = SQLITE
+
+    def __init__(self, path: Path) -> None:
+        self.where = str(path)
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            self._con = sqlite3.connect(path, check_same_thread=False, isolation_level=None,
+                                        timeout=30.0)
+            self._con.execute("PRAGMA journal_mode=WAL")
+            self._con.execute("PRAGMA synchronous=NORMAL")
+            self._con.execute("PRAGMA foreign_keys=ON")
+        except (sqlite3.Error, OSError) as exc:
+            raise DatabaseUnavailable(f"db {self.where!r} cannot be opened: {exc}") from None
+
+    def run(self, sql: str, args: Sequence[Any] = ()) -> list[tuple[Any, ...]]:
+        return self._con.execute(sql, tuple(args)).fetchall()
+
+    @contextmanager
+    def transaction(self) -> Iterator[None]:
+        self._con.execute("BEGIN IMMEDIATE")  # the write lock: one migration at a time
+        try:
+            yield
+        except BaseException:
+            self._con.execute("ROLLBACK")
+            raise
+        self._con.execute("COMMIT")
+
+    def has_table(self, name: str) -> bool:
+        return bool(self.run("SELECT 1 FROM sqlite_master WHERE type = 'table' AND name = ?",
+                             (name,)))
+
+    def close(self) -> None:
+        self._con.close()
+
+
 def default_db_path(simulated: bool = False) -> Path:
     """``$XDG_DATA_HOME/radscan/surveys.sqlite`` (``~/.local/share`` when unset), and beside it
     ``surveys-simulated.sqlite`` for simulated scans, so that they never join the real records.
@@ -72,19 +217,66 @@ def default_db_path(simulated: bool = False) -> Path:
     return Path(base) / "radscan" / name
 
 
+def is_url(where: str | Path) -> bool:
+    """Whether ``where`` names a URL (``scheme://...``) rather than a file.
+
+    Examples
+    --------
+    >>> is_url("postgresql://radscan@db.example/records"), is_url("surveys.sqlite")
+    (True, False)
+    """
+    return isinstance(where, str) and re.match(r"^[A-Za-z][A-Za-z0-9+.-]*://", where) is not None
+
+
+def redact(url: str) -> str:
+    """``url`` without its password, as messages and logs show it.
+
+    Examples
+    --------
+    >>> redact("postgresql://radscan:s3cret@db.example:5432/records")
+    'postgresql://radscan:***@db.example:5432/records'
+    """
+    return re.sub(r"(://[^:/@]*):[^@/]*@", r"\1:***@", url)
+
+
+def _open_backend(where: str | Path) -> Backend:
+    if is_url(where):
+        scheme = str(where).split("://", 1)[0].lower()
+        if scheme not in ("postgresql", "postgres"):
+            raise DatabaseUnavailable(f"db {redact(str(where))!r}: unknown URL scheme "
+                                      f"{scheme + '://'!r} (a SQLite file's path or a "
+                                      "postgresql:// URL)")
+        from radscan.dbpg import PostgreSQL
+
+        return PostgreSQL(str(where))
+    if str(where).lower().startswith(("postgresql:", "postgres:")):
+        # Path("postgresql://h/db") is "postgresql:/h/db": a URL that went through a Path
+        raise DatabaseUnavailable(f"db {str(where)!r} looks like a URL made into a path; "
+                                  "pass the URL as text")
+    return _SQLite(Path(where))
+
+
 def _now() -> str:
     return datetime.now(timezone.utc).isoformat(timespec="seconds")
 
 
 class SurveyDB:
-    """The survey database at ``path`` (created with its folder when missing).
+    """The survey database at ``where``: a SQLite file (created with its folder when missing)
+    or a ``postgresql://`` URL; its schema brought to :data:`SCHEMA_VERSION` on opening.
 
     Safe to share between threads (one connection behind a lock).
 
     Parameters
     ----------
-    path : str or Path, optional
-        The SQLite file; :func:`default_db_path` by default.
+    where : str or Path, optional
+        The SQLite file, or a PostgreSQL URL (text); :func:`default_db_path` by default.
+
+    Raises
+    ------
+    DatabaseUnavailable
+        The file cannot be opened, the URL is bad, the server does not answer or refuses the
+        credentials, or the schema is newer than this radscan's, or needs a migration the role
+        may not make.
 
     Examples
     --------
@@ -96,43 +288,77 @@ class SurveyDB:
     >>> db.add_verdict("m-1", "done", "clean", trigger=0.1, sources=0, report={})
     >>> [(s["id"], s["status"], s["measurements"]) for s in db.history()]
     [('m-1', 'clean', 1)]
+    >>> db.schema_version()
+    2
     """
 
-    def __init__(self, path: str | Path | None = None) -> None:
-        self.path = Path(path) if path is not None else default_db_path()
-        try:
-            self.path.parent.mkdir(parents=True, exist_ok=True)
-            self._con = sqlite3.connect(self.path, check_same_thread=False, isolation_level=None)
-            self._con.execute("PRAGMA journal_mode=WAL")
-            self._con.execute("PRAGMA synchronous=NORMAL")
-            self._con.execute("PRAGMA foreign_keys=ON")
-            self._con.executescript(_SCHEMA + "".join(
-                f"CREATE TRIGGER IF NOT EXISTS keep_{t}_{op.lower()} BEFORE {op} ON {t} "
-                f"BEGIN SELECT RAISE(ABORT, 'survey records are kept: no {op} on {t}'); END;"
-                for t in _TABLES for op in ("UPDATE", "DELETE")))
-        except (sqlite3.Error, OSError) as exc:
-            raise DatabaseError(f"db {str(self.path)!r} cannot be opened: {exc}") from None
+    def __init__(self, where: str | Path | None = None) -> None:
+        self._db = _open_backend(where if where is not None else default_db_path())
+        self.where = self._db.where
+        self.path = None if is_url(self.where) else Path(self.where)
         self._lock = threading.Lock()
+        try:
+            self._migrate()
+        except BaseException:
+            self._db.close()
+            raise
 
     def close(self) -> None:
         """Close the connection."""
         with self._lock:
-            self._con.close()
+            self._db.close()
 
-    def _write(self, sql: str, args: tuple[Any, ...]) -> sqlite3.Cursor:
+    def _run(self, sql: str, args: Sequence[Any] = ()) -> list[tuple[Any, ...]]:
         with self._lock:
-            try:
-                return self._con.execute(sql, args)
-            except sqlite3.Error as exc:
-                raise DatabaseError(f"db {str(self.path)!r} refused a record: {exc}") from None
+            return self._db.run(sql, args)
+
+    # --- the schema -----------------------------------------------------------------------------
+    def schema_version(self) -> int:
+        """The schema version the database is at (0: none yet)."""
+        if not self._db.has_table("schema_version"):
+            return 0
+        (row,) = self._run("SELECT MAX(version) FROM schema_version")
+        return int(row[0] or 0)
+
+    def _migrate(self) -> None:
+        if self.schema_version() == SCHEMA_VERSION:
+            return  # the usual case; a role that may only read and add gets this far too
+        with self._lock, self._db.transaction():
+            self._db.run(_VERSION_TABLE)
+            (row,) = self._db.run("SELECT MAX(version) FROM schema_version")
+            current = int(row[0] or 0)  # read again: another mission may have migrated
+            if current > SCHEMA_VERSION:
+                raise DatabaseUnavailable(
+                    f"db {self.where!r} has schema version {current}, newer than this radscan's "
+                    f"{SCHEMA_VERSION}: upgrade radscan")
+            from radscan.version import __version__
+
+            for version, statements in enumerate(_migrations(self._db.dialect), start=1):
+                if version <= current:
+                    continue
+                for sql in statements:
+                    self._db.run(sql)
+                self._db.run("INSERT INTO schema_version VALUES (?, ?, ?)",
+                             (version, _now(), __version__))
+                log.info("db %s: schema migrated to version %d", self.where, version)
+
+    # --- records --------------------------------------------------------------------------------
+    def _write(self, sql: str, args: Sequence[Any]) -> list[tuple[Any, ...]]:
+        try:
+            return self._run(sql, args)
+        except DatabaseError:
+            raise
+        except Exception as exc:  # sqlite3.Error or psycopg.Error, the backend's own
+            message = " ".join(str(exc).split())
+            raise DatabaseError(f"db {self.where!r} refused a record: {message}") from None
 
     def add_room(self, name: str, room: dict[str, Any]) -> int:
         """The id of the room described by ``room`` (a JSON-ready dict), added when new."""
         text = json.dumps(room, sort_keys=True)
         fingerprint = hashlib.sha256(text.encode()).hexdigest()
-        self._write("INSERT OR IGNORE INTO rooms (name, fingerprint, room_json, created_at) "
-                    "VALUES (?, ?, ?, ?)", (name, fingerprint, text, _now()))
-        row = self._write("SELECT id FROM rooms WHERE fingerprint = ?", (fingerprint,)).fetchone()
+        self._write("INSERT INTO rooms (name, fingerprint, room_json, created_at) "
+                    "VALUES (?, ?, ?, ?) ON CONFLICT DO NOTHING", (name, fingerprint, text, _now()))
+        (row,) = self._write("SELECT id FROM rooms WHERE fingerprint = ?", (fingerprint,))
         return int(row[0])
 
     def add_survey(self, survey_id: str, room_id: int, out_dir: str, seed: int | None,
@@ -140,43 +366,60 @@ class SurveyDB:
         """Record a survey's start (kept as it is when the survey already exists)."""
         from radscan.version import __version__
 
-        self._write("INSERT OR IGNORE INTO surveys (id, room_id, started_at, out_dir, seed, "
-                    "version, scenario_json) VALUES (?, ?, ?, ?, ?, ?, ?)",
+        self._write("INSERT INTO surveys (id, room_id, started_at, out_dir, seed, version, "
+                    "scenario_json) VALUES (?, ?, ?, ?, ?, ?, ?) ON CONFLICT DO NOTHING",
                     (survey_id, room_id, _now(), out_dir, seed, __version__,
                      json.dumps(scenario, sort_keys=True)))
 
     def add_measurement(self, survey_id: str, seq: int,
                         row: tuple[float, float, float, float, float, float, int]) -> None:
         """Add counting interval ``seq`` = ``(t0, t1, x0, y0, x1, y1, counts)`` of a survey."""
-        self._write("INSERT OR IGNORE INTO measurements VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?)",
-                    (survey_id, seq, *row))
+        values = (*(float(v) for v in row[:6]), int(row[6]))
+        self._write("INSERT INTO measurements VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?) "
+                    "ON CONFLICT DO NOTHING", (survey_id, seq, *values))
 
     def add_verdict(self, survey_id: str, outcome: str, status: str, trigger: float,
                     sources: int, report: dict[str, Any]) -> None:
         """Record how a survey ended (``outcome``: done or aborted) and its verdict."""
         self._write("INSERT INTO verdicts VALUES (?, ?, ?, ?, ?, ?, ?)",
-                    (survey_id, _now(), outcome, status, trigger, sources,
+                    (survey_id, _now(), outcome, status, float(trigger), int(sources),
                      json.dumps(report, sort_keys=True)))
 
+    # --- reading --------------------------------------------------------------------------------
     def history(self) -> list[dict[str, Any]]:
         """Every survey, oldest first, with its room, verdict (None while open) and row count."""
-        rows = self._write(
-            "SELECT s.id, r.name, s.started_at, v.finished_at, v.outcome, v.status, v.trigger, "
-            "v.sources, s.out_dir, s.seed, "
-            "(SELECT COUNT(*) FROM measurements m WHERE m.survey_id = s.id), "
-            "CASE WHEN v.report_json IS NULL THEN NULL "
-            "ELSE json_extract(v.report_json, '$.simulated') IS 1 "
-            "OR json_extract(v.report_json, '$.simulation') IS NOT NULL END "
-            "FROM surveys s JOIN rooms r ON r.id = s.room_id "
-            "LEFT JOIN verdicts v ON v.survey_id = s.id ORDER BY s.started_at, s.rowid", ()
-        ).fetchall()
-        keys = ("id", "room", "started_at", "finished_at", "outcome", "status", "trigger",
-                "sources", "out_dir", "seed", "measurements")
-        # real or simulated is known from the verdict's report (None while a survey is open)
-        return [{**dict(zip(keys, row[:-1], strict=True)),
-                 "simulated": None if row[-1] is None else bool(row[-1])} for row in rows]
+        return self._surveys()
+
+    def records(self, since: datetime | None = None,
+                until: datetime | None = None) -> list[dict[str, Any]]:
+        """The surveys started in ``[since, until)`` (either open), oldest first: the rows of
+        :meth:`history` with the survey's ``scenario`` and its ``report`` (None while open)."""
+        return self._surveys(since, until, full=True)
+
+    def _surveys(self, since: datetime | None = None, until: datetime | None = None,
+                 full: bool = False) -> list[dict[str, Any]]:
+        where, args = [], []
+        for op, moment in ((">=", since), ("<", until)):
+            if moment is not None:
+                where.append(f"s.started_at {op} ?")
+                args.append(moment.astimezone(timezone.utc).isoformat(timespec="seconds"))
+        d = self._db.dialect
+        sql = _HISTORY.format(simulated=d.simulated, tiebreak=d.tiebreak,
+                              extra=", s.scenario_json, v.report_json" if full else "",
+                              where=" WHERE " + " AND ".join(where) if where else "")
+        rows = []
+        for row in self._run(sql, args):
+            n = len(_HISTORY_KEYS)
+            entry = dict(zip(_HISTORY_KEYS, row[:n], strict=True))
+            # real or simulated is known from the verdict's report (None while a survey is open)
+            entry["simulated"] = None if row[n] is None else bool(row[n])
+            if full:
+                entry["scenario"] = json.loads(row[n + 1])
+                entry["report"] = None if row[n + 2] is None else json.loads(row[n + 2])
+            rows.append(entry)
+        return rows
 
     def measurements(self, survey_id: str) -> list[tuple[Any, ...]]:
         """The counting intervals of a survey in order: ``(t0, t1, x0, y0, x1, y1, counts)``."""
-        return self._write("SELECT t0, t1, x0, y0, x1, y1, counts FROM measurements "
-                           "WHERE survey_id = ? ORDER BY seq", (survey_id,)).fetchall()
+        return self._run("SELECT t0, t1, x0, y0, x1, y1, counts FROM measurements "
+                         "WHERE survey_id = ? ORDER BY seq", (survey_id,))

@@ -13,6 +13,10 @@ class ResumeError(RadscanError, ValueError):
     """A folder handed to ``--resume`` holds no mission that can be continued."""
 
 
+class OutDirError(RadscanError, ValueError):
+    """An output folder cannot take a new survey (it holds an earlier one: records are kept)."""
+
+
 class MissionError(RadscanError, RuntimeError):
     """A mission was driven out of order (run twice, resumed while running, ...)."""
 

@@ -16,9 +16,13 @@ from __future__ import annotations
 
 import html
 import math
-from typing import Any
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from radscan.pdf import PdfJob
 
 #: Viridis colour stops (matplotlib's map, sampled at 0, .25, .5, .75, 1).
 _STOPS = np.array([[68, 1, 84], [59, 82, 139], [33, 145, 140], [94, 201, 98], [253, 231, 37]])
@@ -49,7 +53,7 @@ def render_html(report: dict[str, Any]) -> str:
     parts = [
         "<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'>",
         f"<title>{_e(report.get('title', 'report'))}: {_e(report['room'].get('name', ''))}</title>",
-        f"<style>{_CSS}</style></head><body>",
+        f"<style>{_CSS}{_PRINT_CSS}</style></head><body>",
         _simulated_banner(report),
         f"<h1>{_e(report.get('title', 'Survey report'))}</h1>",
         f"<p class='sub'>{_e(report['room'].get('name', ''))} &middot; mission "
@@ -70,6 +74,28 @@ def render_html(report: dict[str, Any]) -> str:
         "</body></html>",
     ]
     return "\n".join(parts)
+
+
+def pdf_job(report: dict[str, Any], html_file: Path, pdf_file: Path) -> PdfJob:
+    """The :class:`radscan.pdf.PdfJob` that prints ``html_file`` (this report's page): each
+    page's footer names the survey, and a simulated survey's pages say SIMULATED at the top."""
+    from radscan.pdf import PdfJob
+
+    footer = (f"{report.get('title', 'Survey report')}: {report['room'].get('name', '')}, "
+              f"mission {report.get('mission_id', '')}, {report.get('started_at', '')}")
+    header = ("SIMULATED SURVEY: no robot drove and no room was measured; not a survey record"
+              if is_simulated(report) else "")
+    return PdfJob(html_file, pdf_file, footer, header)
+
+
+def write_pdf(folder: Path, report: dict[str, Any]) -> dict[str, Any]:
+    """Print ``folder/report.html`` (already written) to ``folder/report.pdf``; what
+    ``report.json`` says of it (``file`` and ``pages``, or ``file`` None and the ``reason``).
+    Never raises for the PDF's sake: a scan never fails for it."""
+    from radscan.pdf import print_pdfs
+
+    (outcome,) = print_pdfs([pdf_job(report, folder / "report.html", folder / "report.pdf")])
+    return outcome.to_dict()
 
 
 def _e(value: Any) -> str:
@@ -310,4 +336,16 @@ figure{margin:0}figcaption{font-size:12px;color:#444;max-width:460px}
 .simulated{background:#5c2d91;color:#fff;font-weight:700;font-size:18px;padding:10px 14px;
 border-radius:6px;margin-bottom:12px;letter-spacing:.5px}
 tr.warn th,tr.warn td{color:#b3261e;font-weight:700}
+"""
+
+# the printed page (report.pdf): A4 is 186 mm wide inside its margins, so the two figures go
+# side by side, smaller; no table, figure or the sign-off is split between two pages
+_PRINT_CSS = """
+@media print{body{font-size:11px;margin:0;max-width:none}h1{font-size:19px}
+h2{font-size:13px;margin:10px 0 4px;break-after:avoid}
+.verdict span{font-size:16px}.verdict p{font-size:12px}
+.cols,.figs{gap:14px}.cols section{min-width:0}
+figure svg{width:330px;height:auto}figcaption{max-width:330px;font-size:10px}
+section,figure,.verdict,.sign,tr{break-inside:avoid}
+th,td{padding:2px 6px}}
 """

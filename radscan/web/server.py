@@ -189,7 +189,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--host", default="127.0.0.1",
                         help=f"address to listen on (default 127.0.0.1; others need {TOKEN_ENV})")
     parser.add_argument("--port", type=int, default=DEFAULT_PORT, help="TCP port (default 8000)")
-    parser.add_argument("--db", type=Path, help="survey database (SQLite file)")
+    parser.add_argument("--db", metavar="PATH|URL",
+                        help="survey database: a SQLite file or a postgresql:// URL")
     parser.add_argument("--speedup", type=float, default=1.0,
                         help="simulated seconds per second (default 1: real time)")
     parser.add_argument("--scenario", help="default scenario file or shipped name")
