@@ -8,16 +8,19 @@ pushing the body deeper into a wall or a box is refused: the wheels slip); the s
 blocked cells and hidden obstacles (boxes as :func:`radscan.robots.obstacle_box` lays them); the
 sources' field (:func:`radmap.count_rate_function`, as :func:`radscan.robots.sim_robot` uses it),
 the tube's pulses a seeded Poisson process of its true rate, thinned by its dead time.
-It feeds hwio's Python :class:`~hwio.fakes.FakeMotorBoard` (GEIGER reports), a FakePozyx at the
+It feeds the motor board (:mod:`radscan.hilboard`: ``fake``, hwio's Python board, whose GEIGER
+reports carry the world's counts; ``firmware``, the real ATmega328P image on simavr, whose D9 gets
+Poisson pulses at the true rate at the pose, counted by the firmware itself), a FakePozyx at the
 pose (the thesis's mean error and covariance, eq. 3.8-3.10; Table 5.11's anchors moved around the
 room) and a FakeURG on the robot centre facing its heading. :meth:`Hil.write_config` writes the
 configuration of the ptys, ``[robot] simulated = true`` (its surveys are SIMULATED). The robot
-starts on the scenario's start pose. Not built yet: ``--board firmware`` (the image on simavr).
+starts on the scenario's start pose.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import datetime
 import json
 import math
@@ -32,11 +35,12 @@ from typing import Any
 import numpy as np
 
 import radmap
-from hwio.fakes import FakeMotorBoard, FakePozyx, FakeURG
+from hwio.fakes import FakePozyx, FakeURG
 from hwio.pozyx import THESIS_ANCHORS, Anchor
 from hwio.robot import THESIS_STEPS_PER_REV, THESIS_TRACK_WIDTH_M, THESIS_WHEEL_DIAMETER_M
 from hwio.sim import THESIS_UWB_BIAS_M, THESIS_UWB_COV_M2, SimParams
 from radscan.errors import RadscanError
+from radscan.hilboard import FakeBoard, FirmwareBoard, firmware_build
 from radscan.planning import start_pose
 from radscan.robots import obstacle_box
 from radscan.scenario import Scenario, load_scenario
@@ -212,26 +216,6 @@ def anchors_around(bounds: Bounds) -> tuple[Anchor, ...]:
                  for a in THESIS_ANCHORS)
 
 
-class _HilBoard(FakeMotorBoard):
-    """The fake board, advancing the world whenever it integrates its wheels (before commands):
-    ``world(steps, now_ms)`` returns the counts it reports."""
-
-    world: Callable[[tuple[int, int], int], int]
-
-    def _tick(self) -> None:
-        now = self._clock_ms()
-        self._integrate(now)
-        self.geiger_counts = self.world(self.steps, now)
-
-    def on_bytes(self, data: bytes) -> bytes:
-        self._tick()
-        return super().on_bytes(data)
-
-    def on_idle(self) -> bytes:
-        self._tick()
-        return super().on_idle()
-
-
 class Hil:
     """The thesis hardware of ``scenario`` behind three ptys (see the module's summary); use it
     as a context manager, or :meth:`start` and :meth:`stop`.
@@ -245,11 +229,17 @@ class Hil:
     time_scale : float
         Board ms per host ms: the whole world runs on the board's clock, so tests of ``radscan
         check`` count faster; a mission needs 1 (the host stamps the odometry with host time).
+        The firmware's simulation runs at most that fast (slower on a machine too busy for it).
+    board : {"fake", "firmware"}
+        hwio's Python board, or the firmware image on simavr (built first if needed:
+        :class:`~radscan.hilboard.BoardError` where the tools are missing).
 
     Attributes
     ----------
     board, tag, urg
-        The fake motor board, Pozyx tag and URG; their ``url`` is the pty once started.
+        The motor board (:class:`~radscan.hilboard.FakeBoard` or
+        :class:`~radscan.hilboard.FirmwareBoard`), the fake Pozyx tag and URG; their ``url`` is
+        the pty once started.
     state : WorldState
         The world now, rebound by the board's thread at each update (from :attr:`rng`'s draws).
     anchors : tuple of hwio.pozyx.Anchor
@@ -264,31 +254,57 @@ class Hil:
     """
 
     def __init__(self, scenario: Scenario, *, seed: int | np.random.Generator | None = None,
-                 time_scale: float = 1.0) -> None:
+                 time_scale: float = 1.0, board: str = "fake") -> None:
         if not (math.isfinite(time_scale) and time_scale > 0):
             raise HilError(f"time_scale must be a positive number, got {time_scale!r}")
+        if board not in ("fake", "firmware"):
+            raise HilError(f"board must be 'fake' or 'firmware', got {board!r}")
         self.scenario, self.model = scenario, world_model(scenario)
         self.rng, tag_rng, urg_rng = np.random.default_rng(seed).spawn(3)
         t0 = time.monotonic()
         self._clock_ms: Callable[[], int] = lambda: int(
             (time.monotonic() - t0) * 1000.0 * time_scale)
         x, y, theta = (float(v) for v in start_pose(scenario))
-        self.state = WorldState(x, y, theta, (0, 0), self._clock_ms() / 1000.0)
+        t0_s = self._clock_ms() / 1000.0 if board == "fake" else 0.0  # simavr starts at 0
+        self.state = WorldState(x, y, theta, (0, 0), t0_s)
         self.anchors = anchors_around(scenario.room.bounds)
         self.tag = FakePozyx(position_m=(x, y, 0.0), noise_m=RANGE_STD_M, seed=tag_rng,
                              bias_m=THESIS_UWB_BIAS_M, cov_m2=THESIS_UWB_COV_M2)
         self.urg = FakeURG(sensor_pose=(x, y, theta), robot_xy=None, noise_m=URG_NOISE_M,
                            seed=urg_rng, walls_m=walls(self.model))
-        self.board = _HilBoard(clock_ms=self._clock_ms)
-        self.board.world = self._advance
+        self.board: FakeBoard | FirmwareBoard
+        if board == "fake":
+            self.board = FakeBoard(clock_ms=self._clock_ms)
+            self.board.world = self._advance
+        else:  # the harness draws the pulses: the world model moves the robot and gives the rate
+            self._still_tube = dataclasses.replace(self.model, count_rate=lambda x, y, t: 0.0)
+            self.board = FirmwareBoard(self._advance_firmware, firmware_build(),
+                                       seed=int(self.rng.integers(2**63)),
+                                       dead_time_s=self.model.dead_time_s, speed=time_scale)
         self._devices = (self.board, self.tag, self.urg)
 
-    def _advance(self, steps: tuple[int, int], now_ms: int) -> int:
-        """The board's hook (in its thread): the world at ``now_ms``; the counts it reports."""
-        state = self.state = advance(self.model, self.state, steps, now_ms / 1000.0, self.rng)
+    def _move(self, model: WorldModel, steps: tuple[int, int], t_s: float) -> WorldState:
+        """The world of ``model`` at board time ``t_s``; the tag and the URG follow the pose."""
+        state = advance(model, self.state, steps, t_s, self.rng)
         self.tag.position_m = (state.x, state.y, 0.0)
         self.urg.sensor_pose = (state.x, state.y, state.theta)
-        return state.counts
+        return state
+
+    def _advance(self, steps: tuple[int, int], now_ms: int) -> int:
+        """The fake board's hook (in its thread): the world at ``now_ms``; the counts to report."""
+        self.state = self._move(self.model, steps, now_ms / 1000.0)
+        return self.state.counts
+
+    def _advance_firmware(self, steps: tuple[int, int], t_s: float, pulses: int) -> float:
+        """The firmware board's hook (in its reader thread): the pose at ``t_s`` with the pulses
+        the harness drove so far; the true count rate there, for the pulses from now on."""
+        state = self._move(self._still_tube, steps, t_s)
+        self.state = dataclasses.replace(state, counts=pulses)
+        return self.model.count_rate(state.x, state.y, t_s)
+
+    def board_error(self) -> str | None:
+        """Why the firmware board stopped running (None: it runs, or the board is the fake)."""
+        return self.board.error if isinstance(self.board, FirmwareBoard) else None
 
     def start(self) -> Hil:
         """Open the three ptys and serve them, each in a daemon thread."""
@@ -368,26 +384,25 @@ def add_hil(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     hil.add_argument("--write-config", type=Path, required=True, metavar="FILE",
                      help="robot configuration (TOML) to write, naming the ptys")
     hil.add_argument("--board", choices=("fake", "firmware"), default="fake",
-                     help="fake: hwio's Python motor board (default); firmware: not built yet")
+                     help="fake: hwio's Python motor board (default); firmware: the real "
+                          "ATmega328P image on simavr (a source checkout, `make firmware-deps`)")
     hil.add_argument("--seed", type=int, help="seed of the counts and the sensors' noise")
     hil.set_defaults(run=_run)
 
 
 def _run(args: argparse.Namespace) -> int:
-    if args.board != "fake":
-        raise HilError(f"--board {args.board}: the firmware image on simavr behind a pty is not "
-                       f"built yet; use --board fake")
     scenario = load_scenario(args.scenario)
     stop = threading.Event()  # SIGINT and SIGTERM end it cleanly: the ptys closed, exit 0
     previous: dict[int, Any] = {s: signal.signal(s, lambda signum, frame: stop.set())
                                 for s in (signal.SIGINT, signal.SIGTERM)}
     try:
-        with Hil(scenario, seed=args.seed) as hil:
+        with Hil(scenario, seed=args.seed, board=args.board) as hil:
             path = hil.write_config(args.write_config)
             print(f"robot configuration: {path.resolve()}")
-            print("hil running: Ctrl-C to stop", flush=True)
+            print(f"hil running ({args.board} board): Ctrl-C to stop", flush=True)
             while not stop.wait(0.2):
-                pass
+                if (error := hil.board_error()) is not None:
+                    raise HilError(f"--board {args.board}: {error}")
             state = hil.state
     finally:
         for s, handler in previous.items():

@@ -67,7 +67,7 @@ SIM_PKGS := simavr simavrparts
 $(BUILD)/radscan_sim: $(SIM)/radscan_sim.c
 	@mkdir -p $(@D)
 	gcc -std=gnu11 -O2 -Wall -Wextra -Werror $$(pkg-config --cflags $(SIM_PKGS)) $< -o $@ \
-		$$(pkg-config --libs $(SIM_PKGS)) -lelf -lpthread -lutil
+		$$(pkg-config --libs $(SIM_PKGS)) -lelf -lpthread -lutil -lm
 
 clean:
 	rm -rf $(BUILD)

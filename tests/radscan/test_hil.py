@@ -1,6 +1,7 @@
 """``radscan hil``: the world model's kinematics and counts (the pure update, exact against the
 formulas), the written configuration against ``radscan check``, a clean stop on SIGTERM, and one
-whole mission of ``radscan scan --robot`` over the simulated hardware (slow: real time)."""
+whole mission of ``radscan scan --robot`` over the simulated hardware on each board (slow: real
+time; the firmware board's also needs simavr, as the firmware tests do)."""
 
 from __future__ import annotations
 
@@ -21,9 +22,10 @@ from typing import Any
 import numpy as np
 import pytest
 
+from hwio.fakes.avr import PACKAGES, missing_tools
 from hwio.motorboard import MsgType
 from hwio.robot import THESIS_STEPS_PER_REV, THESIS_TRACK_WIDTH_M, THESIS_WHEEL_DIAMETER_M
-from radscan import preflight, robots
+from radscan import hilboard, preflight, robots
 from radscan.cli import main
 from radscan.errors import RobotConfigError
 from radscan.hil import Hil, WorldState, advance, world_model
@@ -201,14 +203,15 @@ def test_the_simulated_flag_of_a_configuration(tmp_path: Path) -> None:
         load_robot_config(path)
 
 
-def _start_hil(tmp_path: Path, scenario: dict[str, Any], seed: int) -> tuple[
-        subprocess.Popen[str], Path]:
+def _start_hil(tmp_path: Path, scenario: dict[str, Any], seed: int, board: str = "fake"
+               ) -> tuple[subprocess.Popen[str], Path]:
     scenario_file, config = tmp_path / "room.json", tmp_path / "robot.toml"
     scenario_file.write_text(json.dumps(scenario))
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     proc = subprocess.Popen([sys.executable, "-m", "radscan", "hil", "--scenario",
                              str(scenario_file), "--write-config", str(config), "--seed",
-                             str(seed)], stdout=subprocess.PIPE, text=True, env=env)
+                             str(seed), "--board", board], stdout=subprocess.PIPE, text=True,
+                            env=env)
     assert proc.stdout is not None
     lines = []
     for line in proc.stdout:  # blocks until the hil is ready, or ends if it dies
@@ -237,21 +240,67 @@ def test_the_hil_runs_until_sigterm_and_stops_cleanly(tmp_path: Path) -> None:
     assert rest.startswith("hil stopped at ") and "0 collisions" in rest
 
 
-def test_a_board_not_built_yet_is_refused(tmp_path: Path,
-                                          capsys: pytest.CaptureFixture[str]) -> None:
+def test_the_firmware_board_without_its_tools_is_refused_naming_them(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str],
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(hilboard, "missing_tools", lambda: ["avr-gcc", "libsimavr"])
+    # not bad input (exit 2) but a machine without the tools: exit 1, naming them
     assert main(["hil", "--scenario", "thesis-room", "--board", "firmware", "--write-config",
-                 str(tmp_path / "robot.toml")]) == 2
-    assert "--board firmware" in capsys.readouterr().err
+                 str(tmp_path / "robot.toml")]) == 1
+    err = capsys.readouterr().err
+    assert "--board firmware needs avr-gcc, libsimavr" in err and "make firmware-deps" in err
     assert not (tmp_path / "robot.toml").exists()
+
+
+def _firmware_tools() -> None:
+    """Skip, naming what is missing, where the firmware image cannot be built and simulated."""
+    missing = missing_tools()
+    if missing:
+        pytest.skip(f"AVR toolchain missing ({', '.join(missing)}): `make firmware-deps` "
+                    f"installs the Debian packages {PACKAGES}")
+
+
+@pytest.mark.firmware
+def test_the_firmware_drives_the_world_and_counts_its_pulses(tmp_path: Path) -> None:
+    _firmware_tools()
+    # 2 uSv/h at the start: a rate of about 6 cps (the firmware reports its counts each second)
+    scenario = load_scenario(_room([{"x": 0.5, "y": 0.5, "strength": 0.5}]))
+    with Hil(scenario, seed=3, board="firmware") as hil:
+        config = load_robot_config(hil.write_config(tmp_path / "robot.toml"))
+        robot = robots.hardware_robot(config)(scenario, np.array([0.5, 0.5, 0.0]),
+                                              np.random.default_rng(0))
+        try:
+            first = robot.read_geiger()
+            robot.set_wheel_speeds(0.1, 0.1)
+            robot.sleep(1.0)
+            robot.stop()
+            robot.sleep(3.0)
+            odo, last = robot.read_odometry(), robot.read_geiger()
+        finally:
+            robot.close()
+        state, rate = hil.state, hil.model.count_rate(hil.state.x, hil.state.y, 0.0)
+    # the pose is the firmware's steps (the harness counted them on the STEP pins) on the arc
+    assert odo.left_steps == odo.right_steps == state.steps[0] == state.steps[1] > 0
+    assert state.x - 0.5 == pytest.approx(odo.left_steps * STEP_M, abs=1e-9)
+    assert (state.y, state.theta, state.collisions) == (0.5, 0.0, 0)
+    # the firmware counted the pulses driven into D9, no more than the harness drove
+    assert first is not None and last is not None
+    assert 0 < last.counts <= state.counts
+    seconds = last.t_s - first.t_s
+    mean = rate * seconds  # a lower bound: the rate was higher nearer the source
+    assert last.counts - first.counts > mean - 4 * math.sqrt(mean)
 
 
 # --- one whole mission ---------------------------------------------------------------------------
 SOURCE = {"x": 1.0, "y": 0.8, "strength": 0.3}
 
 
-@pytest.fixture
-def hil_of_the_spill(tmp_path: Path) -> Iterator[tuple[subprocess.Popen[str], Path]]:
-    proc, config = _start_hil(tmp_path, _room([SOURCE]), seed=5)
+@pytest.fixture(params=["fake", pytest.param("firmware", marks=pytest.mark.firmware)])
+def hil_of_the_spill(tmp_path: Path, request: pytest.FixtureRequest) -> Iterator[
+        tuple[subprocess.Popen[str], Path]]:
+    if request.param == "firmware":
+        _firmware_tools()
+    proc, config = _start_hil(tmp_path, _room([SOURCE]), seed=5, board=request.param)
     try:
         yield proc, config
     finally:
