@@ -104,7 +104,7 @@ def optimal_trajectory(
     tolerance : float
         Largest allowed distance (m) from each later waypoint to the knot that visits it.
     limits : Limits, optional
-        Wheel speed and acceleration limits (and optional |v|, |w| caps).
+        Wheel speed and acceleration limits (and optional ``|v|``, ``|w|`` caps).
     grid : grid-like, optional
         Keep each phase inside the free cells it joins; waypoints must then be 4-adjacent cells.
     intervals_per_segment : int

@@ -188,7 +188,7 @@ class Trajectory:
         return self(t)
 
     def arc_length(self, t: ArrayLike | None = None) -> FloatArray:
-        """Distance driven (integral of |v|) up to time(s) ``t``; at the knots by default."""
+        """Distance driven (integral of ``|v|``) up to time(s) ``t``; at the knots by default."""
         v0, v1 = np.abs(self._v[:-1]), np.abs(self._v[1:])
         same_sign = self._v[:-1] * self._v[1:] >= 0
         # |v| is linear unless v changes sign inside the interval: then two triangles
