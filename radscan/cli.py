@@ -76,6 +76,13 @@ def _parser() -> argparse.ArgumentParser:
     history.add_argument("--db", metavar="PATH|URL", help="survey database: a SQLite file or "
                          "a postgresql:// URL (default: a file in the user's data folder)")
     history.add_argument("--json", action="store_true", help="print JSON")
+    history.add_argument("--since", metavar="DATE", help="only surveys started on or after DATE "
+                         "(YYYY-MM-DD, or an ISO date and time; UTC)")
+    history.add_argument("--until", metavar="DATE", help="only surveys started before the end "
+                         "of DATE (or before that ISO time)")
+    history.add_argument("--export", type=Path, metavar="DIR", help="write the surveys as an "
+                         "inspector's bundle into DIR: report.pdf each, surveys.csv, "
+                         "measurements.csv")
     history.set_defaults(run=_history)
 
     robotcli.add_check(sub)
@@ -257,10 +264,17 @@ class _Progress:
 
 def _history(args: argparse.Namespace) -> int:
     from radscan.db import SurveyDB
+    from radscan.export import parse_moment
 
+    since = None if args.since is None else parse_moment(args.since, "--since")
+    until = None if args.until is None else parse_moment(args.until, "--until", end=True)
     db = SurveyDB(args.db)
-    rows = db.history()
-    db.close()
+    try:
+        if args.export is not None:
+            return _export(db, args.export, since, until)
+        rows = db.history(since, until)
+    finally:
+        db.close()
     if args.json:
         print(json.dumps(rows, indent=1))
         return EXIT_OK
@@ -276,6 +290,21 @@ def _history(args: argparse.Namespace) -> int:
     widths = [max(len(row[i]) for row in table) for i in range(len(header))]
     for row in table:
         print("  ".join(cell.ljust(w) for cell, w in zip(row, widths, strict=True)).rstrip())
+    return EXIT_OK
+
+
+def _export(db: Any, out_dir: Path, since: Any, until: Any) -> int:
+    from radscan.export import export_records
+
+    done = export_records(db, out_dir, since, until)
+    print(f"exported {done.surveys} surveys ({done.measurements} counting intervals) to "
+          f"{out_dir}: {done.pdf_copied} report.pdf copied from their folders, "
+          f"{done.pdf_printed} printed from the reports kept in the database, "
+          f"{done.open_surveys} open (no report)")
+    if done.pdf_missing:
+        print(f"radscan: error: {done.pdf_missing} finished surveys have no PDF in the bundle "
+              "(surveys.csv, pdf_source, says why)", file=sys.stderr)
+        return EXIT_FAILED
     return EXIT_OK
 
 

@@ -386,9 +386,11 @@ class SurveyDB:
                      json.dumps(report, sort_keys=True)))
 
     # --- reading --------------------------------------------------------------------------------
-    def history(self) -> list[dict[str, Any]]:
-        """Every survey, oldest first, with its room, verdict (None while open) and row count."""
-        return self._surveys()
+    def history(self, since: datetime | None = None,
+                until: datetime | None = None) -> list[dict[str, Any]]:
+        """Every survey (or those started in ``[since, until)``), oldest first, with its room,
+        verdict (None while open) and row count."""
+        return self._surveys(since, until)
 
     def records(self, since: datetime | None = None,
                 until: datetime | None = None) -> list[dict[str, Any]]:
