@@ -1,4 +1,4 @@
-"""report.pdf: printed by Chromium beside report.html, A4, numbered pages, read back with poppler."""
+"""report.pdf: printed by Chromium beside report.html, A4, numbered pages, read back by poppler."""
 
 from __future__ import annotations
 
