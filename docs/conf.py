@@ -33,8 +33,8 @@ extensions = [
     "sphinx.ext.mathjax",
 ]
 source_suffix = {".rst": "restructuredtext", ".md": "markdown"}
-exclude_patterns = ["_build", "_templates"]
-templates_path = ["_templates"]
+exclude_patterns = ["_build"]
+templates_path: list[str] = []
 
 html_theme = "furo"
 html_title = f"radscan {release}"
@@ -43,7 +43,7 @@ html_static_path: list[str] = []
 myst_enable_extensions = ["colon_fence", "deflist"]
 myst_heading_anchors = 3  # [text](page.md#a-heading) links to headings of levels 1-3
 
-autosummary_generate = True
+autosummary_generate = False  # write_api_pages() below writes the pages
 autodoc_default_options = {"members": True, "show-inheritance": True}
 autodoc_typehints = "none"  # the numpydoc Parameters sections give the types
 autodoc_member_order = "bysource"
@@ -86,11 +86,27 @@ def _public_names(module: object) -> list[str]:
     return sorted(p.stem for p in folder.glob("*.py") if not p.stem.startswith("_"))
 
 
+DIRECTIVE = {"Classes": "autoclass", "Exceptions": "autoexception", "Functions": "autofunction",
+             "Submodules": "automodule", "Constants": "autodata"}
+
+
+def _write(path: Path, text: str) -> None:
+    """Write only what changed, so that Sphinx reads again only those pages."""
+    if not path.exists() or path.read_text(encoding="utf-8") != text:
+        path.write_text(text, encoding="utf-8")
+
+
 def write_api_pages() -> None:
-    """docs/api/<package>.rst: one autosummary table per kind of public name."""
+    """docs/api/<package>.rst, a table per kind of public name, and a page for each name.
+
+    The name's pages are orphans (in no toctree) that the tables link to: in the toctree, their
+    hundreds of entries would be copied into the navigation of every page, the most of the
+    build's time.
+    """
     import importlib
 
     out = Path(__file__).parent / "api"
+    (out / "generated").mkdir(exist_ok=True)
     for package, summary in API.items():
         module = importlib.import_module(package)
         groups: dict[str, list[str]] = {kind: [] for kind in KINDS}
@@ -100,19 +116,21 @@ def write_api_pages() -> None:
                 value = importlib.import_module(f"{package}.{name}")
             kind = _kind(value)
             groups[kind].append(name)
-        title = f"``{package}``"
+            full = f"{package}.{name}"
+            options = "   :members:\n   :show-inheritance:\n" if kind != "Functions" else ""
+            if kind == "Constants":
+                options = "   :no-value:\n" if not isinstance(value, (int, float, str)) else ""
+            _write(out / "generated" / f"{full}.rst",
+                   f":orphan:\n\n{full}\n{'=' * len(full)}\n\n.. currentmodule:: {package}\n\n"
+                   f".. {DIRECTIVE[kind]}:: {full if kind == 'Submodules' else name}\n{options}")
+        title = f"``{package}``: {summary}"
         lines = [title, "=" * len(title), "", f".. automodule:: {package}", "   :no-members:", "",
                  f".. currentmodule:: {package}", ""]
         for kind, names in groups.items():
-            if not names:
-                continue
-            # the stubs' templates are _templates/autosummary/{class,module,base}.rst
-            lines += [kind, "-" * len(kind), "", ".. autosummary::", "   :toctree: generated",
-                      "", *[f"   {n}" for n in names], ""]
-        text = "\n".join(lines)
-        path = out / f"{package}.rst"
-        if not path.exists() or path.read_text(encoding="utf-8") != text:
-            path.write_text(text, encoding="utf-8")
+            if names:
+                lines += [kind, "-" * len(kind), "", ".. autosummary::", "",
+                          *[f"   {n}" for n in names], ""]
+        _write(out / f"{package}.rst", "\n".join(lines))
 
 
 write_api_pages()
