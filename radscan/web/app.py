@@ -8,6 +8,8 @@ Routes (all under ``/api`` need ``Authorization: Bearer <token>``, see :mod:`rad
   as the page draws it, with the ROS map's free pixels when it has one;
 - ``POST /api/mission/start`` (a scenario, or ``{}`` for the default), ``/stop`` (abort: the
   measurements and a partial report stay on disk), ``/pause``, ``/resume``, ``/estop``;
+- ``GET /api/mission/report``: the verdict and the sources of the current (or last) mission's
+  report, 404 until it is written;
 - ``GET /api/surveys`` and ``GET /api/surveys/{id}/report``: past surveys and their reports;
 - ``WS /api/ws``: the live state pushed on every change: :data:`PUSH_HZ` per second from the
   mission, never two less than :data:`MIN_PUSH_GAP_S` apart.
@@ -17,6 +19,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import json
 import logging
 from collections.abc import AsyncIterator, Callable
 from importlib import resources
@@ -208,6 +211,14 @@ def create_app(
         # async: runs on the event loop at once, never queued behind the thread pool
         return {"ok": True, "was_running": session.emergency_stop()}
 
+    @api.get("/mission/report")
+    def get_mission_report() -> dict[str, Any]:
+        out_dir = session.state()["out_dir"]
+        path = None if out_dir is None else Path(out_dir) / "report.json"
+        if path is None or not path.is_file():
+            raise HTTPException(status_code=404, detail="report: the mission has none yet")
+        return report_summary(json.loads(path.read_text("utf-8")))
+
     @api.get("/surveys")
     def get_surveys() -> list[dict[str, Any]]:
         return [_public(s) for s in list_surveys()]
@@ -246,6 +257,24 @@ def create_app(
             hub[0].unsubscribe(queue)
 
     return app
+
+
+def report_summary(report: dict[str, Any]) -> dict[str, Any]:
+    """What the page shows of a ``report.json``: the verdict, the sources, the trigger and
+    whether the robot was simulated (no server paths, no measurements).
+
+    Examples
+    --------
+    >>> report_summary({"verdict": {"status": "clean"}, "sources": []})["verdict"]
+    {'status': 'clean', 'reason': None, 'undetermined': 0}
+    """
+    verdict = report.get("verdict") or {}
+    keep = ("x", "y", "strength", "sigma_x", "sigma_y", "sigma_strength")
+    return {"outcome": report.get("outcome"), "simulated": report.get("simulated"),
+            "trigger": report.get("trigger"), "duration_s": report.get("duration_s"),
+            "verdict": {"status": verdict.get("status"), "reason": verdict.get("reason"),
+                        "undetermined": len(verdict.get("undetermined") or [])},
+            "sources": [{k: s.get(k) for k in keep} for s in report.get("sources") or []]}
 
 
 def _public(survey: dict[str, Any]) -> dict[str, Any]:

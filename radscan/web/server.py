@@ -107,7 +107,26 @@ def build_app(
 def describe(mission: Any) -> dict[str, Any]:
     """What the page shows of a ``radscan.Mission`` that stays fixed while it runs."""
     return {"room": room_view(mission.scenario), "name": mission.scenario.name,
-            "trigger": mission.scenario.trigger, "mission_id": mission.id}
+            "trigger": mission.scenario.trigger, "mission_id": mission.id,
+            "dose_scale": dose_scale(mission.scenario)}
+
+
+def dose_scale(scenario: Any) -> dict[str, float]:
+    """The ends of the page's dose colour scale: the detector's background (no colour) and what
+    it reads with a trigger-level source beside a waypoint (full colour): half the smaller grid
+    spacing away on the floor, at the detector's height.
+
+    Examples
+    --------
+    >>> from radscan import load_scenario
+    >>> scale = dose_scale(load_scenario(None))  # 0.15 uSv/h at 1 m, cells 0.67 m, h = 0.1 m
+    >>> round(scale["low_usv_h"], 3), round(scale["distance_m"], 3), round(scale["high_usv_h"], 3)
+    (0.1, 0.35, 1.327)
+    """
+    det, grid = scenario.detector, scenario.room.grid
+    distance = math.hypot(min(grid.dx, grid.dy) / 2, det.height_m)
+    return {"low_usv_h": det.background_usv_h, "distance_m": distance,
+            "high_usv_h": det.background_usv_h + scenario.trigger / distance**2}
 
 
 def room_view(scenario: Any) -> dict[str, Any]:

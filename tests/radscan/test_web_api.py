@@ -122,7 +122,7 @@ def test_every_api_route_refuses_without_the_right_token(
     paths = client.app.openapi()["paths"]  # every HTTP route, so a new one cannot be missed
     routes = [(method.upper(), path.replace("{survey_id}", "m-7"))
               for path, methods in paths.items() for method in methods]
-    assert len(routes) == 10 and all(path.startswith("/api/") for _, path in routes)
+    assert len(routes) == 11 and all(path.startswith("/api/") for _, path in routes)
     for method, path in routes:
         with caplog.at_level(logging.WARNING, logger="radscan.web.auth"):
             caplog.clear()
@@ -372,6 +372,7 @@ def test_a_scan_from_a_grid_with_dx_unlike_dy_runs_the_real_mission(tmp_path: Pa
         def state() -> dict[str, Any]:
             return client.get("/api/state", headers=AUTH).json()
 
+        assert client.get("/api/mission/report", headers=AUTH).status_code == 404  # none yet
         assert client.post("/api/mission/start", json=body, headers=AUTH).status_code == 200
         wait_for(lambda: state()["status"] == "finished", 120)
         final = state()
@@ -381,3 +382,15 @@ def test_a_scan_from_a_grid_with_dx_unlike_dy_runs_the_real_mission(tmp_path: Pa
         report = json.loads((Path(final["out_dir"]) / "report.json").read_text())
         assert report["outcome"] == "done"
         assert report["coverage"]["cells_visited"] == report["coverage"]["cells_required"] == 9
+        # the page's verdict banner and sources come from the report, without server paths
+        summary = client.get("/api/mission/report", headers=AUTH).json()
+        assert summary["verdict"]["status"] == report["verdict"]["status"]
+        assert ([(s["x"], s["y"], s["strength"]) for s in summary["sources"]]
+                == [(s["x"], s["y"], s["strength"]) for s in report["sources"]])
+        assert summary["simulated"] is True and "out_dir" not in json.dumps(summary)
+        # the colour scale: the default detector's background (0.1 uSv/h) to what it reads, 0.1 m
+        # up, from a trigger-level source half the smaller spacing (0.4 m) away on the floor
+        background, height = 0.1, 0.1
+        scale = final["dose_scale"]
+        assert scale["low_usv_h"] == pytest.approx(background)
+        assert scale["high_usv_h"] == pytest.approx(background + 0.15 / (0.2**2 + height**2))

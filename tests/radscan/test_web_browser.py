@@ -1,12 +1,15 @@
 """The page in Debian's Chromium (Playwright), on `radscan serve`'s app with the real mission.
 
-A scan started from the page moves the robot on the canvas, the emergency stop stops it, closing
-the page does not, and the API refuses the page without the token. A screenshot of the page
+A scan started from the page moves the robot on the canvas, the emergency stop stops it and says
+so, closing the page does not, and the API refuses the page without the token; a wrong token is
+named as such. A finished scan's verdict is a banner with its sources, drawn on the plan, and the
+dose colours run from the background to a trigger-level reading. A screenshot of the page
 mid-scan is saved (to ``$RADSCAN_WEBAPP_SCREENSHOT`` as well when set: the README's picture).
 """
 
 from __future__ import annotations
 
+import json
 import os
 import shutil
 import time
@@ -68,9 +71,10 @@ def state(page: Any) -> dict[str, Any]:
 
 
 def wait_for_cells(page: Any, n: int) -> None:
-    """Until the page says the robot reached ``n`` cells."""
+    """Until the page says the robot reached ``n`` waypoints."""
     page.wait_for_function(
-        "n => Number(document.querySelector('#live').innerText.match(/cells\\s+(\\d+)/)[1]) >= n",
+        "n => Number(document.querySelector('#live').innerText"
+        ".match(/waypoints reached\\s+(\\d+)/)[1]) >= n",
         arg=n, timeout=60_000,
     )
 
@@ -109,8 +113,10 @@ def test_scan_from_the_page_moves_the_robot_and_the_emergency_stop_stops_it(
     page.click("#estop")
     # the mission aborts: the robot stopped, a partial report written, the page shows it
     # (generous: on a cold numba cache the report's first fit compiles its kernels)
-    page.wait_for_function("() => document.querySelector('#phase').textContent === 'aborted'",
-                           timeout=120_000)
+    page.wait_for_selector("#phase[data-phase=aborted]", timeout=120_000)
+    # the page says the robot stopped, in so many words, once the robot reports zero speed
+    page.wait_for_selector("#estopresult[data-phase=stopped]", timeout=10_000)
+    assert "ROBOT STOPPED" in page.inner_text("#estopresult")
     stopped = state(page)
     assert stopped["status"] == "finished" and stopped["v"] == 0 and stopped["w"] == 0
     out_dir = Path(stopped["out_dir"])
@@ -119,6 +125,11 @@ def test_scan_from_the_page_moves_the_robot_and_the_emergency_stop_stops_it(
     at_stop = robot_on_canvas(page)
     time.sleep(1.0)  # 25 s of simulated time: the robot would have moved over 1 m
     assert robot_on_canvas(page) == at_stop
+
+    # the banner gives the partial report's verdict and says the scan stopped early
+    report = json.loads((out_dir / "report.json").read_text())
+    page.wait_for_selector(f"#verdict[data-status={report['verdict']['status']}]", timeout=10_000)
+    assert "SCAN STOPPED BEFORE THE END" in page.inner_text("#verdict")
 
     # the aborted survey is in the list, and its report opens from the page
     page.wait_for_selector(f"#surveys button[data-id='{stopped['mission_id']}']", timeout=10_000)
@@ -144,3 +155,57 @@ def test_the_api_refuses_a_page_without_the_token(server: dict[str, Any], browse
                 ws.onopen = () => done('open'); ws.onerror = () => done('refused'); })]"""
     )
     assert codes == [401, 401, "refused"]
+
+
+def test_a_wrong_token_is_named_and_the_rule_is_stated(server: dict[str, Any],
+                                                       browser: Any) -> None:
+    problems: list[str] = []
+    page = open_page(browser, f"{server['url']}/#token=not-the-token-0123456", problems)
+    page.wait_for_selector("#tokenerror", state="visible", timeout=10_000)
+    assert "refused this token" in page.inner_text("#tokenerror")
+    assert page.inner_text("#link") == "token refused"
+    assert "16 to 256 characters" in page.inner_text("#login")
+    page.fill("#token", TOKEN)  # the right one then connects
+    page.click("#loginform button")
+    page.wait_for_selector("#link.ok", timeout=10_000)
+    assert page.is_hidden("#login")
+    # the page's refused requests are the only console errors
+    assert all("401" in p or "403" in p for p in problems), problems
+
+
+def test_the_verdict_banner_the_sources_on_the_plan_and_the_colour_scale(
+    server: dict[str, Any], browser: Any
+) -> None:
+    problems: list[str] = []
+    page = open_page(browser, f"{server['url']}/#token={TOKEN}", problems)
+    page.wait_for_selector("#link.ok", timeout=10_000)
+    scan = {"room": {"width_m": 2.0, "height_m": 2.0, "cell_m": 0.5}, "speed_mps": 0.2,
+            "second_pass": False, "sources": [{"x": 1.3, "y": 0.8, "strength": 0.3}]}
+    started = page.evaluate(
+        """([t, body]) => fetch('/api/mission/start', {method: 'POST', body: JSON.stringify(body),
+            headers: {'Content-Type': 'application/json', Authorization: 'Bearer ' + t}})
+            .then(r => r.status)""", [TOKEN, scan])
+    assert started == 200
+    page.wait_for_selector("#verdict[data-status=running]", timeout=10_000)
+    page.wait_for_selector(
+        "#verdict:is([data-status=clean], [data-status=contaminated], [data-status=undetermined])",
+        timeout=120_000)
+    final = state(page)
+    report = json.loads((Path(final["out_dir"]) / "report.json").read_text())
+    banner = page.inner_text("#verdict")
+    assert page.get_attribute("#verdict", "data-status") == report["verdict"]["status"]
+    assert report["verdict"]["status"].upper() in banner and "SIMULATED" in banner
+    assert report["sources"], "the 0.3 uSv/h source was not found"
+    drawn = json.loads(page.eval_on_selector("#room", "e => e.dataset.sources"))
+    for (x, y), source in zip(drawn, report["sources"], strict=True):
+        assert f"x = {source['x']:.2f} m, y = {source['y']:.2f} m" in banner
+        assert (x, y) == (source["x"], source["y"])
+    # the legend's ends: the background, and a trigger-level source 0.25 m away at 0.1 m up
+    legend = page.eval_on_selector("#doselegend", "e => [+e.dataset.low, +e.dataset.high]")
+    assert legend == pytest.approx([0.1, 0.1 + 0.15 / (0.25**2 + 0.1**2)])
+    # a background-level cell is all but colourless; full colour only at the trigger's level
+    alphas = page.evaluate(
+        """s => [s.low_usv_h, s.high_usv_h]
+            .map(v => +doseColour(v, s).match(/([\\d.]+)\\)$/)[1])""", final["dose_scale"])
+    assert alphas[0] < 0.1 and alphas[1] > 0.8
+    assert problems == []
