@@ -1,6 +1,7 @@
 """The ```python examples of the repository's Markdown files run and print what they say.
 
-Convention (README.md, FIDELITY.md, any ``*.md`` at the repository root): every ```python block
+Convention (README.md, FIDELITY.md, any ``*.md`` at the repository root, and every page of the
+documentation under ``docs/``): every ```python block
 runs on its own, top to bottom, in a fresh namespace. An expression statement whose last line ends
 in ``# -> VALUE`` is checked: the ``repr`` of its value must match ``VALUE`` as doctest would match
 it (``...`` matches anything, runs of whitespace are equal); a further `` # note`` after the
@@ -29,14 +30,19 @@ CHECKER = doctest.OutputChecker()
 FLAGS = doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE
 
 
+def _pages() -> list[Path]:
+    """The root Markdown files and every Markdown page of the documentation."""
+    return sorted(ROOT.glob("*.md")) + sorted((ROOT / "docs").rglob("*.md"))
+
+
 def _blocks() -> list[tuple[str, str]]:
-    """(id "FILE:LINE", source) of every ```python block of the root Markdown files."""
+    """(id "FILE:LINE", source) of every ```python block of the Markdown pages."""
     found = []
-    for md in sorted(ROOT.glob("*.md")):
+    for md in _pages():
         text = md.read_text(encoding="utf-8")
         for match in FENCE.finditer(text):
             line = text.count("\n", 0, match.start(1)) + 1
-            found.append((f"{md.name}:{line}", match.group(1)))
+            found.append((f"{md.relative_to(ROOT).as_posix()}:{line}", match.group(1)))
     return found
 
 
@@ -86,6 +92,11 @@ def test_markdown_example(name: str, source: str) -> None:
         run_example(source, name)
     finally:
         plt.close("all")
+
+
+def test_the_docs_pages_are_collected() -> None:
+    names = {name.split(":")[0] for name, _ in _blocks()}
+    assert {"README.md", "docs/guides/coverage.md", "docs/getting-started.md"} <= names
 
 
 def test_checker_catches_a_wrong_value() -> None:
