@@ -10,8 +10,8 @@ choice of a search (when to stop a window, how many trials, which thread's resul
 follows the units, not the clock, so a seed and a work limit give one walk; the time limit stays a
 safety net, and when it fires first the status says so (``TIME_LIMIT``, not ``WORK_LIMIT``).
 
-One unit is about a millisecond of this project's 2-core reference machine (see README, covplan
-"Work limits").
+One unit is about a millisecond of this project's 2-core reference machine (see
+docs/guides/coverage.md, "Time limits, work limits and the first call").
 """
 
 from __future__ import annotations
@@ -29,7 +29,7 @@ RUN_UNITS = 1  # one solve of a window's LP with its cuts and callback (the set-
 NODE_UNITS = 20  # a branch-and-bound node of the exact method's MIP (a few hundred cells)
 DEFAULT_WORK_LIMIT = 5000
 """A work limit for a mission's plan: the thesis room and the ward at 0.5 m end far below it
-(proven optima), the 48x48 benchmark grid uses it all (README, covplan "Work limits")."""
+(proven optima), the 48x48 benchmark grid uses it all (docs/guides/coverage.md)."""
 
 
 class Budget:

@@ -7,8 +7,8 @@ but not the walk that a seed and a work limit give (and the compiler holds the G
 kernels are compiled here instead, before any search starts: the first ``import covplan`` after an
 install or a change of a kernel's source runs every method once on small grids, which compiles
 the kernels into numba's on-disk cache (``cache=True``), and writes a stamp beside that cache.
-Later imports find the stamp and load kernels lazily, as numba does. The README (covplan, "Cold
-start") gives the cost.
+Later imports find the stamp and load kernels lazily, as numba does. The coverage guide
+(docs/guides/coverage.md, "Time limits, work limits and the first call") gives the cost.
 """
 
 from __future__ import annotations

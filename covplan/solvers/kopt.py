@@ -21,7 +21,7 @@ open TSP over the cells (a dummy node joins the goal back to the start at no cos
    tour is kept.
 
 From the 3 s walks of ``"lns"`` on held-out 48x48 grids this reaches LKH-3's 10-run cost where
-the windows do not (README, covplan "Held-out grids").
+the windows do not (docs/benchmarks.md, "Large grids").
 """
 
 from __future__ import annotations

@@ -31,7 +31,7 @@ releases the GIL), on windows that share no cell. On the 48x48 benchmark grid (g
 3 s (solver seeds 100-119) that reached LKH-3's 2023 in 11 of 20 runs (mean 2024.5), two
 independent searches in threads in 7 (mean 2025.0), with kicks. ``python -m benchmarks
 generalise`` measures the method on held-out 48x48 grids against LKH-3's cost (10 runs): with
-the trials, 8 and 9 of 10 grids at 3 s in two runs (README).
+the trials, 8 and 9 of 10 grids at 3 s in two runs (docs/benchmarks.md, "Large grids").
 """
 
 from __future__ import annotations
