@@ -17,6 +17,7 @@ it outside the PDF's own tests, where a browser start per scan would cost minute
 
 from __future__ import annotations
 
+import asyncio
 import html
 import logging
 import os
@@ -128,32 +129,49 @@ def _failed(job: PdfJob, reason: str) -> PdfOutcome:
 
 
 def _print(jobs: Sequence[PdfJob]) -> list[PdfOutcome]:
-    from playwright.sync_api import PdfMargins, sync_playwright
+    """Print the jobs in one browser, a page per core at a time (an export prints hundreds)."""
+    return asyncio.run(_print_all(jobs, workers=min(len(jobs), max(2, os.cpu_count() or 1))))
+
+
+async def _print_all(jobs: Sequence[PdfJob], workers: int) -> list[PdfOutcome]:
+    from playwright.async_api import async_playwright
+
+    async with async_playwright() as pw:
+        browser = await pw.chromium.launch(executable_path=chromium(), args=["--no-sandbox"],
+                                           timeout=TIMEOUT_MS)
+        try:
+            queue = list(reversed(jobs))
+            done: dict[Path, PdfOutcome] = {}
+
+            async def worker() -> None:
+                page = await browser.new_page()
+                page.set_default_timeout(TIMEOUT_MS)
+                while queue:
+                    job = queue.pop()
+                    done[job.pdf] = await _print_one(page, job)
+                await page.close()
+
+            await asyncio.gather(*(worker() for _ in range(workers)))
+        finally:
+            await browser.close()
+    return [done[job.pdf] for job in jobs]
+
+
+async def _print_one(page: Any, job: PdfJob) -> PdfOutcome:
+    from playwright.async_api import PdfMargins
 
     margin: PdfMargins = {"top": "16mm", "bottom": "16mm", "left": "12mm", "right": "12mm"}
-    outcomes = []
-    with sync_playwright() as pw:
-        browser = pw.chromium.launch(executable_path=chromium(), args=["--no-sandbox"],
-                                     timeout=TIMEOUT_MS)
-        try:
-            page = browser.new_page()
-            page.set_default_timeout(TIMEOUT_MS)
-            for job in jobs:
-                page.goto(job.html.resolve().as_uri(), wait_until="load")
-                data = page.pdf(format="A4", print_background=True, margin=margin,
-                                display_header_footer=True,
-                                header_template=_band(job.header, "color:#5c2d91;font-weight:700"),
-                                footer_template=_band(f"{html.escape(job.footer)} &middot; page "
-                                                      "<span class='pageNumber'></span> of "
-                                                      "<span class='totalPages'></span>",
-                                                      "color:#444", escape_text=False))
-                tmp = job.pdf.with_name(job.pdf.name + ".tmp")
-                tmp.write_bytes(data)
-                tmp.replace(job.pdf)
-                outcomes.append(PdfOutcome(job.pdf, count_pages(data)))
-        finally:
-            browser.close()
-    return outcomes
+    await page.goto(job.html.resolve().as_uri(), wait_until="load")
+    footer = (f"{html.escape(job.footer)} &middot; page <span class='pageNumber'></span> of "
+              "<span class='totalPages'></span>")
+    data = await page.pdf(format="A4", print_background=True, margin=margin,
+                          display_header_footer=True,
+                          header_template=_band(job.header, "color:#5c2d91;font-weight:700"),
+                          footer_template=_band(footer, "color:#444", escape_text=False))
+    tmp = job.pdf.with_name(job.pdf.name + ".tmp")
+    tmp.write_bytes(data)
+    tmp.replace(job.pdf)
+    return PdfOutcome(job.pdf, count_pages(data))
 
 
 def _band(text: str, style: str, escape_text: bool = True) -> str:
