@@ -136,3 +136,69 @@ def test_a_bad_log_path_is_exit_code_2(tmp_path: Path, name: str,
         main(["scan", "--no-db", "--log", str(tmp_path / name)])
     assert exc.value.code == 2
     assert "--log" in capsys.readouterr().err
+
+
+def _state(**changes: Any) -> Any:
+    """A hand-made live state of a 2 x 2 waypoint room (what the publisher would hand over)."""
+    from radscan.core import Phase
+    from radscan.live import MissionState
+
+    fields: dict[str, Any] = dict(
+        id="m1", phase=Phase.DRIVE, paused=False, t_s=0.0,
+        pose={"x": 0.5, "y": 0.5, "theta": 0.0}, cov=[[1e-4, 0.0], [0.0, 1e-4]], v=0.1, w=0.0,
+        route=[[0.5, 0.5], [1.0, 0.5]], driven=[], cells_required=4, cells_covered=1,
+        blocked=[], counts=0, count_rate_cps=0.0, intervals=0,
+        dose_map={"origin": [0.5, 0.5], "dx": 0.5, "dy": 0.5,
+                  "values": [[None, None], [None, None]]},
+        alarm=False, verdict=None, message="")
+    fields.update(changes)
+    return MissionState(**fields)
+
+
+def _topics(messages: list[Any]) -> list[str]:
+    return [topic for topic, _, _ in messages]
+
+
+def test_each_state_adds_only_what_changed() -> None:
+    from radscan.mcaplog import RoomView, Seen, state_messages
+
+    room = RoomView(origin=(0.5, 0.5), dx=0.5, dy=0.5, shape=(2, 2), blocked=(),
+                    bounds=(0.0, 1.5, 0.0, 1.5), detector_height_m=0.1)
+    seen = Seen()
+    first = state_messages(room, seen, _state())
+    assert set(_topics(first)) == {"/robot/pose", "/room", "/route", "/events", "/robot/driven"}
+    # the same state again: only the pose
+    assert _topics(state_messages(room, seen, _state(t_s=0.5))) == ["/robot/pose"]
+    # an interval closed: its point (7 counts) and the dose map; an alarm is one warning
+    dose = {"origin": [0.5, 0.5], "dx": 0.5, "dy": 0.5, "values": [[2.4, None], [None, None]]}
+    hot = _state(t_s=1.0, driven=[[0.5, 0.5], [0.6, 0.5]], counts=7, count_rate_cps=7.0,
+                 intervals=1, dose_map=dose, alarm=True)
+    out = state_messages(room, seen, hot)
+    assert _topics(out) == ["/robot/pose", "/counts", "/dose_map", "/events"]
+    point = np.frombuffer(base64.b64decode(out[1][2]["data"]), dtype="<f4")
+    assert point[:3].tolist() == pytest.approx([0.6, 0.5, 0.1])
+    assert np.frombuffer(base64.b64decode(out[1][2]["data"])[12:16], dtype="<u4")[0] == 7
+    assert out[3][2]["level"] == 3 and out[3][2]["message"].startswith("alarm")
+    assert out[0][1] == 1_000_000_000  # log time: the robot's 1.0 s
+    # the alarm goes on: no second warning; a blocked cell found redraws the room
+    again = state_messages(room, seen, _state(t_s=1.5, driven=hot.driven, counts=7,
+                                              intervals=1, dose_map=dose, alarm=True,
+                                              blocked=[[1, 1]]))
+    assert _topics(again) == ["/robot/pose", "/room"]
+    cubes = again[1][2]["entities"][1]["cubes"]
+    assert [c["pose"]["position"]["x"] for c in cubes] == [1.0]
+
+
+def test_a_resumed_missions_earlier_intervals_are_not_logged_as_new() -> None:
+    from radscan.mcaplog import RoomView, Seen, state_messages
+
+    room = RoomView(origin=(0.5, 0.5), dx=0.5, dy=0.5, shape=(2, 2), blocked=(),
+                    bounds=(0.0, 1.5, 0.0, 1.5), detector_height_m=0.1)
+    seen = Seen()
+    resumed = _state(t_s=30.0, driven=[[0.5, 0.5]] * 31, counts=40, intervals=30)
+    topics = _topics(state_messages(room, seen, resumed))
+    assert "/counts" not in topics and "/dose_map" in topics
+    later = _state(t_s=31.0, driven=[[0.5, 0.5]] * 32, counts=43, intervals=31)
+    out = state_messages(room, seen, later)
+    (counts,) = [m for topic, _, m in out if topic == "/counts"]
+    assert np.frombuffer(base64.b64decode(counts["data"])[12:16], dtype="<u4")[0] == 3
