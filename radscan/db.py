@@ -26,7 +26,7 @@ import re
 import sqlite3
 import threading
 from collections.abc import Iterator, Sequence
-from contextlib import contextmanager
+from contextlib import AbstractContextManager, contextmanager
 from dataclasses import dataclass
 from datetime import datetime, timezone
 from pathlib import Path
@@ -141,9 +141,9 @@ class Backend(Protocol):
         """Run one statement (committed at once, outside :meth:`transaction`); its rows."""
         ...
 
-    def transaction(self) -> Any:
-        """A context manager: the statements run inside it commit together, and no other
-        connection migrates at the same time."""
+    def transaction(self) -> AbstractContextManager[None]:
+        """The statements run inside it commit together, and no other connection migrates at
+        the same time."""
         ...
 
     def has_table(self, name: str) -> bool: ...
