@@ -169,6 +169,11 @@ def test_a_wrong_token_is_named_and_the_rule_is_stated(server: dict[str, Any],
     page.click("#loginform button")
     page.wait_for_selector("#link.ok", timeout=10_000)
     assert page.is_hidden("#login")
+    # the emergency stop with no scan running says that, not that a robot stopped
+    assert state(page)["status"] != "running"
+    page.click("#estop")
+    page.wait_for_selector("#estopresult[data-phase=none]", timeout=10_000)
+    assert "no scan was running" in page.inner_text("#estopresult")
     # the page's refused requests are the only console errors
     assert all("401" in p or "403" in p for p in problems), problems
 
