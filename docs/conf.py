@@ -87,7 +87,30 @@ def _public_names(module: object) -> list[str]:
 
 
 DIRECTIVE = {"Classes": "autoclass", "Exceptions": "autoexception", "Functions": "autofunction",
-             "Submodules": "automodule", "Constants": "autodata"}
+             "Submodules": "automodule"}
+
+
+def _attr_doc(package: str, name: str) -> str:
+    """The docstring of a constant (``#:`` or a string after it) in the module that defines it.
+
+    autodoc would document an imported ``int`` with the docstring of ``int``.
+    """
+    import importlib
+    import pkgutil
+
+    from sphinx.pycode import ModuleAnalyzer
+
+    module = importlib.import_module(package)
+    names = [package] + [m.name for m in pkgutil.walk_packages(getattr(module, "__path__", []),
+                                                                f"{package}.")]
+    for modname in names:
+        try:
+            docs = ModuleAnalyzer.for_module(modname).find_attr_docs()
+        except Exception:  # a module without source: nothing to find there
+            continue
+        if ("", name) in docs:
+            return "\n".join(f"   {line}" for line in docs["", name]).rstrip()
+    raise ValueError(f"docs: {package}.{name} is public but has no docstring (a string after it)")
 
 
 def _write(path: Path, text: str) -> None:
@@ -107,6 +130,7 @@ def write_api_pages() -> None:
 
     out = Path(__file__).parent / "api"
     (out / "generated").mkdir(exist_ok=True)
+    written = set()
     for package, summary in API.items():
         module = importlib.import_module(package)
         groups: dict[str, list[str]] = {kind: [] for kind in KINDS}
@@ -117,12 +141,17 @@ def write_api_pages() -> None:
             kind = _kind(value)
             groups[kind].append(name)
             full = f"{package}.{name}"
-            options = "   :members:\n   :show-inheritance:\n" if kind != "Functions" else ""
+            head = f":orphan:\n\n{full}\n{'=' * len(full)}\n\n.. currentmodule:: {package}\n\n"
             if kind == "Constants":
-                options = "   :no-value:\n" if not isinstance(value, (int, float, str)) else ""
-            _write(out / "generated" / f"{full}.rst",
-                   f":orphan:\n\n{full}\n{'=' * len(full)}\n\n.. currentmodule:: {package}\n\n"
-                   f".. {DIRECTIVE[kind]}:: {full if kind == 'Submodules' else name}\n{options}")
+                simple = isinstance(value, (int, float, str))
+                body = (f".. py:data:: {name}\n" + (f"   :value: {value!r}\n" if simple else "")
+                        + f"\n{_attr_doc(package, name)}\n")
+            else:
+                options = ":members:\n   :show-inheritance:\n" if kind != "Functions" else ""
+                target = full if kind == "Submodules" else name
+                body = f".. {DIRECTIVE[kind]}:: {target}\n   {options}"
+            written.add(f"{full}.rst")
+            _write(out / "generated" / f"{full}.rst", head + body)
         title = f"``{package}``: {summary}"
         lines = [title, "=" * len(title), "", f".. automodule:: {package}", "   :no-members:", "",
                  f".. currentmodule:: {package}", ""]
@@ -131,6 +160,9 @@ def write_api_pages() -> None:
                 lines += [kind, "-" * len(kind), "", ".. autosummary::", "",
                           *[f"   {n}" for n in names], ""]
         _write(out / f"{package}.rst", "\n".join(lines))
+    for stale in (out / "generated").glob("*.rst"):  # a name no longer public loses its page
+        if stale.name not in written:
+            stale.unlink()
 
 
 write_api_pages()

@@ -21,11 +21,15 @@ from numpy.typing import ArrayLike, NDArray
 from trajopt.errors import InvalidLimitsError
 
 ROBOT_WIDTH_M = 0.28
+"""The robot's width (m), thesis Table 3.1."""
 ROBOT_LENGTH_M = 0.35
+"""The robot's length (m), thesis Table 3.1."""
 WHEEL_DIAMETER_M = 0.10
+"""The wheels' diameter (m), thesis Table 3.1."""
 WHEEL_THICKNESS_M = 0.025
 ROBOT_MASS_KG = 3.4
 STEPS_PER_REV = 200
+"""Steps per wheel turn of the NEMA 17 steppers (1.8 degrees a step), thesis section 3.2."""
 TRACK_WIDTH_M = ROBOT_WIDTH_M - WHEEL_THICKNESS_M
 """Assumed track width b (0.255 m): robot width minus one wheel thickness."""
 
