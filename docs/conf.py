@@ -64,6 +64,9 @@ API = {
     "radscan.web": "the operator web app",
     "benchmarks": "the benchmark suites behind ``python -m benchmarks SUITE``",
 }
+# Modules outside ``__all__`` that the guides send users to, each on a page of its own.
+MODULES = {"trajopt": ["trajopt.plotting"], "hwio": ["hwio.sim", "hwio.udp"],
+           "hwio.fakes": ["hwio.fakes.avr"]}
 KINDS = ("Classes", "Exceptions", "Functions", "Submodules", "Constants")
 
 
@@ -152,6 +155,11 @@ def write_api_pages() -> None:
                 body = f".. {DIRECTIVE[kind]}:: {target}\n   {options}"
             written.add(f"{full}.rst")
             _write(out / "generated" / f"{full}.rst", head + body)
+        for full in MODULES.get(package, []):
+            groups["Submodules"].append(full.removeprefix(f"{package}."))
+            written.add(f"{full}.rst")
+            _write(out / "generated" / f"{full}.rst", f":orphan:\n\n{full}\n{'=' * len(full)}\n\n"
+                   f".. automodule:: {full}\n   :members:\n   :show-inheritance:\n")
         title = f"``{package}``: {summary}"
         lines = [title, "=" * len(title), "", f".. automodule:: {package}", "   :no-members:", "",
                  f".. currentmodule:: {package}", ""]

@@ -66,7 +66,8 @@ def _parse(path: Path) -> _Links:
     return links
 
 
-def test_every_internal_link_resolves(site: Path) -> None:
+def _broken(site: Path) -> list[str]:
+    """Every link of the site's pages to a file that is not there or to an id that is not."""
     pages = {p: _parse(p) for p in site.rglob("*.html")}
     broken = []
     for page, links in pages.items():
@@ -81,16 +82,25 @@ def test_every_internal_link_resolves(site: Path) -> None:
                 ids = pages[path].ids if path in pages else _parse(path).ids
                 if unquote(url.fragment) not in ids:
                     broken.append(f"{page.relative_to(site)}: {target} (no such anchor)")
-    assert len(pages) > 50
+    return broken
+
+
+def test_every_internal_link_resolves(site: Path) -> None:
+    assert len(list(site.rglob("*.html"))) > 50
+    broken = _broken(site)
     assert not broken, "\n".join(broken[:40])
 
 
-def test_the_link_check_finds_a_broken_link(tmp_path: Path) -> None:
-    (tmp_path / "a.html").write_text('<p id="x"><a href="a.html#x">ok</a><a href="b.html">no</a>',
-                                     encoding="utf-8")
-    links = _parse(tmp_path / "a.html")
-    assert links.ids == {"x"} and links.targets == ["a.html#x", "b.html"]
-    assert not (tmp_path / "b.html").exists()
+def test_the_link_check_finds_broken_links(tmp_path: Path) -> None:
+    (tmp_path / "sub").mkdir()
+    (tmp_path / "a.html").write_text(
+        '<p id="x"><a href="a.html#x">ok</a><a href="sub/b.html#y">ok</a><a href="#x">ok</a>'
+        '<a href="c.html">no file</a><a href="sub/b.html#z">no anchor</a>'
+        '<img src="https://example.org/i.png"></p>', encoding="utf-8")
+    (tmp_path / "sub" / "b.html").write_text('<h1 id="y"><a href="../a.html#x">up</a></h1>',
+                                              encoding="utf-8")
+    assert sorted(_broken(tmp_path)) == ["a.html: c.html (no such file)",
+                                         "a.html: sub/b.html#z (no such anchor)"]
 
 
 def _public(package: str) -> list[str]:

@@ -20,7 +20,7 @@ def plot_trajectory(
     rate_hz: float = 20.0,
     title: str | None = None,
 ) -> Any:
-    """Draw the grid's cells (blocked ones dark), the waypoints and the trajectory coloured by |v|.
+    """Draw the cells (blocked ones dark), the waypoints and the trajectory, coloured by speed.
 
     The start is marked with a green triangle, the end with a red square, turns in place with
     circles; ``title`` defaults to the duration and length driven. A figure made here uses
