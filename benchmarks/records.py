@@ -13,10 +13,12 @@ Figures:
   intervals and report of one real scan of the tiny room, each under its own mission id; their
   folders gone, so every ``report.pdf`` is printed anew from the stored report: the slow case),
   exported ``--repeats`` times into new folders with :func:`radscan.export.export_records`;
-  median, min and max seconds. Goal: at most 30 s for 100 surveys. The load average before
-  each export and the CPU seconds it used (this process and its reaped children: the browser
-  and its driver) are recorded beside it: the figure is wall time on a machine other work may
-  share, and the CPU seconds say what it costs with the machine to itself.
+  median, min and max seconds; then again with their folders back (each its own report.json and
+  report.pdf), so that every PDF is copied. Goal: at most 30 s for 100 surveys (every PDF
+  printed). The load average before each export and the CPU seconds it used (this process and
+  its reaped children: the browser and its driver) are recorded beside it: the figure is wall
+  time on a machine other work may share, and the CPU seconds say what it costs with the
+  machine to itself.
 
 At ``--speedup 5`` each mission writes for about 7 s of wall time, long against the second or
 two between the two processes' starts, so their writes overlap.
@@ -25,9 +27,11 @@ two between the two processes' starts, so their writes overlap.
 from __future__ import annotations
 
 import argparse
+import csv
 import json
 import os
 import resource
+import shutil
 import statistics
 import subprocess
 import sys
@@ -152,8 +156,37 @@ def _cpu_s() -> float:
 
 
 def _export(work: Path, surveys: int, repeats: int) -> dict[str, Any]:
+    db = _fill_store(work, surveys)
+    cases = {"printed": _time_exports(db, work / "printed", repeats)}
+    # the same surveys with their folders back, each holding its own report.pdf (the one the
+    # first export printed) and report.json: every PDF is then copied
+    first = work / "printed" / "bundle-0"
+    for line in _read_csv(first / "surveys.csv"):
+        folder = work / "gone" / line["survey_id"]
+        folder.mkdir(parents=True, exist_ok=True)
+        (folder / "report.json").write_text(json.dumps({"mission_id": line["survey_id"]}))
+        shutil.copyfile(first / line["report_pdf"], folder / "report.pdf")
+    cases["copied"] = _time_exports(db, work / "copied", repeats)
+    db.close()
+    print(table(("surveys", "PDFs", "rows", "median (s)", "min (s)", "max (s)", "CPU s (median)",
+                 "load avg before each"),
+                [(str(surveys), f"{c['pdfs']} {name}", str(c["rows"]), f"{c['median_s']:.1f}",
+                  f"{c['min_s']:.1f}", f"{c['max_s']:.1f}", f"{c['cpu_median_s']:.1f}",
+                  ", ".join(f"{x:.1f}" for x in c["load_before"])) for name, c in cases.items()]))
+    printed = cases["printed"]
+    # the goal is for 100 surveys: a smaller export says nothing of it
+    ok = printed["median_s"] <= EXPORT_GOAL_S and printed["pdfs"] == surveys >= 100
+    verdict = "met" if ok else "NOT met" if surveys >= 100 else "not judged (fewer than 100)"
+    print(f"export of {surveys} surveys, every PDF printed: median {printed['median_s']:.1f} s "
+          f"(goal {EXPORT_GOAL_S:.0f} s for 100) {verdict}; with their folders (PDFs copied): "
+          f"median {cases['copied']['median_s']:.1f} s")
+    return {"surveys": surveys, "cases": cases, "goal_s": EXPORT_GOAL_S, "goal_met": ok}
+
+
+def _fill_store(work: Path, surveys: int) -> Any:
+    """A SQLite store of ``surveys`` finished surveys, through its API: each the rows and the
+    report of one real scan of the tiny room under its own id, its folder gone."""
     from radscan import SurveyDB, run_scan
-    from radscan.export import export_records
     from radscan.files import read_measurements
 
     os.environ["RADSCAN_PDF"] = "off"  # the model scan needs no PDF; the export prints them
@@ -172,27 +205,30 @@ def _export(work: Path, surveys: int, repeats: int) -> dict[str, Any]:
             db.add_measurement(survey_id, seq, (t0, t1, x0, y0, x1, y1, int(row[6])))
         db.add_verdict(survey_id, "done", scan.status, TINY["trigger"], len(scan.sources),
                        {**scan.data, "mission_id": survey_id})
-    times, summaries = [], []
+    return db
+
+
+def _time_exports(db: Any, where: Path, repeats: int) -> dict[str, Any]:
+    """``repeats`` exports of everything in ``db`` into new folders under ``where``, timed."""
+    from radscan.export import export_records
+
+    times, cpu, load, summary = [], [], [], None
     for r in range(repeats):
-        progress("records", f"export {r + 1}/{repeats} of {surveys} surveys", transient=True)
-        load, cpu0 = os.getloadavg()[0], _cpu_s()
-        t0 = time.perf_counter()
-        summary = export_records(db, work / f"bundle-{r}")
+        progress("records", f"export {r + 1}/{repeats} into {where.name}", transient=True)
+        load.append(os.getloadavg()[0])
+        cpu0, t0 = _cpu_s(), time.perf_counter()
+        summary = export_records(db, where / f"bundle-{r}")
         times.append(time.perf_counter() - t0)
-        summaries.append({"printed": summary.pdf_printed, "missing": summary.pdf_missing,
-                          "rows": summary.measurements, "load_before": load,
-                          "cpu_s": _cpu_s() - cpu0})
-    db.close()
-    median = statistics.median(times)
-    print(table(("surveys", "PDFs printed", "rows", "median (s)", "min (s)", "max (s)",
-                 "CPU s (median)", "load avg before each"),
-                [(str(surveys), str(summaries[0]["printed"]), str(summaries[0]["rows"]),
-                  f"{median:.1f}", f"{min(times):.1f}", f"{max(times):.1f}",
-                  f"{statistics.median(s['cpu_s'] for s in summaries):.1f}",
-                  ", ".join(f"{s['load_before']:.1f}" for s in summaries))]))
-    ok = median <= EXPORT_GOAL_S and all(s["missing"] == 0 for s in summaries)
-    print(f"export of {surveys} surveys: median {median:.1f} s (goal {EXPORT_GOAL_S:.0f} s) "
-          f"{'met' if ok else 'NOT met'}")
-    return {"surveys": surveys, "times_s": times, "median_s": median, "min_s": min(times),
-            "max_s": max(times), "runs": summaries, "goal_s": EXPORT_GOAL_S, "goal_met": ok,
-            "bundles": [str(work / f"bundle-{r}") for r in range(repeats)]}
+        cpu.append(_cpu_s() - cpu0)
+        if summary.pdf_missing:
+            raise RuntimeError(f"{summary.pdf_missing} PDFs missing from {where / f'bundle-{r}'}")
+    assert summary is not None
+    return {"times_s": times, "median_s": statistics.median(times), "min_s": min(times),
+            "max_s": max(times), "cpu_s": cpu, "cpu_median_s": statistics.median(cpu),
+            "load_before": load, "rows": summary.measurements,
+            "pdfs": summary.pdf_printed + summary.pdf_copied, "bundles": str(where)}
+
+
+def _read_csv(path: Path) -> list[dict[str, str]]:
+    with open(path, encoding="utf-8", newline="") as f:
+        return list(csv.DictReader(f))
