@@ -131,6 +131,8 @@ def _scan(args: argparse.Namespace) -> int:
 
     if args.out is not None:
         _refuse_earlier_survey(args.out)
+    if args.resume is not None:  # before the preflight: a folder that cannot go on costs nothing
+        _check_resume(args)
     real = robotcli.ready_to_scan(args) if args.robot is not None else None
     progress = None if args.quiet else _Progress()
     # a simulated scan's records never join the real robot's
@@ -156,19 +158,35 @@ def _refuse_earlier_survey(out: Path) -> None:
                           f"--resume {str(out)!r}")
 
 
+def _check_resume(args: argparse.Namespace) -> None:
+    """``--resume DIR`` takes the scenario, the folder and the seed from DIR, and the robot its
+    mission drove: a real one (not in the checkpoint) from ``--robot``, a simulated one from the
+    checkpoint."""
+    from radscan.records import MissionFolder
+
+    if args.scenario is not None or args.out is not None or args.seed is not None:
+        raise ResumeError("--resume takes the scenario, the folder and the seed from DIR: "
+                          "drop --scenario, --out and --seed")
+    folder = MissionFolder(args.resume)
+    folder.check_resumable()
+    kept, where = folder.robot_kept(), f"--resume {str(args.resume)!r}"
+    if kept is False and args.robot is None:
+        raise ResumeError(f"{where}: its mission drove a real robot, which is opened again from "
+                          f"its configuration: give it with --robot FILE")
+    if kept and args.robot is not None:
+        raise ResumeError(f"{where}: its mission drove the simulated robot kept in its "
+                          f"checkpoint: drop --robot")
+
+
 def _run_scan(args: argparse.Namespace, db: Any, progress: Any,
               real: robotcli.RealScan | None) -> int:
     from radscan.mission import Mission
 
     if args.resume is not None:
-        if args.scenario is not None or args.out is not None or args.seed is not None:
-            raise ResumeError("--resume takes the scenario, the folder and the seed from DIR: "
-                              "drop --scenario, --out and --seed")
-        if real is not None:
-            raise ResumeError("--resume of a real robot's mission is not supported yet: its "
-                              "ports cannot be kept in the checkpoint")
-        mission = Mission.resume_from(args.resume, db=db, speedup=args.speedup,
-                                      on_state=progress)
+        mission = Mission.resume_from(
+            args.resume, db=db, speedup=args.speedup, on_state=progress,
+            robot_factory=None if real is None else real.robot_factory,
+            measured=None if real is None else real.measured)
     elif real is not None:
         mission = Mission(real.scenario, args.out, db=db, seed=args.seed, on_state=progress,
                           robot_factory=real.robot_factory)

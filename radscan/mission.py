@@ -134,8 +134,12 @@ class Mission:
     def resume_from(cls, out_dir: str | Path, *, db: SurveyStore | None = None,
                     speedup: float | None = None,
                     on_state: Callable[[MissionState], None] | None = None,
-                    robot_factory: RobotFactory | None = None) -> Mission:
+                    robot_factory: RobotFactory | None = None,
+                    measured: Callable[[Scenario], Scenario] | None = None) -> Mission:
         """The mission kept in ``out_dir``, ready to :meth:`run` on from its last checkpoint.
+
+        ``measured`` gives the folder's scenario as the robot measures it (a real robot's: with
+        its configured tube, :meth:`radscan.robotcli.RealScan.measured`); default as it is.
 
         Raises
         ------
@@ -143,7 +147,8 @@ class Mission:
             ``out_dir`` holds no mission, or one that ended (aborted or failed ones are kept
             as they are), or one without a checkpoint.
         """
-        scenario, info = MissionFolder(Path(out_dir)).check_resumable()
+        data, info = MissionFolder(Path(out_dir)).check_resumable()
+        scenario = load_scenario(data) if measured is None else measured(load_scenario(data))
         mission = cls(scenario, out_dir, db=db, seed=info["seed"], speedup=speedup,
                       on_state=on_state, robot_factory=robot_factory,
                       plan_time_s=info["plan_time_s"], state_period_s=info["state_period_s"])

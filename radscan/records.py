@@ -2,8 +2,9 @@
 
 ``scenario.json`` and ``mission.json`` (written once), ``state.json`` (each transition),
 ``legs/NNN.pkl`` (each planned leg), ``checkpoint.pkl`` (each counting interval: the progress,
-the robot and the pose estimator, pickled), ``measurements.csv`` (:class:`MeasurementLog`),
-``run.log`` (the libraries' log lines while the mission runs) and the reports.
+the robot unless it is one on ports, and the pose estimator, pickled), ``measurements.csv``
+(:class:`MeasurementLog`), ``run.log`` (the libraries' log lines while the mission runs) and the
+reports.
 """
 
 from __future__ import annotations
@@ -95,6 +96,11 @@ class MissionFolder:
             (self.path / "checkpoint.pkl").unlink(missing_ok=True)
             return
         write_atomic(self.path / "checkpoint.pkl", data, sync=False)
+
+    def robot_kept(self) -> bool | None:
+        """Whether the checkpoint holds its robot (False: a robot on ports, opened again on
+        resume from its configuration; None: no checkpoint yet)."""
+        return self.load_checkpoint()["robot"] is not None if self.has_checkpoint() else None
 
     def load_checkpoint(self) -> dict[str, Any]:
         return pickle.loads((self.path / "checkpoint.pkl").read_bytes())  # type: ignore[no-any-return]

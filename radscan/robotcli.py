@@ -67,8 +67,8 @@ def ready_to_scan(args: argparse.Namespace) -> RealScan:
         raise RobotConfigError(f"{config.path}: {stale}; calibrate the tube (radscan calibrate) "
                                f"or scan with --allow-stale-calibration")
     scenario = load_scenario(args.scenario)
-    checks = preflight(config, records=args.out or Path("radscan-scans"), today=today,
-                       count_seconds=SCAN_PREFLIGHT_COUNT_S)
+    records = args.out or getattr(args, "resume", None) or Path("radscan-scans")
+    checks = preflight(config, records=records, today=today, count_seconds=SCAN_PREFLIGHT_COUNT_S)
     print(f"preflight of {config.name}:")
     for check in checks:
         print("  " + check.line())

@@ -5,9 +5,11 @@ so tests, fault injection and the real robot plug in without touching the runner
 :func:`sim_robot`, is :class:`hwio.SimRobot` with the scenario's hidden truth: its sources feed the
 Geiger-Muller counter and its blocked and hidden cells are boxes on the floor.
 
-A robot a mission should be able to resume after a kill must pickle (the checkpoint holds it);
-the simulated one does. :func:`hardware_robot` is the real robot of a configuration
-(:class:`hwio.HardwareRobot` with its board, tag and optional URG).
+:func:`hardware_robot` is the real robot of a configuration (:class:`hwio.HardwareRobot` with its
+board, tag and optional URG): its ports do not pickle and its state is in the room, not in
+memory, so a checkpoint leaves it out (:func:`kept_in_checkpoint`) and a resumed mission opens it
+again from the configuration. Any other robot a mission should be able to resume after a kill
+must pickle (the checkpoint holds it), as the simulated one does.
 """
 
 from __future__ import annotations
@@ -67,6 +69,18 @@ def sim_robot(scenario: Scenario, pose0: NDArray[np.float64],
                           dead_time_s=det.dead_time_s)
     rate.clock = robot.time  # the sources' strengths are those at the start of the scan
     return robot
+
+
+def kept_in_checkpoint(robot: hwio.Robot) -> bool:
+    """Whether a mission's checkpoint keeps ``robot`` itself (pickled): any but a robot on ports
+    (:class:`hwio.HardwareRobot`), which a resumed mission opens again from its configuration.
+
+    Examples
+    --------
+    >>> kept_in_checkpoint(hwio.SimRobot())
+    True
+    """
+    return not isinstance(robot, hwio.HardwareRobot)
 
 
 def hardware_robot(config: RobotConfig) -> RobotFactory:

@@ -23,14 +23,14 @@ from radscan import assess, core, live, planning
 from radscan.assess import ScanReport, VerdictCache
 from radscan.core import Counting, Drive, Event, Phase, Plans, Progress
 from radscan.db import SurveyStore
-from radscan.errors import MissionError
+from radscan.errors import MissionError, ResumeError
 from radscan.faults import CounterWatch
 from radscan.files import MeasurementLog, Row, read_json
 from radscan.live import Publisher
 from radscan.motion import Leg
 from radscan.records import MissionFolder, utc_now
 from radscan.robotio import RobotIO
-from radscan.robots import RobotFactory
+from radscan.robots import RobotFactory, kept_in_checkpoint
 from radscan.scenario import Scenario
 
 log = logging.getLogger(__name__)
@@ -130,6 +130,8 @@ class MissionRun:
         else:
             saved = folder.load_checkpoint()
             self.p, robot, source = saved["progress"], saved["robot"], saved["source"]
+            if robot is None:
+                robot = self._reopen_robot(source)
             p = self.p
             self.log_file = folder.measurement_log(keep=p.counting.rows)
             log.info("mission %s resumed in phase %s at robot time %.1f s: leg %d, move %d, "
@@ -159,6 +161,25 @@ class MissionRun:
         det = s.detector
         p.counting.silence = CounterWatch(det.cps_per_usv_h * det.background_usv_h)
         return robot, source
+
+    def _reopen_robot(self, source: EkfPose) -> Any:
+        """The robot on ports a checkpoint leaves out, opened again where it stands: the EKF
+        takes the steps the wheels made since the checkpoint (as any update) and then starts
+        afresh there, because predicting over the whole time away as if the robot drove all of
+        it inflates its covariance until the fixes swing the heading. The time away is no drive
+        time, as in a pause, and the counting interval the crash broke is dropped: where the
+        robot was while nothing read its counter is not known."""
+        p = self.p
+        robot = self.config.factory(self.scenario, source.ekf.x[:3].copy(),
+                                    np.random.default_rng(self.config.seed + 1))
+        if kept_in_checkpoint(robot):  # a simulated robot would stand in for the real one
+            robot.close()
+            raise ResumeError(f"--resume {str(self.folder.path)!r}: its mission drove a robot on "
+                              f"ports; resume it with that robot's factory (--robot FILE)")
+        source.reset(robot, source.pose(robot).copy())
+        p.drive.t_last, p.drive.command, p.counting.meas_t = robot.time(), (0.0, 0.0), None
+        log.info("mission %s: the robot opened again after %d rows", self.id, p.counting.rows)
+        return robot
 
     @contextmanager
     def _timed(self, name: str) -> Iterator[None]:
@@ -313,7 +334,8 @@ class MissionRun:
 
     def _checkpoint(self) -> None:
         io = self._robot_io()
-        self.folder.save_checkpoint({"progress": self.p, "robot": io.robot, "source": io.source})
+        robot = io.robot if kept_in_checkpoint(io.robot) else None  # else reopened on resume
+        self.folder.save_checkpoint({"progress": self.p, "robot": robot, "source": io.source})
 
     def finish(self, outcome: Phase) -> None:
         """Fit, map, decide and write the report; then end in ``outcome`` (done or aborted)."""

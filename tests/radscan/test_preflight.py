@@ -7,7 +7,6 @@ import datetime
 import time
 from collections.abc import Iterator
 from pathlib import Path
-from types import SimpleNamespace
 
 import pytest
 
@@ -201,16 +200,6 @@ def test_scan_moves_no_wheel_when_a_check_fails(
     captured = capsys.readouterr()
     assert "gm tube      FAIL" in captured.out
     assert "preflight failed (gm tube): the wheels were not moved" in captured.err
-
-
-def test_a_real_robot_mission_cannot_be_resumed_yet(
-        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    path = _robot_file(tmp_path, "/dev/null", None)
-    with pytest.MonkeyPatch.context() as patch:
-        checked = SimpleNamespace(config=SimpleNamespace(simulated=False))
-        patch.setattr("radscan.robotcli.ready_to_scan", lambda args: checked)
-        assert main(["scan", "--robot", str(path), "--resume", str(tmp_path), "--no-db"]) == 2
-    assert "--resume of a real robot's mission is not supported yet" in capsys.readouterr().err
 
 
 def test_a_real_report_is_signed_and_a_stale_calibration_is_red() -> None:
