@@ -16,9 +16,9 @@ Figures:
   median, min and max seconds; then again with their folders back (each its own report.json and
   report.pdf), so that every PDF is copied. Goal: at most 30 s for 100 surveys (every PDF
   printed). The load average before each export and the CPU seconds it used (this process and
-  its reaped children: the browser and its driver) are recorded beside it: the figure is wall
-  time on a machine other work may share, and the CPU seconds say what it costs with the
-  machine to itself.
+  every process under it: the browser and its driver, sampled from /proc) are recorded beside
+  it: the figure is wall time on a machine other work may share, and the CPU seconds say what
+  it costs with the machine to itself.
 
 At ``--speedup 5`` each mission writes for about 7 s of wall time, long against the second or
 two between the two processes' starts, so their writes overlap.
@@ -30,12 +30,12 @@ import argparse
 import csv
 import json
 import os
-import resource
 import shutil
 import statistics
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from pathlib import Path
 from typing import Any
@@ -148,11 +148,55 @@ def _compare(db: Any, out: Path) -> dict[str, int]:
 
 
 # --- export ---------------------------------------------------------------------------------------
-def _cpu_s() -> float:
-    """CPU seconds of this process and of its children that ended."""
-    me, children = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(
-        resource.RUSAGE_CHILDREN)
-    return me.ru_utime + me.ru_stime + children.ru_utime + children.ru_stime
+class _TreeCpu:
+    """CPU seconds of this process and of every process under it (the browser's and its
+    driver's, which are not all reaped by their parents, so ``RUSAGE_CHILDREN`` misses some),
+    sampled from ``/proc`` every ``period_s`` while the block runs; a process that lives less
+    than that between two samples is missed."""
+
+    def __init__(self, period_s: float = 0.2) -> None:
+        self.period_s = period_s
+        self.seen: dict[int, float] = {}
+        self.total_s = 0.0
+        self._stop = threading.Event()
+
+    def __enter__(self) -> _TreeCpu:
+        self._own0 = time.process_time()
+        self._thread = threading.Thread(target=self._sample_until_stopped, daemon=True)
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self._stop.set()
+        self._thread.join()
+        self._sample()
+        self.total_s = time.process_time() - self._own0 + sum(self.seen.values())
+
+    def _sample_until_stopped(self) -> None:
+        while not self._stop.wait(self.period_s):
+            self._sample()
+
+    def _sample(self) -> None:
+        hz = os.sysconf("SC_CLK_TCK")
+        stats: dict[int, tuple[int, float]] = {}
+        for entry in os.listdir("/proc"):
+            if not entry.isdigit():
+                continue
+            try:
+                text = Path(f"/proc/{entry}/stat").read_text()
+            except OSError:
+                continue
+            fields = text[text.rindex(")") + 2:].split()
+            stats[int(entry)] = (int(fields[1]), (int(fields[11]) + int(fields[12])) / hz)
+        tree, grown = {os.getpid()}, True
+        while grown:
+            grown = False
+            for pid, (parent, _) in stats.items():
+                if parent in tree and pid not in tree:
+                    tree.add(pid)
+                    grown = True
+        for pid in tree - {os.getpid()}:
+            self.seen[pid] = max(self.seen.get(pid, 0.0), stats[pid][1])
 
 
 def _export(work: Path, surveys: int, repeats: int) -> dict[str, Any]:
@@ -216,10 +260,11 @@ def _time_exports(db: Any, where: Path, repeats: int) -> dict[str, Any]:
     for r in range(repeats):
         progress("records", f"export {r + 1}/{repeats} into {where.name}", transient=True)
         load.append(os.getloadavg()[0])
-        cpu0, t0 = _cpu_s(), time.perf_counter()
-        summary = export_records(db, where / f"bundle-{r}")
-        times.append(time.perf_counter() - t0)
-        cpu.append(_cpu_s() - cpu0)
+        with _TreeCpu() as used:
+            t0 = time.perf_counter()
+            summary = export_records(db, where / f"bundle-{r}")
+            times.append(time.perf_counter() - t0)
+        cpu.append(used.total_s)
         if summary.pdf_missing:
             raise RuntimeError(f"{summary.pdf_missing} PDFs missing from {where / f'bundle-{r}'}")
     assert summary is not None
