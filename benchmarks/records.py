@@ -82,6 +82,7 @@ def _concurrent(work: Path, rounds: int, speedup: float) -> dict[str, Any]:
     with TempPostgres() as pg:
         owner = pg.add_database("records", owner="radscan_owner", password="owner-pw")
         pg.add_role("radscan_app", "app-pw")
+        SurveyDB(owner).close()  # the owner creates the schema
         grant_writer(owner, "radscan_app")
         url = pg.url("radscan_app", "app-pw", "records")
         db = SurveyDB(url)

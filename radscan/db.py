@@ -22,30 +22,19 @@ import hashlib
 import json
 import logging
 import os
-import re
 import sqlite3
 import threading
 from collections.abc import Iterator, Sequence
-from contextlib import AbstractContextManager, contextmanager
-from dataclasses import dataclass
+from contextlib import contextmanager
 from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any, Protocol
 
-from radscan.errors import RadscanError
+from radscan.dbbase import Backend, DatabaseError, DatabaseUnavailable, Dialect, is_url, redact
 
 log = logging.getLogger(__name__)
 
 _TABLES = ("rooms", "surveys", "measurements", "verdicts", "schema_version")
-
-
-class DatabaseError(RadscanError, RuntimeError):
-    """The survey database cannot be opened or refuses a record."""
-
-
-class DatabaseUnavailable(DatabaseError, ValueError):
-    """The ``--db`` given cannot be opened: a bad path or URL, a server that does not answer,
-    wrong credentials (bad input: exit code 2 from the command line)."""
 
 
 class SurveyStore(Protocol):
@@ -65,30 +54,6 @@ class SurveyStore(Protocol):
 
 
 # --- the schema, shared by both dialects ----------------------------------------------------------
-@dataclass(frozen=True)
-class Dialect:
-    """What differs between the databases; every other statement is shared (``?`` parameters).
-
-    Attributes
-    ----------
-    name : str
-    identity : str
-        The type of an id the database numbers itself.
-    keep_triggers : tuple of str
-        The statements that make every table refuse changes (``{table}`` in each).
-    simulated : str
-        SQL of whether a verdict's ``report_json`` is of a simulated survey.
-    tiebreak : str
-        The order of surveys started in the same second.
-    """
-
-    name: str
-    identity: str
-    keep_triggers: tuple[str, ...]
-    simulated: str
-    tiebreak: str
-
-
 def _migrations(d: Dialect) -> list[list[str]]:
     """The statements of each schema version, in order: version ``k + 1`` is entry ``k``."""
     tables = [
@@ -129,26 +94,6 @@ _HISTORY = (
     "LEFT JOIN verdicts v ON v.survey_id = s.id{where} ORDER BY s.started_at, {tiebreak}")
 _HISTORY_KEYS = ("id", "room", "started_at", "finished_at", "outcome", "status", "trigger",
                  "sources", "out_dir", "seed", "measurements")
-
-
-class Backend(Protocol):
-    """One database's connection: what :class:`SurveyDB` runs its shared statements on."""
-
-    dialect: Dialect
-    where: str  # the database as messages name it (a URL without its password)
-
-    def run(self, sql: str, args: Sequence[Any] = ()) -> list[tuple[Any, ...]]:
-        """Run one statement (committed at once, outside :meth:`transaction`); its rows."""
-        ...
-
-    def transaction(self) -> AbstractContextManager[None]:
-        """The statements run inside it commit together, and no other connection migrates at
-        the same time."""
-        ...
-
-    def has_table(self, name: str) -> bool: ...
-
-    def close(self) -> None: ...
 
 
 # --- SQLite --------------------------------------------------------------------------------------
@@ -215,28 +160,6 @@ def default_db_path(simulated: bool = False) -> Path:
     base = os.environ.get("XDG_DATA_HOME") or str(Path.home() / ".local" / "share")
     name = "surveys-simulated.sqlite" if simulated else "surveys.sqlite"
     return Path(base) / "radscan" / name
-
-
-def is_url(where: str | Path) -> bool:
-    """Whether ``where`` names a URL (``scheme://...``) rather than a file.
-
-    Examples
-    --------
-    >>> is_url("postgresql://radscan@db.example/records"), is_url("surveys.sqlite")
-    (True, False)
-    """
-    return isinstance(where, str) and re.match(r"^[A-Za-z][A-Za-z0-9+.-]*://", where) is not None
-
-
-def redact(url: str) -> str:
-    """``url`` without its password, as messages and logs show it.
-
-    Examples
-    --------
-    >>> redact("postgresql://radscan:s3cret@db.example:5432/records")
-    'postgresql://radscan:***@db.example:5432/records'
-    """
-    return re.sub(r"(://[^:/@]*):[^@/]*@", r"\1:***@", url)
 
 
 def _open_backend(where: str | Path) -> Backend:

@@ -19,7 +19,7 @@ from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from typing import Any
 
-from radscan.db import DatabaseUnavailable, Dialect, redact
+from radscan.dbbase import DatabaseUnavailable, Dialect, redact
 
 #: Seconds to wait for a server that does not answer, unless the URL says otherwise.
 CONNECT_TIMEOUT_S = 10
@@ -101,8 +101,8 @@ class PostgreSQL:
 def grant_writer(owner_url: str, role: str) -> None:
     """Let ``role`` read the survey tables and add records, and nothing else.
 
-    Run as the tables' owner (``owner_url``) after the schema exists (any :class:`SurveyDB`
-    opened with ``owner_url`` creates it).
+    Run as the tables' owner (``owner_url``) after the schema exists: open a
+    :class:`radscan.SurveyDB` with ``owner_url`` first, which creates it.
 
     Examples
     --------
@@ -111,9 +111,6 @@ def grant_writer(owner_url: str, role: str) -> None:
     import psycopg
     from psycopg import sql
 
-    from radscan.db import SurveyDB
-
-    SurveyDB(owner_url).close()  # the schema at its version first
     who = sql.Identifier(role)
     try:
         with psycopg.connect(owner_url, autocommit=True) as con, con.transaction():

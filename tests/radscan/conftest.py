@@ -46,6 +46,7 @@ def postgres() -> Iterator[Records]:
     ``radscan_app`` granted SELECT and INSERT only; skipped, saying why, where Debian's
     postgresql or psycopg is not installed."""
     pytest.importorskip("psycopg", reason="needs psycopg (the postgres extra)")
+    from radscan.db import SurveyDB
     from radscan.dbpg import grant_writer
     from radscan.pgserver import TempPostgres, server_bin
 
@@ -54,6 +55,7 @@ def postgres() -> Iterator[Records]:
     with TempPostgres() as pg:
         owner = pg.add_database("records", owner="radscan_owner", password="owner-pw")
         pg.add_role("radscan_app", "app-pw")
+        SurveyDB(owner).close()  # the owner creates the schema
         grant_writer(owner, "radscan_app")
         yield Records(pg, owner, pg.url("radscan_app", "app-pw", "records"))
 
