@@ -4,7 +4,10 @@
   calibration, :class:`Decay` of the nuclear-medicine isotopes and their dose-rate constants;
 - :class:`Measurements`: counts per counting interval along the path;
 - :func:`simulate`, :func:`expected_counts`, :func:`count_rate_function`: the forward model;
-- :func:`locate_sources`: Poisson maximum likelihood with a calibrated model-order test;
+- :func:`locate_sources`: Poisson maximum likelihood with a calibrated model-order test, the
+  background a constant or a spline (:class:`Background`) and sources beyond the walls fitted as
+  an external field (:class:`ExternalSource`); :class:`BackgroundMap` is an uneven simulated
+  background;
 - :func:`fit_lattice`: distributed contamination as non-negative intensities on a lattice;
 - :func:`dose_map`: the dose rate over the room with its uncertainty;
 - :func:`clearance`: "clean" / "contaminated" / "undetermined" with stated error rates;
@@ -17,11 +20,12 @@ has both); options are keyword-only.
 
 import logging
 
+from radmap.background import Background, BackgroundMap
 from radmap.clearance import Verdict, clearance
 from radmap.detector import DOSE_RATE_CONSTANTS, HALF_LIFE_S, PRESETS, Decay, Detector
 from radmap.dose import DoseMap, dose_map, plot_dose_map
 from radmap.errors import InputError, RadmapError
-from radmap.locate import SourceFit, locate_sources
+from radmap.locate import ExternalSource, SourceFit, locate_sources
 from radmap.measurements import Measurements
 from radmap.model import (
     CountRate,
@@ -38,12 +42,15 @@ from radmap.survey import Survey, plan_survey
 logging.getLogger(__name__).addHandler(logging.NullHandler())
 
 __all__ = [
+    "Background",
+    "BackgroundMap",
     "DOSE_RATE_CONSTANTS",
     "HALF_LIFE_S",
     "PRESETS",
     "Decay",
     "Detector",
     "DoseMap",
+    "ExternalSource",
     "InputError",
     "LatticeFit",
     "Measurements",

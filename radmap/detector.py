@@ -19,8 +19,11 @@ from numpy.typing import ArrayLike, NDArray
 from radmap.errors import InputError
 
 #: Half-lives in seconds of the common nuclear-medicine isotopes (F-18 109.7 min, Tc-99m 6.01 h,
-#: I-131 8.02 d; the values quoted in the issue, matching the NNDC tables to three figures).
+#: I-131 8.02 d; the values quoted in the issue, matching the NNDC tables to three figures; the
+#: PET isotopes C-11 20.364 min and Ga-68 67.71 min from the NNDC's NuDat 3 ground states).
 HALF_LIFE_S: dict[str, float] = {
+    "C-11": 20.364 * 60.0,
+    "Ga-68": 67.71 * 60.0,
     "F-18": 109.7 * 60.0,
     "Tc-99m": 6.01 * 3600.0,
     "I-131": 8.02 * 86400.0,
@@ -182,7 +185,8 @@ class Decay:
     Parameters
     ----------
     isotope : str
-        One of :data:`HALF_LIFE_S` (``"F-18"``, ``"Tc-99m"``, ``"I-131"``).
+        One of :data:`HALF_LIFE_S` (``"C-11"``, ``"Ga-68"``, ``"F-18"``, ``"Tc-99m"``,
+        ``"I-131"``).
     reference_time_s : float
         The time (on the measurements' clock) at which the strengths are stated.
 

@@ -72,12 +72,13 @@ def dose_map(fit: SourceFit, det: Detector, bounds: Bounds, *, spacing_m: float 
     gx = np.linspace(xmin, xmax, max(2, int(np.ceil((xmax - xmin) / spacing_m)) + 1))
     gy = np.linspace(ymin, ymax, max(2, int(np.ceil((ymax - ymin) / spacing_m)) + 1))
     px, py = (v.ravel() for v in np.meshgrid(gx, gy))
-    theta = fit.theta
+    theta, m = fit.theta, fit.background.size
     h2 = det.height_m**2
-    grads = [np.ones_like(px)]
-    dose = np.full(px.size, theta[0])
-    for j in range((theta.size - 1) // 3):
-        sx, sy, s = theta[1 + 3 * j : 4 + 3 * j]
+    basis = fit.background.basis(px, py)
+    grads = list(basis.T)
+    dose = basis @ theta[:m]
+    for j in range((theta.size - m) // 3):
+        sx, sy, s = theta[m + 3 * j : m + 3 * j + 3]
         inv = 1.0 / ((px - sx) ** 2 + (py - sy) ** 2 + h2)
         dose += s * inv
         grads += [2.0 * s * (px - sx) * inv**2, 2.0 * s * (py - sy) * inv**2, inv]

@@ -1,7 +1,8 @@
 """The Poisson likelihood of the counts and the score scan for one more source.
 
-Parameters are ``theta = [b, x1, y1, S1, x2, y2, S2, ...]``: the background dose rate (uSv/h) and,
-per source, its position (m) and strength (uSv/h at 1 m). The negative log-likelihood is
+Parameters are ``theta = [c_1, ..., c_m, x1, y1, S1, x2, y2, S2, ...]``: the background's
+coefficients (uSv/h; :class:`radmap.background.Background`, one for a constant) and, per source,
+its position (m) and strength (uSv/h at 1 m). The negative log-likelihood is
 ``sum(mu - c log mu)`` (constant terms dropped), ``mu`` the expected recorded counts of
 :mod:`radmap.model`; its gradient and the Jacobian of ``mu`` are analytic.
 
@@ -23,6 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from radmap.background import Background
 from radmap.detector import Decay, Detector
 from radmap.measurements import Bounds, Measurements
 from radmap.model import (
@@ -126,13 +128,37 @@ class Scan:
 
 
 class Likelihood:
-    """The Poisson likelihood of ``meas`` under the point-source model of ``det``."""
+    """The Poisson likelihood of ``meas`` under the point-source model of ``det``, the
+    background ``background`` (a constant over the measured path's box by default)."""
 
-    def __init__(self, meas: Measurements, det: Detector, decay: Decay | None = None) -> None:
+    def __init__(self, meas: Measurements, det: Detector, decay: Decay | None = None,
+                 background: Background | None = None) -> None:
         self.meas, self.det = meas, det
         self.nodes: Nodes = quadrature_nodes(meas, det.height_m)
         self.decay = decay_factor(self.nodes, decay)
         self.counts = meas.counts.astype(float)
+        self._set_background(background or Background.constant(
+            (float(self.nodes.x.min()), float(self.nodes.x.max()) + 1e-9,
+             float(self.nodes.y.min()), float(self.nodes.y.max()) + 1e-9)))
+
+    def _set_background(self, background: Background) -> None:
+        self.background = background
+        self.m = background.size
+        self.phi = background.basis(self.nodes.x, self.nodes.y)
+
+    def with_background(self, background: Background) -> Likelihood:
+        """The same survey under another background model (shares the nodes)."""
+        other = copy.copy(self)
+        other._set_background(background)
+        return other
+
+    def sources(self, theta: FloatArray) -> FloatArray:
+        """The sources of ``theta`` as a (k, 3) array of x, y, strength."""
+        return theta[self.m:].reshape(-1, 3)
+
+    def strength_index(self, j: int) -> int:
+        """Index in ``theta`` of source ``j``'s strength."""
+        return self.m + 3 * j + 2
 
     def with_counts(self, counts: NDArray[np.int64]) -> Likelihood:
         """The same survey with other counts (shares the nodes)."""
@@ -141,9 +167,9 @@ class Likelihood:
         return other
 
     def _node_rates(self, theta: FloatArray) -> tuple[FloatArray, FloatArray]:
-        src = theta[1:].reshape(-1, 3)
+        src = self.sources(theta)
         k = kernel(self.nodes, src[:, 0], src[:, 1], self.det.height_m)
-        dose = theta[0] + self.decay * (k @ src[:, 2])
+        dose = self.phi @ theta[:self.m] + self.decay * (k @ src[:, 2])
         return k, self.det.cps_per_usv_h * dose
 
     def mu(self, theta: FloatArray) -> FloatArray:
@@ -158,8 +184,8 @@ class Likelihood:
         mu = nodes.per_interval(nodes.w * self.det.recorded_rate(n))
         # d mu / d dose at each node
         g = nodes.w * self.det.recorded_slope(n) * self.det.cps_per_usv_h
-        src = theta[1:].reshape(-1, 3)
-        cols = [g]
+        src = self.sources(theta)
+        cols = list((g[:, None] * self.phi).T)
         for j in range(src.shape[0]):
             kj = k[:, j]
             common = g * self.decay * src[j, 2] * 2.0 * kj * kj

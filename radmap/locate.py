@@ -13,14 +13,52 @@ import numpy as np
 from scipy import optimize
 from threadpoolctl import ThreadpoolController
 
+from radmap.background import Background
 from radmap.detector import Decay, Detector
 from radmap.errors import InputError
 from radmap.likelihood import Likelihood, place_lattice
 from radmap.measurements import Bounds, Measurements, check_bounds
 from radmap.model import FloatArray, Source
+from radmap.order import Box, OrderFit, Region, Step, search
 from radmap.status import Status
 
 log = logging.getLogger(__name__)
+
+
+#: The background models :func:`locate_sources` takes: "auto" lets the model-order test choose the
+#: spline's level (:mod:`radmap.background`), "constant" is one number (the model before uneven
+#: backgrounds were handled).
+BACKGROUND_MODELS = ("auto", "constant")
+
+#: Default band beyond the bounds where external sources are sought, metres: from past the wall
+#: (the robot keeps 0.3 m from it; walls are 0.1 m or more thick) to a few metres into the next
+#: room.
+EXTERNAL_M = (0.4, 3.0)
+
+
+@dataclass(frozen=True)
+class ExternalSource:
+    """A source beyond the bounds fitted as a nuisance: the room next door, not contamination.
+
+    Attributes
+    ----------
+    source : Source
+        Its fitted position and strength (uSv/h at 1 m, as seen through the wall).
+    wall : str
+        The side of the bounds it lies beyond: "west", "east", "south" or "north".
+    dose_at_wall_usv_h : float
+        The most it adds at the bounds' edge on that side (detector height), uSv/h.
+    """
+
+    source: Source
+    wall: str
+    dose_at_wall_usv_h: float
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready summary."""
+        s = self.source
+        return {"x": s.x, "y": s.y, "strength": s.strength, "wall": self.wall,
+                "dose_at_wall_usv_h": self.dose_at_wall_usv_h}
 
 
 @dataclass(frozen=True)
@@ -30,18 +68,23 @@ class SourceFit:
     Attributes
     ----------
     sources : list of Source
-        Strongest first; each with its (x, y, strength) covariance from the observed information.
+        Sources inside the bounds, strongest first; each with its (x, y, strength) covariance
+        from the observed information.
+    external : list of ExternalSource
+        Sources beyond the bounds (the external field), strongest first.
     background_usv_h, background_std : float
-        Fitted background dose rate and its standard deviation.
+        Fitted background dose rate averaged over the bounds, and its standard deviation.
+    background_model : str
+        "constant" or "bilinear spline NX x NY" (the level the order test chose).
     cov : ndarray
-        Covariance of all parameters ``[b, x1, y1, S1, ...]``.
+        Covariance of all parameters ``[c_1, ..., c_m, x1, y1, S1, ...]`` (``theta``).
     log_likelihood : float
         Poisson log-likelihood at the fit, constants dropped.
     statistics, thresholds : list of float
-        For each order tried: the maximum score statistic for one more source and the simulated
-        (1 - alpha) quantile of its null law (the last pair is the test that stopped the search,
-        unless ``max_sources`` did; a clear "no" stops the simulation early, so its quantile
-        rests on fewer replicates).
+        For each test of the model-order search: its statistic and the simulated (1 - alpha)
+        quantile of its null law (``steps`` says what each would have added).
+    steps : list of Step
+        The tests: kind ("source", "external", "background"), statistic, threshold, p-value.
     alpha : float
         False-alarm probability of each step of the model-order test.
     status : Status
@@ -52,16 +95,35 @@ class SourceFit:
     """
 
     sources: list[Source]
+    external: list[ExternalSource]
     background_usv_h: float
     background_std: float
+    background_model: str
     cov: FloatArray
     log_likelihood: float
-    statistics: list[float]
-    thresholds: list[float]
+    steps: list[Step]
     alpha: float
     status: Status
     runtime_s: float
     theta: FloatArray = field(repr=False)
+    background: Background = field(repr=False)
+    region: Region = field(repr=False)
+    #: index in ``theta``'s sources of each of ``sources``
+    source_index: list[int] = field(repr=False, default_factory=list)
+
+    @property
+    def statistics(self) -> list[float]:
+        """Each test's statistic."""
+        return [s.statistic for s in self.steps]
+
+    @property
+    def thresholds(self) -> list[float]:
+        """Each test's simulated (1 - alpha) quantile."""
+        return [s.threshold for s in self.steps]
+
+    def background_at(self, x: Any, y: Any) -> FloatArray:
+        """The fitted background dose rate (uSv/h) at the points."""
+        return self.background.values(self.theta[:self.background.size], x, y)
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready summary."""
@@ -70,11 +132,13 @@ class SourceFit:
                 {"x": s.x, "y": s.y, "strength": s.strength, "cov": s.cov.tolist()}
                 for s in self.sources
             ],
+            "external": [e.to_dict() for e in self.external],
             "background_usv_h": self.background_usv_h,
             "background_std": self.background_std,
+            "background_model": self.background_model,
             "log_likelihood": self.log_likelihood,
-            "statistics": self.statistics,
-            "thresholds": self.thresholds,
+            "steps": [{"kind": s.kind, "statistic": s.statistic, "threshold": s.threshold,
+                       "p_value": s.p_value} for s in self.steps],
             "alpha": self.alpha,
             "status": self.status.value,
             "runtime_s": self.runtime_s,
@@ -105,21 +169,19 @@ def _blas_controller() -> ThreadpoolController:
     return ThreadpoolController()
 
 
-def _refine(
-    lik: Likelihood, theta0: FloatArray, bounds: Bounds, fixed: int | None = None
-) -> tuple[FloatArray, bool]:
-    """Joint maximum likelihood from ``theta0`` (L-BFGS-B on scaled parameters); ``fixed`` names
-    a parameter held at its start value."""
-    xmin, xmax, ymin, ymax = bounds
+def _refine(lik: Likelihood, theta0: FloatArray, region: Region, fixed: int | None = None
+            ) -> tuple[FloatArray, bool]:
+    """Joint maximum likelihood from ``theta0`` (L-BFGS-B on scaled parameters), each source in
+    its region's box; ``fixed`` names a parameter held at its start value."""
+    m = lik.m
     scale = np.abs(theta0).copy()
-    scale[0] = max(scale[0], 1e-3)
-    k = (theta0.size - 1) // 3
-    for j in range(k):
-        scale[1 + 3 * j : 3 + 3 * j] = 1.0
-        scale[3 + 3 * j] = max(scale[3 + 3 * j], 1e-2)
-    box: list[tuple[float | None, float | None]] = [(1e-9 / scale[0], None)]
-    for _ in range(k):
-        box += [(xmin, xmax), (ymin, ymax), (0.0, None)]
+    scale[:m] = np.maximum(scale[:m], 1e-3)
+    box: Box = [(1e-9 / scale[i], None) for i in range(m)]
+    for j, (x, y, _) in enumerate(lik.sources(theta0)):
+        i = m + 3 * j
+        scale[i:i + 2] = 1.0
+        scale[i + 2] = max(scale[i + 2], 1e-2)
+        box += [*region.box(x, y), (0.0, None)]
     if fixed is not None:
         box[fixed] = (theta0[fixed] / scale[fixed],) * 2
 
@@ -145,7 +207,8 @@ def _covariance(lik: Likelihood, theta: FloatArray) -> FloatArray:
     # the background and the strengths are >= 0: at the boundary a central step would leave the
     # domain (a negative mean count), so those take a forward difference there
     non_negative = np.zeros(p, dtype=bool)
-    non_negative[0] = non_negative[3::3] = True
+    non_negative[:lik.m] = True
+    non_negative[lik.m + 2::3] = True
     grad0 = lik.nll_grad(theta)[1]
     hess = np.empty((p, p))
     for j in range(p):
@@ -162,54 +225,40 @@ def _covariance(lik: Likelihood, theta: FloatArray) -> FloatArray:
     return np.asarray(np.linalg.pinv(hess, hermitian=True), dtype=float)
 
 
-def _starts(px: FloatArray, py: FloatArray, t: FloatArray, k: int = 4) -> list[int]:
-    """Up to ``k`` start places: the best-scoring one and the next best ones scoring at least half
-    of it and 0.15 m from every start chosen (a weak source near a track line and a stronger one
-    farther away explain the same counts, so the likelihood can have several optima)."""
-    order = np.argsort(-t)
-    chosen = [int(order[0])]
-    for c in order[1:]:
-        if t[c] < 0.5 * t[order[0]] or len(chosen) == k:
-            break
-        if np.min(np.hypot(px[chosen] - px[c], py[chosen] - py[c])) >= 0.15:
-            chosen.append(int(c))
-    return chosen
+def fit_order(meas: Measurements, det: Detector, region: Region, *, decay: Decay | None,
+              background: str, max_sources: int, max_external: int, alpha: float,
+              spacing_m: float, n_sim: int, rng: np.random.Generator) -> OrderFit:
+    """The model-order search of :mod:`radmap.order` from the constant background."""
+    lik = Likelihood(meas, det, decay, Background.constant(region.bounds))
+    theta, ok = _refine(lik, np.array([_background_start(lik)]), region)
+
+    def refine(lk: Likelihood, start: FloatArray) -> tuple[FloatArray, bool]:
+        return _refine(lk, start, region)
+
+    fit = search(lik, theta, region, refine, max_sources=max_sources, max_external=max_external,
+                 finer_background=background == "auto", spacing_m=spacing_m, alpha=alpha,
+                 n_sim=n_sim, rng=rng)
+    fit.converged = fit.converged and ok
+    return fit
 
 
-def fit_order(
-    lik: Likelihood,
-    bounds: Bounds,
-    max_sources: int,
-    alpha: float,
-    spacing_m: float,
-    n_sim: int,
-    rng: np.random.Generator,
-) -> tuple[FloatArray, list[float], list[float], bool]:
-    """Greedy model-order search: add a source while the best place's statistic beats the
-    simulated threshold (places ``spacing_m`` apart), refitting every parameter jointly (from
-    several start places) after each addition."""
-    px, py = place_lattice(bounds, spacing_m)
-    theta, ok = _refine(lik, np.array([_background_start(lik)]), bounds)
-    stats: list[float] = []
-    thresholds: list[float] = []
-    while (theta.size - 1) // 3 < max_sources:
-        scan = lik.scan(theta, px, py)
-        t = scan.statistic(lik.counts[None, :])[0]
-        best = int(np.argmax(t))
-        significant, u = scan.test(float(t[best]), alpha, n_sim, rng)
-        stats.append(float(t[best]))
-        thresholds.append(u)
-        if not significant:
-            break
-        score = scan.score(lik.counts)
-        candidates = []
-        for c in _starts(px, py, t):
-            s0 = max(score[c] * scan.inv_info[c], 1e-3)
-            candidates.append(_refine(lik, np.concatenate([theta, [px[c], py[c], s0]]), bounds))
-        nlls = [lik.nll(c[0]) for c in candidates]
-        theta, step_ok = candidates[int(np.argmin(nlls))]
-        ok = ok and step_ok
-    return theta, stats, thresholds, ok
+def check_model_options(background: str, external_m: tuple[float, float] | None,
+                        max_external: int) -> None:
+    """Refuse a background model or an external band that cannot be fitted."""
+    if background not in BACKGROUND_MODELS:
+        raise InputError(f"background must be one of {', '.join(BACKGROUND_MODELS)}, "
+                         f"got {background!r}")
+    if external_m is not None:
+        try:
+            near, far = (float(v) for v in external_m)
+        except (TypeError, ValueError) as err:
+            raise InputError(f"external_m must be (near, far) metres or None, got "
+                             f"{external_m!r}") from err
+        if not (math.isfinite(near) and math.isfinite(far) and 0 < near < far):
+            raise InputError(f"external_m must be (near, far) with 0 < near < far, got "
+                             f"{external_m!r}")
+    if not (isinstance(max_external, int) and max_external >= 0):
+        raise InputError(f"max_external must be an int >= 0, got {max_external!r}")
 
 
 def locate_sources(
@@ -221,20 +270,25 @@ def locate_sources(
     alpha: float = 0.05,
     spacing_m: float = 0.1,
     n_sim: int = 200,
+    background: str = "auto",
+    external_m: tuple[float, float] | None = EXTERNAL_M,
+    max_external: int = 2,
     decay: Decay | None = None,
     seed: int | np.random.Generator | None = 0,
 ) -> SourceFit:
-    """Point sources and background from counts, with a calibrated choice of their number.
+    """Point sources, external sources and background from counts, with a calibrated choice of
+    the model.
 
     The counts of each interval are Poisson with the path-integrated mean of
-    :func:`radmap.model.expected_counts`; the background is a parameter of the same likelihood.
-    Sources are added one at a time (0 up to ``max_sources``): the efficient score statistic of a
-    new source, maximised over a lattice of places inside ``bounds``, must be significant at
-    ``alpha`` by a Monte Carlo test against ``n_sim`` surveys simulated from the current model
-    (this is the look-elsewhere correction: the null law is that of the maximum). Each accepted
-    source is started at up to four well-scoring places 0.15 m or more apart, and all parameters
-    are refitted jointly by L-BFGS-B with the analytic gradient; the best fit is kept.
-    Covariances are the inverse observed information.
+    :func:`radmap.model.expected_counts`; the background is a field of the same likelihood.
+    Sources inside ``bounds`` (up to ``max_sources``), external sources beyond them (up to
+    ``max_external``, in the band ``external_m``) and finer background levels are added one at a
+    time (:mod:`radmap.order`): each must be significant at ``alpha`` by a Monte Carlo test
+    against ``n_sim`` surveys simulated from the current model, nuisances included (the null law
+    is that of the maximum over the places: the look-elsewhere correction). Each accepted source
+    is started at up to four well-scoring places 0.15 m or more apart, and all parameters are
+    refitted jointly by L-BFGS-B with the analytic gradient; the best fit is kept. Covariances
+    are the inverse observed information.
 
     Parameters
     ----------
@@ -254,6 +308,14 @@ def locate_sources(
         Simulated surveys per test. A Monte Carlo test has its stated level for any number of
         replicates (Barnard 1963; the p-value ``(1 + k) / (n_sim + 1)`` is exact); more only add
         power, and 200 lose little (Hope, JRSS B 30 (1968) 582).
+    background : {"auto", "constant"}
+        "auto": a constant or a bilinear spline, its level chosen by the order test
+        (:mod:`radmap.background`); "constant": one number.
+    external_m : (near, far) or None
+        The band beyond ``bounds`` (metres from their edge) where external sources (the room
+        next door) are sought; None: none are.
+    max_external : int
+        Largest number of external sources.
     decay : Decay, optional
         Decay of the strengths from their reference time.
     seed : int, Generator or None
@@ -285,38 +347,54 @@ def locate_sources(
         raise InputError(f"spacing_m must be a positive finite number, got {spacing_m!r}")
     if not (isinstance(n_sim, int) and n_sim >= 20):
         raise InputError(f"n_sim must be an int >= 20, got {n_sim!r}")
-    rng = np.random.default_rng(seed)
-    lik = Likelihood(meas, det, decay)
-    theta, stats, thresholds, ok = fit_order(lik, b, max_sources, alpha, spacing_m, n_sim, rng)
-    return _result(lik, theta, stats, thresholds, alpha, ok, time.perf_counter() - start)
+    check_model_options(background, external_m, max_external)
+    region = Region(b, external_m)
+    order = fit_order(meas, det, region, decay=decay, background=background,
+                      max_sources=max_sources, max_external=max_external, alpha=alpha,
+                      spacing_m=spacing_m, n_sim=n_sim, rng=np.random.default_rng(seed))
+    return _result(order, region, alpha, time.perf_counter() - start)
 
 
-def _result(
-    lik: Likelihood,
-    theta: FloatArray,
-    stats: list[float],
-    thresholds: list[float],
-    alpha: float,
-    ok: bool,
-    runtime_s: float,
-) -> SourceFit:
+def _result(order: OrderFit, region: Region, alpha: float, runtime_s: float) -> SourceFit:
+    lik, theta = order.lik, order.theta
     cov = _covariance(lik, theta)
-    sources = []
-    for j in range((theta.size - 1) // 3):
-        sl = slice(1 + 3 * j, 4 + 3 * j)
-        sources.append(Source(float(theta[sl][0]), float(theta[sl][1]), float(theta[sl][2]),
-                              cov=cov[sl, sl].copy()))
-    order = np.argsort([-s.strength for s in sources], kind="stable")
+    bg, m = lik.background, lik.m
+    inside: list[tuple[int, Source]] = []
+    outside: list[ExternalSource] = []
+    for j, (x, y, strength) in enumerate(lik.sources(theta)):
+        sl = slice(m + 3 * j, m + 3 * j + 3)
+        source = Source(float(x), float(y), float(strength), cov=cov[sl, sl].copy())
+        if region.is_external(x, y):
+            outside.append(ExternalSource(source, region.side(x, y),
+                                          _dose_at_edge(source, bg.bounds, lik.det.height_m)))
+        else:
+            inside.append((j, source))
+    inside.sort(key=lambda js: -js[1].strength)
+    outside.sort(key=lambda e: -e.source.strength)
+    # the background averaged over the bounds: the mean of its hats on a fine lattice
+    weights = bg.basis(*place_lattice(bg.bounds, 0.1)).mean(axis=0)
     return SourceFit(
-        sources=[sources[i] for i in order],
-        background_usv_h=float(theta[0]),
-        background_std=float(math.sqrt(max(cov[0, 0], 0.0))),
+        sources=[s for _, s in inside],
+        external=outside,
+        background_usv_h=float(weights @ theta[:m]),
+        background_std=float(math.sqrt(max(float(weights @ cov[:m, :m] @ weights), 0.0))),
+        background_model=bg.name,
         cov=cov,
         log_likelihood=-lik.nll(theta),
-        statistics=stats,
-        thresholds=thresholds,
+        steps=order.steps,
         alpha=alpha,
-        status=Status.CONVERGED if ok else Status.NOT_CONVERGED,
+        status=Status.CONVERGED if order.converged else Status.NOT_CONVERGED,
         runtime_s=runtime_s,
         theta=theta,
+        background=bg,
+        region=region,
+        source_index=[j for j, _ in inside],
     )
+
+
+def _dose_at_edge(source: Source, bounds: Bounds, height_m: float) -> float:
+    """The most ``source`` adds along the bounds' edges, uSv/h (the edge nearest it)."""
+    xmin, xmax, ymin, ymax = bounds
+    x = float(np.clip(source.x, xmin, xmax))
+    y = float(np.clip(source.y, ymin, ymax))
+    return source.strength / ((source.x - x) ** 2 + (source.y - y) ** 2 + height_m ** 2)

@@ -178,11 +178,22 @@ def decay_factor(nodes: Nodes, decay: Decay | None) -> FloatArray:
     return np.ones_like(nodes.t) if decay is None else decay.factor(nodes.t)
 
 
+Background = float | Callable[[FloatArray, FloatArray], FloatArray]
+
+
+def background_at(background: Background, x: FloatArray, y: FloatArray) -> FloatArray:
+    """The background dose rate at the points: a constant, or a field such as a
+    :class:`radmap.BackgroundMap`."""
+    if callable(background):
+        return np.asarray(background(x, y), dtype=float)
+    return np.full(np.shape(x), float(background))
+
+
 def dose_at_nodes(
-    nodes: Nodes, det: Detector, src: FloatArray, background_usv_h: float, decay: Decay | None
+    nodes: Nodes, det: Detector, src: FloatArray, background: Background, decay: Decay | None
 ) -> FloatArray:
     """Dose rate (uSv/h) at each node from the sources (k, 3) plus the background."""
-    dose = np.full(nodes.x.size, float(background_usv_h))
+    dose = background_at(background, nodes.x, nodes.y)
     if len(src):
         k = kernel(nodes, src[:, 0], src[:, 1], det.height_m)
         dose += decay_factor(nodes, decay) * (k @ src[:, 2])
@@ -194,7 +205,7 @@ def expected_counts(
     det: Detector,
     sources: Sequence[Source] | Sequence[Sequence[float]] = (),
     *,
-    background_usv_h: float | None = None,
+    background_usv_h: Background | None = None,
     decay: Decay | None = None,
     dead_time: bool = True,
 ) -> FloatArray:
@@ -208,8 +219,9 @@ def expected_counts(
         The counter.
     sources : sequence of Source or (x, y, strength)
         The point sources.
-    background_usv_h : float, optional
-        Background dose rate; the detector's by default.
+    background_usv_h : float or callable, optional
+        Background dose rate, or a field of it (``f(x, y)``, e.g. a :class:`radmap.BackgroundMap`);
+        the detector's by default.
     decay : Decay, optional
         Decay of the sources' strengths from their reference time.
     dead_time : bool
@@ -222,7 +234,7 @@ def expected_counts(
     >>> round(float(expected_counts(m, det, [(0.0, 0.0, 1.0)])[0]), 6)
     31.9
     """
-    bg = det.background_usv_h if background_usv_h is None else float(background_usv_h)
+    bg = det.background_usv_h if background_usv_h is None else background_usv_h
     nodes = quadrature_nodes(meas, det.height_m)
     n = det.cps_per_usv_h * dose_at_nodes(nodes, det, source_array(as_sources(sources)), bg, decay)
     rate = det.recorded_rate(n) if dead_time else n
@@ -269,12 +281,13 @@ def simulate(
     interval_s: float = 1.0,
     seed: int | np.random.Generator | None = None,
     decay: Decay | None = None,
+    background_usv_h: Background | None = None,
 ) -> Measurements:
     """Poisson counts per counting interval along a piecewise-linear track.
 
     The intervals are those of :func:`track_intervals`: ``interval_s`` long from ``t[0]`` (the
     last may be shorter) and cut at the knots ``(t, x, y)``, between which the detector moves in a
-    straight line at constant speed.
+    straight line at constant speed. ``background_usv_h`` is as for :func:`expected_counts`.
 
     Examples
     --------
@@ -285,7 +298,8 @@ def simulate(
     """
     rows = track_intervals(t, x, y, interval_s=interval_s)
     rng = np.random.default_rng(seed)
-    return rows.with_counts(rng.poisson(expected_counts(rows, det, sources, decay=decay)))
+    return rows.with_counts(rng.poisson(expected_counts(
+        rows, det, sources, decay=decay, background_usv_h=background_usv_h)))
 
 
 @dataclass
@@ -316,6 +330,7 @@ class CountRate:
     height_m: float
     decay: Decay | None = None
     clock: Callable[[], float] | None = None
+    background_map: Callable[[FloatArray, FloatArray], FloatArray] | None = None
 
     def __call__(self, x: float, y: float) -> float:
         h2 = self.height_m * self.height_m
@@ -326,14 +341,16 @@ class CountRate:
             # scalar arithmetic, not Decay.factor: the simulated robot calls this every tick
             elapsed = self.clock() - self.decay.reference_time_s
             dose *= 2.0 ** (-elapsed / self.decay.half_life_s)
-        return self.cps_per_usv_h * (self.background_usv_h + dose)
+        background = (self.background_usv_h if self.background_map is None
+                      else float(self.background_map(np.array(x), np.array(y))))
+        return self.cps_per_usv_h * (background + dose)
 
 
 def count_rate_function(
     sources: Sequence[Source] | Sequence[Sequence[float]],
     det: Detector,
     *,
-    background_usv_h: float | None = None,
+    background_usv_h: Background | None = None,
     decay: Decay | None = None,
 ) -> CountRate:
     """The true count rate (counts/s) at a detector position, for ``hwio.SimRobot(count_rate=)``.
@@ -349,6 +366,9 @@ def count_rate_function(
     2.9
     """
     src = source_array(as_sources(sources))
-    bg = det.background_usv_h if background_usv_h is None else float(background_usv_h)
+    bg = det.background_usv_h if background_usv_h is None else background_usv_h
     xs, ys, ss = (tuple(src[:, i].tolist()) for i in range(3))
-    return CountRate(xs, ys, ss, det.cps_per_usv_h, bg, det.height_m, decay)
+    if callable(bg):
+        return CountRate(xs, ys, ss, det.cps_per_usv_h, det.background_usv_h, det.height_m,
+                         decay, background_map=bg)
+    return CountRate(xs, ys, ss, det.cps_per_usv_h, float(bg), det.height_m, decay)
