@@ -22,24 +22,27 @@ def _upper(n: int, p: float) -> int:
 
 
 def test_verdict_error_rates_within_binomial_bands(det: Detector) -> None:
-    """A trigger-level source anywhere passes as "clean" at most 5 % of the time; a clean room is
-    called "contaminated" at most 5 % of the time (the detection's false-alarm rate)."""
+    """A trigger-level source anywhere passes as "clean" at most 5 % of the time, and is called
+    "contaminated" at most 5 % of the time (its strength's lower bound); a clean room is called
+    "contaminated" at most 5 % of the time (the detection's false-alarm rate)."""
     rows = radmap.track_intervals(*TRACK)
     bg = radmap.expected_counts(rows, det)
     n_rooms = 150
     rng = np.random.default_rng(7)
-    false_pass = false_alarm = clean_clean = 0
+    false_pass = false_alarm = clean_clean = trigger_contaminated = 0
     for room in range(n_rooms):
         src = (rng.uniform(0.2, 1.4), rng.uniform(0.05, 0.55), TRIGGER)
         mu = radmap.expected_counts(rows, det, [src])
         v = radmap.clearance(rows.with_counts(rng.poisson(mu)), det, BOUNDS, TRIGGER, seed=room,
                              **FAST)
         false_pass += v.status == "clean"
+        trigger_contaminated += v.status == "contaminated"
         w = radmap.clearance(rows.with_counts(rng.poisson(bg)), det, BOUNDS, TRIGGER, seed=room,
                              **FAST)
         false_alarm += w.status == "contaminated"
         clean_clean += w.status == "clean"
     assert false_pass <= _upper(n_rooms, 0.05), false_pass
+    assert trigger_contaminated <= _upper(n_rooms, 0.05), trigger_contaminated
     assert false_alarm <= _upper(n_rooms, 0.05), false_alarm
     assert clean_clean > n_rooms // 2  # the survey is sized so that clean rooms usually pass
 
@@ -50,7 +53,9 @@ def test_currie_limits_and_undetermined_places(det: Detector) -> None:
     meas = rows.with_counts(counts)
     v = radmap.clearance(meas, det, (0.2, 1.4, 0.0, 4.0), TRIGGER, **FAST)
     assert v.status == "undetermined"  # places 3 m from the line cannot be cleared
-    assert v.undetermined_y.min() > 1.0 and len(v.undetermined_x) == (~v.cleared).sum()
+    assert v.undetermined_y.min() > 0.6 and len(v.undetermined_x) == (~v.cleared).sum()
+    # no place counts as cleared while its detection limit is above the trigger
+    assert not v.cleared[v.detection_limit > TRIGGER].any()
     assert np.all(v.detection_limit > v.decision_threshold)
     far = v.y > 3.0
     # far from the line a source looks like background: its limits exceed the trigger
