@@ -256,6 +256,8 @@ def _print_thesis(d: dict[str, Any]) -> None:
              r["max_detection_limit"], r["status"]]
             for name, r in (("thesis: spline at 0.05 m/s", d["constant"]),
                             ("radmap.plan_survey timing", d["survey"]))]
-    rows.append([f"constant {survey['baseline_speed_mps']:.4f} m/s, same guarantee (not driven)",
-                 survey["baseline_duration_s"], "-", None, "-"])
+    rows.append([f"constant {survey['constant_speed_mps']:.4f} m/s, same guarantee (not driven)",
+                 survey["constant_duration_s"], "-", None, "-"])
+    rows.append([f"constant speed + {survey['baseline_dwells']} stops, same guarantee "
+                 "(not driven)", survey["baseline_duration_s"], "-", None, "-"])
     print(table(["drive", "robot s", "places cleared", "max S_D", "verdict"], rows))

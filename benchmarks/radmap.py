@@ -189,7 +189,11 @@ def survey_case(det: radmap.Detector, trigger: float, seed: int, checks: int) ->
     plan_s = time.perf_counter() - start
     out: dict[str, Any] = {"trigger": trigger, "bounds": bounds, "duration_s": s.duration_s,
                            "baseline_duration_s": s.baseline_duration_s,
-                           "baseline_speed_mps": s.baseline_speed_mps,
+                           "baseline_dwells": s.baseline_dwells,
+                           "constant_duration_s": s.constant_duration_s,
+                           "constant_speed_mps": s.constant_speed_mps,
+                           "verified_margin": s.verified_margin,
+                           "places_added": s.places_added,
                            "ratio": s.duration_s / s.baseline_duration_s,
                            "thesis_duration_s": float(thesis_track()[0][-1]),
                            "threshold": s.threshold, "plan_s": plan_s, "track": s.to_dict()}
@@ -295,10 +299,14 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         report["survey"] = sv
         print(table(["survey (trigger 0.05, 0.2 m from walls)", "duration s"], [
             ["thesis 0.05 m/s (no guarantee)", sv["thesis_duration_s"]],
-            [f"best constant speed {1000 * sv['baseline_speed_mps']:.2f} mm/s",
+            [f"best constant speed {1000 * sv['constant_speed_mps']:.2f} mm/s, no stops",
+             sv["constant_duration_s"]],
+            [f"constant speed with {sv['baseline_dwells']} stops (baseline)",
              sv["baseline_duration_s"]],
             [f"planned (LP), {sv['ratio']:.2f} of baseline", sv["duration_s"]],
         ]))
+        print(f"verified on a 4x finer lattice: least margin {sv['verified_margin']:.3f}, "
+              f"{sv['places_added']} places added")
         print(f"check: wall/corner trigger sources detected {sv['detected']}/{sv['detect_tries']}"
               f", clean rooms 'clean' {sv['clean_passed']}/{sv['clean_tries']}; "
               f"planning {sv['plan_s']:.1f} s")

@@ -25,18 +25,26 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from numpy.typing import ArrayLike
+from numpy.typing import ArrayLike, NDArray
 from scipy import optimize, stats
 
-from radmap.detector import Detector
+from radmap.detector import Decay, Detector
 from radmap.errors import InputError, RadmapError
 from radmap.likelihood import Likelihood, place_lattice
 from radmap.measurements import Bounds, Measurements, check_bounds
-from radmap.model import FloatArray, interval_kernel, quadrature_nodes, track_intervals
+from radmap.model import (
+    PLACE_BLOCK,
+    FloatArray,
+    Nodes,
+    kernel,
+    quadrature_nodes,
+    track_intervals,
+)
 from radmap.status import Status
 from trajopt import Limits
 
@@ -49,14 +57,37 @@ class Survey:
     ----------
     t, x, y : ndarray
         Knots of the track: the detector moves in a straight line at constant speed between them.
+    hold : ndarray of bool
+        Per knot, whether it ends a stop: the robot stands still to count from the knot before
+        (at the same place) until this one.
     duration_s : float
         Time of the planned survey.
-    baseline_duration_s, baseline_speed_mps : float
-        Time and speed of the constant-speed survey along the same route with the same guarantee.
+    baseline_duration_s : float
+        Time of the fair baseline with the same guarantee: one constant speed along the same
+        route and stops where the places it leaves short need them (the best of a few speeds).
+    baseline_dwells : int
+        Its number of stops.
+    baseline_margin : float
+        Its ``verified_margin``.
+    constant_duration_s, constant_speed_mps : float
+        Time and speed of the constant-speed survey with no stops and the same guarantee (the
+        former baseline: it crawls for the few places that bind).
     piece_speed_mps : ndarray
         Cruise speed chosen on each piece of the route.
+    stops : int
+        Places on the route where the planned survey stops to count (the programme may also
+        stop the robot: a stop next to a binding place can cost less than a slow piece).
     threshold : float
         Calibrated detection threshold ``u`` of the score scan on the planned survey.
+    verified_margin : float
+        The least ratio, over a lattice ``verified_spacing_m`` apart (4x finer than the plan's)
+        with the decay and the background's estimation, of the detection margin
+        ``trigger sqrt(I_eff)`` to the one the guarantee needs (>= 1 where it holds everywhere;
+        places found short are added to the plan, two rounds, then the whole timing is
+        stretched by what is still short).
+    verified_spacing_m : float
+    places_added : int
+        Places of the finer lattice the verification added to the plan.
     status : Status
         HiGHS's status of the last covering LP (``OPTIMAL``; any other raises).
     runtime_s : float
@@ -66,11 +97,19 @@ class Survey:
     t: FloatArray
     x: FloatArray
     y: FloatArray
+    hold: NDArray[np.bool_]
     duration_s: float
     baseline_duration_s: float
-    baseline_speed_mps: float
+    baseline_dwells: int
+    baseline_margin: float
+    constant_duration_s: float
+    constant_speed_mps: float
     piece_speed_mps: FloatArray
+    stops: int
     threshold: float
+    verified_margin: float
+    verified_spacing_m: float
+    places_added: int
     status: Status
     runtime_s: float
     baseline: tuple[FloatArray, FloatArray, FloatArray]
@@ -83,7 +122,12 @@ class Survey:
         """JSON-ready summary with the track."""
         return {"t": self.t.tolist(), "x": self.x.tolist(), "y": self.y.tolist(),
                 "duration_s": self.duration_s, "baseline_duration_s": self.baseline_duration_s,
-                "baseline_speed_mps": self.baseline_speed_mps, "threshold": self.threshold,
+                "baseline_dwells": self.baseline_dwells, "stops": self.stops,
+                "baseline_margin": self.baseline_margin,
+                "constant_duration_s": self.constant_duration_s,
+                "constant_speed_mps": self.constant_speed_mps, "threshold": self.threshold,
+                "verified_margin": self.verified_margin,
+                "verified_spacing_m": self.verified_spacing_m, "places_added": self.places_added,
                 "status": self.status.value, "runtime_s": self.runtime_s}
 
 
@@ -102,23 +146,80 @@ def _pieces(route: FloatArray, piece_length_m: float
     return ends, np.hypot(*np.diff(ends, axis=0).T), corners
 
 
-def _info_rates(ends: FloatArray, det: Detector, trigger: float, px: FloatArray,
-                py: FloatArray) -> FloatArray:
-    """``G[p, j]``: Fisher information about the strength at place p per second on piece j."""
-    k = ends.shape[0] - 1
-    rows = Measurements(np.zeros(k), np.ones(k), ends[:-1, 0], ends[:-1, 1], ends[1:, 0],
-                        ends[1:, 1], np.zeros(k, dtype=np.int64))
-    nodes = quadrature_nodes(rows, det.height_m)
+def _segment_nodes(ends: FloatArray, stops: list[int], det: Detector) -> Nodes:
+    """Quadrature nodes of the route's segments, each as one interval of 1 s (a node's weight
+    is its share of the time on the segment): the pieces, then a stop (a segment of length 0)
+    at each of the piece boundaries ``stops`` (the route's waypoints)."""
+    x0 = np.r_[ends[:-1, 0], ends[stops, 0]]
+    y0 = np.r_[ends[:-1, 1], ends[stops, 1]]
+    x1 = np.r_[ends[1:, 0], ends[stops, 0]]
+    y1 = np.r_[ends[1:, 1], ends[stops, 1]]
+    k = x0.size
+    return quadrature_nodes(Measurements(np.zeros(k), np.ones(k), x0, y0, x1, y1,
+                                         np.zeros(k, dtype=np.int64)), det.height_m)
+
+
+#: Least efficient share the planner counts on. Where the route's geometry confounds a source
+#: with the background (a place seen from one short stretch only) more time barely helps: the
+#: plan does not crawl for it, and the verdict's detection limit says what is left.
+EFFICIENCY_FLOOR = 0.5
+
+
+@dataclass
+class Information:
+    """Per place (rows) and segment (columns), the Fisher information per second on it, with
+    a trigger-level source at the place: about its strength (``ss``), between strength and
+    background (``sb``) and about the background (``bb``). The background must be estimated from
+    the same counts, which leaves ``ss - sb^2 / bb`` of the strength's information (the
+    efficient information, Cox & Hinkley 9.3): that, not ``ss``, sets the detection limit."""
+
+    ss: FloatArray
+    sb: FloatArray
+    bb: FloatArray
+
+    def rows(self, keep: NDArray[np.bool_] | NDArray[np.intp]) -> Information:
+        return Information(self.ss[keep], self.sb[keep], self.bb[keep])
+
+    def stack(self, other: Information) -> Information:
+        return Information(np.vstack([self.ss, other.ss]), np.vstack([self.sb, other.sb]),
+                           np.vstack([self.bb, other.bb]))
+
+    def efficiency(self, tau: FloatArray, fade: FloatArray) -> FloatArray:
+        """The efficient share of the strength's information at timing ``tau`` (s per segment),
+        the sources' strength ``fade`` times the reference on each segment."""
+        ss = self.ss @ (tau * fade**2)
+        sb = self.sb @ (tau * fade)
+        bb = self.bb @ tau
+        return np.clip(1.0 - sb**2 / np.maximum(ss * bb, 1e-300), EFFICIENCY_FLOOR, 1.0)
+
+    def efficient(self, tau: FloatArray, fade: FloatArray) -> FloatArray:
+        """The efficient information about the strength per place."""
+        return (self.ss @ (tau * fade**2)) * self.efficiency(tau, fade)
+
+
+def _information(nodes: Nodes, det: Detector, trigger: float, px: FloatArray, py: FloatArray,
+                 ) -> Information:
+    """:class:`Information` at the places, :data:`PLACE_BLOCK` places at a time."""
     bg = max(det.background_usv_h, 1e-6)
-    return interval_kernel(nodes, px, py, det.height_m, nodes.w,
-                           lambda k: det.cps_per_usv_h * k**2 / (bg + trigger * k)).T
+    eps = det.cps_per_usv_h
+    parts = []
+    for lo in range(0, px.size, PLACE_BLOCK):
+        k = kernel(nodes, px[lo:lo + PLACE_BLOCK], py[lo:lo + PLACE_BLOCK], det.height_m)
+        inv = nodes.w[:, None] * eps / (bg + trigger * k)
+        parts.append([nodes.per_interval(inv * k * k).T, nodes.per_interval(inv * k).T,
+                      nodes.per_interval(inv).T])
+    return Information(*(np.vstack([p[i] for p in parts]) for i in range(3)))
 
 
 #: Places the covering LP starts with (evenly spread); the rest join only when violated.
 FIRST_ROWS = 200
 
+#: Share of a place's largest information rate under which a segment's is left out of the
+#: covering programme.
+SPARSE_SHARE = 1e-3
 
-def _covering_times(g: FloatArray, need: float, least: FloatArray) -> FloatArray:
+
+def _covering_times(g: FloatArray, need: FloatArray, least: FloatArray) -> FloatArray:
     """The least total time on the pieces (at least ``least`` each) such that every place ``p``
     collects ``g[p] @ t >= need``: the covering LP, solved by row generation.
 
@@ -127,13 +228,19 @@ def _covering_times(g: FloatArray, need: float, least: FloatArray) -> FloatArray
     as the LP over all places, without its places x pieces constraint matrix (10 x 8 m at
     0.1 m: 7296 x 1420) in HiGHS.
     """
+    from scipy import sparse
+
     rows = np.zeros(g.shape[0], dtype=bool)
     rows[np.linspace(0, g.shape[0] - 1, min(FIRST_ROWS, g.shape[0])).astype(int)] = True
     bounds = np.column_stack([least, np.full(least.size, np.inf)])
     while True:
-        res = optimize.linprog(np.ones(least.size), A_ub=-g[rows],
-                               b_ub=-np.full(int(rows.sum()), need), bounds=bounds,
-                               method="highs")
+        # the far segments' share of a place's information (1/r^4) dropped: the programme then
+        # counts less than the place gets, so its timing meets the full constraint too, and
+        # HiGHS solves the sparse matrix several times faster
+        a = g[rows]
+        a = sparse.csr_matrix(np.where(a >= SPARSE_SHARE * a.max(axis=1, keepdims=True), a, 0.0))
+        res = optimize.linprog(np.ones(least.size), A_ub=-a, b_ub=-need[rows],
+                               bounds=bounds, method="highs-ds")
         if res.status != 0:
             raise RadmapError(f"the covering LP failed: {res.message}")
         violated = (g @ res.x < need * (1 - 1e-9)) & ~rows
@@ -152,36 +259,58 @@ def _ramp_time(length: float, v0: float, v1: float, vcap: float, accel: float) -
     return (vpeak - v0) / accel + (vpeak - v1) / accel
 
 
+Track = tuple[FloatArray, FloatArray, FloatArray]
+
+
 def _profile(ends: FloatArray, lengths: FloatArray, corners: list[int], speeds: FloatArray,
-             limits: Limits) -> tuple[FloatArray, FloatArray, FloatArray]:
+             limits: Limits, dwell: FloatArray | None = None
+             ) -> tuple[Track, FloatArray, NDArray[np.bool_]]:
     """Drive the pieces at their cruise speeds within the limits: boundary speeds by a forward
-    and a backward pass (stops at corners), spins on the spot at corners; returns the knots."""
+    and a backward pass (stops at corners and where ``dwell``, seconds per piece boundary, is
+    positive), spins on the spot at corners; returns the knots, each segment's middle time
+    (the pieces', then the stops') and which knots end a stop (the robot stood still since the
+    knot before to count)."""
     a = limits.wheel_accel
     n = lengths.size
+    dwell = np.zeros(n + 1) if dwell is None else dwell
     w = np.minimum(np.r_[speeds[:1], np.minimum(speeds[:-1], speeds[1:]), speeds[-1:]], np.inf)
     w[corners] = 0.0
+    w[dwell > 0] = 0.0
     for i in range(1, n + 1):
         w[i] = min(w[i], math.sqrt(w[i - 1] ** 2 + 2 * a * lengths[i - 1]))
     for i in range(n - 1, -1, -1):
         w[i] = min(w[i], math.sqrt(w[i + 1] ** 2 + 2 * a * lengths[i]))
     spin_w = min(limits.w_max, 2 * limits.wheel_speed / limits.track_width)
     t, xs, ys = [0.0], [ends[0, 0]], [ends[0, 1]]
+    mid = np.empty(2 * n + 1)
     heading = np.arctan2(*np.diff(ends, axis=0)[:, ::-1].T)
     corner_set = set(corners[1:-1])
+
+    hold = [False]
+
+    def stay(j: int, seconds: float, stop: bool = False) -> None:
+        t.append(t[-1] + seconds)
+        xs.append(ends[j, 0])
+        ys.append(ends[j, 1])
+        hold.append(stop)
+
+    mid[n] = dwell[0] / 2
+    if dwell[0] > 0:
+        stay(0, float(dwell[0]), stop=True)
     for j in range(n):
         if j in corner_set:
             turn = abs(math.remainder(heading[j] - heading[j - 1], 2 * math.pi))
             if turn > 1e-9:
                 # the wheels travel turn * b / 2 each, with the same speed and accel limits
                 arc = turn * limits.track_width / 2
-                spin = _ramp_time(arc, 0.0, 0.0, spin_w * limits.track_width / 2, a)
-                t.append(t[-1] + spin)
-                xs.append(ends[j, 0])
-                ys.append(ends[j, 1])
-        t.append(t[-1] + _ramp_time(float(lengths[j]), w[j], w[j + 1], float(speeds[j]), a))
-        xs.append(ends[j + 1, 0])
-        ys.append(ends[j + 1, 1])
-    return np.array(t), np.array(xs), np.array(ys)
+                stay(j, _ramp_time(arc, 0.0, 0.0, spin_w * limits.track_width / 2, a))
+        drive = _ramp_time(float(lengths[j]), w[j], w[j + 1], float(speeds[j]), a)
+        mid[j] = t[-1] + drive / 2
+        stay(j + 1, drive)
+        mid[n + j + 1] = t[-1] + dwell[j + 1] / 2
+        if dwell[j + 1] > 0:
+            stay(j + 1, float(dwell[j + 1]), stop=True)
+    return (np.array(t), np.array(xs), np.array(ys)), mid, np.array(hold)
 
 
 def _threshold(t: FloatArray, x: FloatArray, y: FloatArray, det: Detector, bounds: Bounds,
@@ -209,6 +338,7 @@ def plan_survey(
     n_sim: int = 300,
     rounds: int = 3,
     places: tuple[ArrayLike, ArrayLike] | None = None,
+    decay: Decay | None = None,
     seed: int | np.random.Generator | None = 0,
 ) -> Survey:
     """Speeds along the route so that a ``trigger`` source anywhere in ``bounds`` is detected
@@ -243,7 +373,11 @@ def plan_survey(
     places : (x, y) arrays, optional
         Where detection is required (a second pass: the places the first left open); a lattice
         over ``bounds`` of spacing ``spacing_m`` by default. The scan's look-elsewhere threshold
-        is still calibrated over all of ``bounds``.
+        is still calibrated over all of ``bounds``; the verification on a finer lattice is for
+        the default lattice only.
+    decay : Decay, optional
+        The isotope's decay: the survey starts at its reference time, and a source must still
+        be detected at its strength later on.
     seed : int, Generator or None
         Seed of the calibration.
 
@@ -285,23 +419,145 @@ def plan_survey(
         px, py = (np.asarray(v, dtype=float).reshape(-1) for v in places)
         if px.size != py.size or px.size == 0 or not np.all(np.isfinite(np.r_[px, py])):
             raise InputError("places must be two equal-length, non-empty arrays of finite values")
-    g = _info_rates(ends, det, trigger, px, py)
+    nodes = _segment_nodes(ends, corners, det)
+    info = _information(nodes, det, trigger, px, py)
     v_max = min(limits.v_max, limits.wheel_speed)
+    n = lengths.size
+    least = np.r_[lengths / v_max, np.zeros(len(corners))]  # the pieces at top speed, no stop
     z_beta = float(stats.norm.ppf(power))
+
+    def need_of(u: float) -> float:
+        return ((math.sqrt(u) + z_beta) / trigger) ** 2
+
     # first guess of u: Bonferroni over a quarter of the places, then calibrated rounds
     u_plan = u_base = float(stats.norm.isf(alpha / max(1, px.size // 4))) ** 2
+    fade, eta = np.ones(least.size), np.ones(px.size)
+
+    def drive(tau: FloatArray) -> tuple[Track, FloatArray, NDArray[np.bool_]]:
+        dwell = np.zeros(n + 1)
+        dwell[corners] = tau[n:]
+        track, mid, hold = _profile(ends, lengths, corners, np.minimum(lengths / tau[:n], v_max),
+                                    limits, dwell)
+        return track, _fade(decay, np.r_[mid[:n], mid[n:][corners]]), hold
+
+    def verified(tau: FloatArray) -> tuple[FloatArray, float]:
+        """``tau`` stretched by what is still short on the finer lattice, and its margin."""
+        fade = drive(tau)[1]
+        margin = _short_places(nodes, det, trigger, fx, fy, tau, fade, need_of(u_plan))[1]
+        if margin >= 1.0:
+            return tau, margin
+        # information grows with the time spent, so a little more of it everywhere closes it
+        tau = tau * (1.001 / margin) ** 2
+        fade = drive(tau)[1]
+        return tau, _short_places(nodes, det, trigger, fx, fy, tau, fade, need_of(u_plan))[1]
+
     for _ in range(max(1, rounds)):
-        need = ((math.sqrt(u_plan) + z_beta) / trigger) ** 2
-        speeds = np.minimum(lengths / _covering_times(g, need, lengths / v_max), v_max)
-        track = _profile(ends, lengths, corners, speeds, limits)
+        tau = _stops_cut(_covering_times(info.ss * fade**2, need_of(u_plan) / eta, least), n)
+        track, fade, _ = drive(tau)
+        eta = info.efficiency(tau, fade)
         u_plan = _threshold(*track, det, b, alpha, scan_spacing_m, n_sim, rng)
-        need_b = ((math.sqrt(u_base) + z_beta) / trigger) ** 2
-        v_base = min(v_max, float(np.min(g @ lengths / need_b)))
-        base = _profile(ends, lengths, corners, np.full(lengths.size, v_base), limits)
-        u_base = _threshold(*base, det, b, alpha, scan_spacing_m, n_sim, rng)
+        need_b = need_of(u_base)
+        unit = np.r_[lengths, np.zeros(len(corners))]  # the timing at 1 m/s
+        v_base = min(v_max, float(np.min(info.efficient(unit, fade) / need_b)))
+        constant, _, _ = _profile(ends, lengths, corners, np.full(lengths.size, v_base), limits)
+        u_base = _threshold(*constant, det, b, alpha, scan_spacing_m, n_sim, rng)
+    # the timing for the threshold calibrated last (the baseline's too)
+    tau = _stops_cut(_covering_times(info.ss * fade**2, need_of(u_plan) / eta, least), n)
+    track, fade, _ = drive(tau)
+    # the guarantee between the lattice's places: a lattice VERIFY_FINER times finer, with the
+    # decay and the background's estimation; every place found short joins the programme
+    fx, fy = place_lattice(b, spacing_m / VERIFY_FINER) if places is None else (px, py)
+    added = 0
+    for _ in range(VERIFY_ROUNDS):
+        short, _ = _short_places(nodes, det, trigger, fx, fy, tau, fade, need_of(u_plan))
+        if short is None:
+            break
+        info, px, py = info.stack(short[0]), np.r_[px, short[1]], np.r_[py, short[2]]
+        added += short[1].size
+        eta = info.efficiency(tau, fade)
+        tau = _stops_cut(_covering_times(info.ss * fade**2, need_of(u_plan) / eta, least), n)
+        track, fade, _ = drive(tau)
+    tau, margin = verified(tau)
+    track, fade, hold = drive(tau)
+    tau_base, base_margin = verified(_dwell_baseline(
+        info, lengths, len(corners), need_of(u_plan) / eta, fade, v_max,
+        lambda timing: float(drive(timing)[0][0][-1])))
+    base = drive(tau_base)[0]
     return Survey(
-        t=track[0], x=track[1], y=track[2], duration_s=float(track[0][-1]),
-        baseline_duration_s=float(base[0][-1]), baseline_speed_mps=v_base,
-        piece_speed_mps=speeds, threshold=u_plan, status=Status.OPTIMAL,
+        t=track[0], x=track[1], y=track[2], hold=hold, duration_s=float(track[0][-1]),
+        baseline_duration_s=float(base[0][-1]),
+        baseline_dwells=int(np.count_nonzero(tau_base[n:])), baseline_margin=base_margin,
+        constant_duration_s=float(constant[0][-1]), constant_speed_mps=v_base,
+        piece_speed_mps=np.minimum(lengths / tau[:n], v_max), stops=int(np.count_nonzero(
+            tau[n:])), threshold=u_plan,
+        verified_margin=margin, verified_spacing_m=spacing_m / VERIFY_FINER,
+        places_added=added, status=Status.OPTIMAL,
         runtime_s=time.perf_counter() - start, baseline=base,
     )
+
+
+#: How much finer than the plan's lattice the guarantee is verified on, and how many rounds of
+#: adding the places found short (each one more covering programme).
+VERIFY_FINER = 4
+VERIFY_ROUNDS = 2
+
+
+def _fade(decay: Decay | None, mid: FloatArray) -> FloatArray:
+    """Strength over the reference strength on each piece (the survey starts at the decay's
+    reference time)."""
+    if decay is None:
+        return np.ones(mid.size)
+    return np.asarray(decay.factor(decay.reference_time_s + mid))
+
+
+def _short_places(nodes: Nodes, det: Detector, trigger: float, fx: FloatArray, fy: FloatArray,
+                  tau: FloatArray, fade: FloatArray, need: float
+                  ) -> tuple[tuple[Information, FloatArray, FloatArray] | None, float]:
+    """The places of ``(fx, fy)`` whose efficient information falls short of ``need`` (their
+    information rows and coordinates; None: none), and the least ratio of the detection margin
+    ``trigger sqrt(I_eff)`` to the one required, over all of them."""
+    found: list[tuple[Information, FloatArray, FloatArray]] = []
+    least = math.inf
+    for lo in range(0, fx.size, VERIFY_BLOCK):
+        bx, by = fx[lo:lo + VERIFY_BLOCK], fy[lo:lo + VERIFY_BLOCK]
+        block = _information(nodes, det, trigger, bx, by)
+        ratio = block.efficient(tau, fade) / need
+        least = min(least, float(np.sqrt(ratio.min())))
+        short = ratio < 1.0 - 1e-6
+        if short.any():
+            found.append((block.rows(short), bx[short], by[short]))
+    if not found:
+        return None, least
+    info = found[0][0]
+    for more in found[1:]:
+        info = info.stack(more[0])
+    return (info, np.concatenate([f[1] for f in found]),
+            np.concatenate([f[2] for f in found])), least
+
+
+#: Places per block of the verification.
+VERIFY_BLOCK = 2048
+
+
+def _stops_cut(tau: FloatArray, n: int) -> FloatArray:
+    """The programme's timing with stops of under a millisecond (rounding) dropped."""
+    tau = tau.copy()
+    tau[n:] = np.where(tau[n:] > 1e-3, tau[n:], 0.0)
+    return tau
+
+
+def _dwell_baseline(info: Information, lengths: FloatArray, n_stops: int, need: FloatArray,
+                    fade: FloatArray, v_max: float, duration: Callable[[FloatArray], float]
+                    ) -> FloatArray:
+    """The fair baseline's timing: one constant speed along the route and stops where the
+    places it leaves short need them (the least total stop time: a covering programme over the
+    stops), the best of a few speeds by ``duration``."""
+    n = lengths.size
+
+    def at_speed(v: float) -> FloatArray:
+        moving = info.ss[:, :n] @ (lengths / v * fade[:n] ** 2)
+        stop = _covering_times(info.ss[:, n:] * fade[n:] ** 2, np.maximum(need - moving, 0.0),
+                               np.zeros(n_stops))
+        return _stops_cut(np.r_[lengths / v, stop], n)
+
+    return min((at_speed(v) for v in v_max / np.array([1.0, 2.0, 4.0, 8.0])), key=duration)

@@ -82,6 +82,22 @@ def test_plan_survey_meets_its_bound_faster_than_constant_speed(det) -> None:
         fit = radmap.locate_sources(meas, det, bounds, max_sources=1, n_sim=60, seed=k)
         caught += len(fit.sources) == 1
     assert caught >= 16  # 95 % detection: 16 of 20 or more with probability > 0.99
+    # the guarantee was verified between the places too, on a 4x finer lattice
+    assert s.verified_spacing_m == pytest.approx(0.025) and s.verified_margin >= 1.0 - 1e-6
+    # the fair baseline (constant speed and stops) beats crawling for the binding places
+    assert s.baseline_duration_s <= s.constant_duration_s
+
+
+def test_plan_survey_counts_the_decay(det) -> None:
+    """A source that decays during the survey must still be detected at its end: the plan of
+    a short-lived isotope's room is longer (C-11: 20.4 min half-life)."""
+    route = [(0.4, 0.4), (1.6, 0.4), (1.6, 0.8), (0.4, 0.8)]
+    bounds = (0.2, 1.8, 0.2, 1.0)
+    plain = radmap.plan_survey(route, det, bounds, trigger=0.1, n_sim=60, rounds=2, seed=3)
+    fading = radmap.plan_survey(route, det, bounds, trigger=0.1, n_sim=60, rounds=2, seed=3,
+                                decay=radmap.Decay("C-11"))
+    assert fading.duration_s > plain.duration_s
+    assert fading.verified_margin >= 1.0 - 1e-6
 
 
 def test_plan_survey_bad_input(det) -> None:
