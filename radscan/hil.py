@@ -173,8 +173,7 @@ def world_model(scenario: Scenario) -> WorldModel:
     grid, det = scenario.room.grid, scenario.detector
     blocked = [(int(r), int(c)) for r, c in np.argwhere(~grid.free)]
     decay = radmap.Decay(scenario.isotope) if scenario.isotope in radmap.HALF_LIFE_S else None
-    rate = radmap.count_rate_function([(s.x, s.y, s.strength) for s in scenario.sources], det,
-                                      decay=decay)
+    rate = scenario.truth_rate(decay)
     now = [0.0]  # board time, the sources' clock: they decay from the hil's start
     rate.clock = lambda: now[0]
 

@@ -81,14 +81,14 @@ class Mission:
     Examples
     --------
     >>> import tempfile
-    >>> m = Mission({"room": {"width_m": 1.5, "height_m": 1.0, "cell_m": 0.5},
+    >>> m = Mission({"room": {"width_m": 2.0, "height_m": 1.5, "cell_m": 0.5},
     ...              "trigger": 0.15, "speed_mps": 0.2, "second_pass": False},
     ...             out_dir=tempfile.mkdtemp(), seed=1)
     >>> m.phase.value, m.cells_required, m.cells_covered
-    ('plan', 2, 0)
+    ('plan', 6, 0)
     >>> report = m.run()
     >>> m.phase.value, report.coverage["cells_visited"], report.status
-    ('done', 2, 'clean')
+    ('done', 6, 'clean')
     >>> report.duration_s > report.data["survey"]["duration_s"]  # timed to the detection limit
     True
     """

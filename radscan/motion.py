@@ -135,10 +135,12 @@ def make_leg(pass_no: int, cells: NDArray[np.int64], grid: covplan.Grid, pose: A
 
 
 def timed_leg(pass_no: int, cells: NDArray[np.int64], grid: covplan.Grid, pose: Array,
-              t: Array, xy: Array, law: TimeLaw) -> Leg:
+              t: Array, xy: Array, law: TimeLaw,
+              hold: NDArray[np.bool_] | None = None) -> Leg:
     """The leg through ``cells`` driven on a given timed track: straight lines between the
     cells with turns on the spot, ``xy`` (n, 2) reached at times ``t`` (n,), constant speed in
-    between, a repeated point where the robot turns (a survey of :func:`radmap.plan_survey`).
+    between, a repeated point where the robot turns or, where ``hold`` marks the knot, stands
+    still to count since the knot before (a survey of :func:`radmap.plan_survey`).
 
     Examples
     --------
@@ -158,6 +160,8 @@ def timed_leg(pass_no: int, cells: NDArray[np.int64], grid: covplan.Grid, pose: 
     # the track's straight runs: split where a point repeats (a turn on the spot)
     cuts = [0, *np.flatnonzero(np.all(np.diff(xy, axis=0) == 0.0, axis=1)) + 1, len(xy)]
     for a, b in zip(cuts[:-1], cuts[1:], strict=True):
+        if hold is not None and a > 0 and hold[a]:
+            moves.append(Move("hold", t=np.array([0.0, float(t[a] - t[a - 1])])))
         if b - a < 2:
             continue
         run, times = xy[a:b], t[a:b] - t[a]

@@ -93,14 +93,16 @@ def pass_timing(scenario: Scenario, pass_no: int, track_width_m: float,
 def survey_plan(scenario: Scenario, cells: NDArray[np.int64],
                 track_width_m: float) -> radmap.Survey:
     """The first pass's timing along the cells (straight lines, turns on the spot) such that a
-    trigger-level source anywhere in the room is detected with 95 % probability
-    (:func:`radmap.plan_survey`), within the robot's wheel limits and the scenario's speed."""
+    trigger-level source anywhere in the room is detected with 95 % probability, the isotope's
+    decay over the survey counted (:func:`radmap.plan_survey`), within the robot's wheel limits
+    and the scenario's speed."""
     s = scenario
     limits = trajopt.Limits(v_max=s.speed_mps, wheel_speed=WHEEL_HEADROOM * WHEEL_SPEED_MAX_MPS,
                             track_width=track_width_m)
     # places tested every detector height: the width of the sharpest response (radmap's advice)
+    decay = radmap.Decay(s.isotope) if s.isotope in radmap.HALF_LIFE_S else None
     return radmap.plan_survey(s.room.grid.to_world(cells), s.detector, s.room.bounds, s.trigger,
-                              limits=limits, spacing_m=s.detector.height_m)
+                              limits=limits, spacing_m=s.detector.height_m, decay=decay)
 
 
 def first_pass(scenario: Scenario, track_width_m: float, rng: np.random.Generator, *,
@@ -126,8 +128,8 @@ def first_pass(scenario: Scenario, track_width_m: float, rng: np.random.Generato
              survey.duration_s, survey.baseline_duration_s)
     xy = np.column_stack([survey.x, survey.y])
     leg = timed_leg(1, result.path, grid, pose, survey.t, xy,
-                    pass_timing(scenario, 1, track_width_m))
-    summary = {k: v for k, v in survey.to_dict().items() if k not in "txy"}
+                    pass_timing(scenario, 1, track_width_m), hold=survey.hold)
+    summary = {k: v for k, v in survey.to_dict().items() if k not in ("t", "x", "y")}
     return FirstPass(leg, plan, summary, float(np.median(survey.piece_speed_mps)))
 
 

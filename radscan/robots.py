@@ -63,8 +63,7 @@ def sim_robot(scenario: Scenario, pose0: NDArray[np.float64],
     boxes = [obstacle_box(scenario, c) for c in [*blocked, *scenario.room.hidden]]
     det = scenario.detector
     decay = radmap.Decay(scenario.isotope) if scenario.isotope in radmap.HALF_LIFE_S else None
-    rate = radmap.count_rate_function([(s.x, s.y, s.strength) for s in scenario.sources], det,
-                                      decay=decay)
+    rate = scenario.truth_rate(decay)
     robot = hwio.SimRobot(start=pose0, obstacles=boxes, seed=rng, count_rate=rate,
                           dead_time_s=det.dead_time_s)
     rate.clock = robot.time  # the sources' strengths are those at the start of the scan

@@ -23,7 +23,10 @@ ControlApp's Dx and Dy, for cells that are not square) or a ROS map_server map
 blocked by obstacles the robot does not know of (the simulated robot meets them and re-plans);
 ``start`` and ``goal`` default to the first and last free cell. ``sources`` (floor points with
 their dose rate at 1 m, uSv/h) are what the simulated counter sees; the real robot ignores them.
-Only ``room`` and ``trigger`` are required.
+A source may lie beyond the room's walls (the patient next door) with ``transmission``, the share
+of its dose the wall lets through (0 to 1, default 1). ``background_map`` (``{"x": [...], "y":
+[...], "usv_h": [[...], ...]}``, rows along y, bilinear) makes the simulated background uneven
+(else it is the detector's constant). Only ``room`` and ``trigger`` are required.
 """
 
 from __future__ import annotations
@@ -54,7 +57,7 @@ DEFAULT_DETECTOR = {"cps_per_usv_h": 2.9, "dead_time_s": 0.00019, "background_us
 DEFAULT_SCENARIO = "thesis-room"
 
 _TOP = {"name", "room", "detector", "sources", "trigger", "isotope", "speed_mps", "interval_s",
-        "second_pass", "surveyor", "instrument", "timing"}
+        "second_pass", "surveyor", "instrument", "timing", "background_map"}
 TIMINGS = ("survey", "constant")
 _ROOM_RECT = {"width_m", "height_m", "cell_m", "cell_dx_m", "cell_dy_m", "blocked", "hidden",
               "start", "goal"}
@@ -70,6 +73,7 @@ class Source:
     x: float
     y: float
     strength: float
+    transmission: float = 1.0
 
 
 @dataclass(frozen=True)
@@ -111,6 +115,8 @@ class Scenario:
         The counter the verdict is computed for.
     sources : tuple of Source
         The simulated truth.
+    background_map : radmap.BackgroundMap or None
+        The simulated truth's uneven background (None: the detector's constant).
     trigger : float
         Source strength (uSv/h at 1 m) the verdict is about.
     isotope : str
@@ -141,6 +147,14 @@ class Scenario:
     surveyor: str
     instrument: dict[str, Any]
     data: dict[str, Any]
+    background_map: radmap.BackgroundMap | None = None
+
+    def truth_rate(self, decay: radmap.Decay | None) -> radmap.CountRate:
+        """The true count rate the simulated counter sees: the sources through their walls
+        and the background (the map, or the detector's constant)."""
+        return radmap.count_rate_function(
+            [(s.x, s.y, s.strength * s.transmission) for s in self.sources], self.detector,
+            background_usv_h=self.background_map, decay=decay)
 
 
 def load_scenario(scenario: str | Path | dict[str, Any] | None = None) -> Scenario:
@@ -256,6 +270,7 @@ def _parse(data: dict[str, Any], base: Path) -> Scenario:
             cps_per_usv_h=detector["cps_per_usv_h"], dead_time_s=detector["dead_time_s"],
             background_usv_h=detector["background_usv_h"], height_m=detector["height_m"]),
         sources=sources,
+        background_map=_background_map(data.get("background_map")),
         trigger=_F.number(data["trigger"], "trigger", positive=True),
         isotope=_F.text(data.get("isotope", "not stated"), "isotope"),
         speed_mps=_F.number(data.get("speed_mps", DEFAULT_SPEED_MPS), "speed_mps", positive=True),
@@ -361,13 +376,32 @@ def _map_grid(room: dict[str, Any], base: Path) -> covplan.Grid:
 
 def _source(value: Any, name: str) -> Source:
     obj = _F.mapping(value, name)
-    _F.known(obj, {"x", "y", "strength"}, name)
+    _F.known(obj, {"x", "y", "strength", "transmission"}, name)
     for key in ("x", "y", "strength"):
         if key not in obj:
             raise ScenarioError(f"{name} must have a field {key!r}")
+    transmission = _F.number(obj.get("transmission", 1.0), f"{name}.transmission")
+    if transmission > 1:
+        raise ScenarioError(f"{name}.transmission must lie in [0, 1] (the share of the dose "
+                            f"the wall lets through), got {transmission!r}")
     return Source(_F.number(obj["x"], f"{name}.x", signed=True),
                   _F.number(obj["y"], f"{name}.y", signed=True),
-                  _F.number(obj["strength"], f"{name}.strength", positive=True))
+                  _F.number(obj["strength"], f"{name}.strength", positive=True), transmission)
+
+
+def _background_map(value: Any) -> radmap.BackgroundMap | None:
+    if value is None:
+        return None
+    obj = _F.mapping(value, "background_map")
+    _F.known(obj, {"x", "y", "usv_h"}, "background_map")
+    try:
+        x = tuple(float(v) for v in _F.sequence(obj.get("x"), "background_map.x"))
+        y = tuple(float(v) for v in _F.sequence(obj.get("y"), "background_map.y"))
+        rows = tuple(tuple(float(v) for v in _F.sequence(row, "background_map.usv_h[]"))
+                     for row in _F.sequence(obj.get("usv_h"), "background_map.usv_h"))
+        return radmap.BackgroundMap(x, y, rows)
+    except (TypeError, ValueError) as exc:  # radmap.InputError is a ValueError
+        raise ScenarioError(f"background_map: {exc}") from None
 
 
 def _cell(value: Any, name: str, grid: covplan.Grid) -> Cell:

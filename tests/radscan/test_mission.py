@@ -53,7 +53,9 @@ def test_survey_timed_to_the_detection_limit_clears_in_one_pass(tmp_path: Path,
     report = _scan(tiny, tmp_path)
     survey = report["survey"]
     assert survey["status"] == "optimal"
-    assert survey["duration_s"] < survey["baseline_duration_s"]
+    # the plan optimises over timings that include the baseline's (constant speed, dwells at the
+    # stops); in a room this small they can tie; the thesis's constant speed is far slower
+    assert survey["duration_s"] <= survey["baseline_duration_s"] < survey["constant_duration_s"]
     assert report["duration_s"] >= survey["duration_s"]  # turns on the spot come on top
     assert report["verdict"]["status"] == "clean" and report["extra_passes"] == []
     assert report["coverage"]["cells_visited"] == 9
