@@ -210,7 +210,9 @@ def _verdict_part(verdict: Any, s: Scenario, reason: str) -> dict[str, Any]:
     return {
         "verdict": summary,
         "sources": sources,
-        "background": {"expected_usv_h": background,
+        # sources beyond the walls (the room next door): a nuisance, never contamination
+        "external_field": [e.to_dict() for e in fit.external],
+        "background": {"expected_usv_h": background, "model": fit.background_model,
                        "fitted_usv_h": fit.background_usv_h, "std_usv_h": fit.background_std},
         "places": {"x": _rounded(verdict.x), "y": _rounded(verdict.y),
                    "cleared": verdict.cleared.tolist(),

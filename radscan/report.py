@@ -29,8 +29,11 @@ _STOPS = np.array([[68, 1, 84], [59, 82, 139], [33, 145, 140], [94, 201, 98], [2
 _VERDICT_COLOURS = {"clean": "#1b7f3a", "contaminated": "#b3261e", "undetermined": "#a86b00"}
 _STATEMENTS = {
     "clean": "With 95 % confidence no source of {trigger} uSv/h at 1 m or stronger lies in the "
-             "surveyed area.",
-    "contaminated": "A source of at least {trigger} uSv/h at 1 m was found (see the sources).",
+             "surveyed area: every place's detection limit is at or under the trigger (a "
+             "trigger-level source anywhere is called clean at most 5 % of the time).",
+    "contaminated": "A source was found whose 95 % lower confidence bound on strength is at least "
+                    "{trigger} uSv/h at 1 m (see the sources; a source at the trigger is called "
+                    "contaminated at most 5 % of the time).",
     "undetermined": "The measurements neither exclude nor show a source of {trigger} uSv/h at "
                     "1 m everywhere: survey again where the detection limit exceeds the trigger.",
 }
@@ -69,6 +72,7 @@ def render_html(report: dict[str, Any]) -> str:
         _figure(report, "limit"),
         "</div>",
         _sources_table(report),
+        _external_table(report),
         _table("Coverage", _coverage_rows(report)),
         _no_signature() if is_simulated(report) else _signature(report),
         "</body></html>",
@@ -122,7 +126,9 @@ def _survey_rows(r: dict[str, Any]) -> list[tuple[str, Any]]:
             ("Isotope", r.get("isotope", "")),
             ("Decay reference time", r.get("decay_reference", "start of the survey")),
             ("Background expected (uSv/h)", bg.get("expected_usv_h", "")),
-            ("Background fitted (uSv/h)", _pm(bg.get("fitted_usv_h"), bg.get("std_usv_h"))),
+            ("Background fitted (uSv/h, room mean)",
+             _pm(bg.get("fitted_usv_h"), bg.get("std_usv_h"))),
+            ("Background model", bg.get("model", "constant")),
             ("Survey duration (s)", r.get("duration_s", "")),
             ("Counting intervals", r.get("measurements", {}).get("rows", "")),
             ("Counts", r.get("measurements", {}).get("counts", ""))]
@@ -175,6 +181,23 @@ def _sources_table(r: dict[str, Any]) -> str:
     return (f"<section><h2>Sources found</h2><table class='wide'>{head}{rows}</table>"
             "<p class='note'>&plusmn; one standard deviation (inverse observed information).</p>"
             "</section>")
+
+
+def _external_table(r: dict[str, Any]) -> str:
+    external = r.get("external_field", [])
+    if not external:
+        return ""
+    rows = "".join(
+        f"<tr><td>{_e(e['wall'])}</td><td>{e['x']:.2f}, {e['y']:.2f}</td>"
+        f"<td>{e['strength']:.3g}</td><td>{e['dose_at_wall_usv_h']:.3g}</td></tr>"
+        for e in external)
+    head = ("<tr><th>beyond the wall</th><th>fitted at x, y (m)</th>"
+            "<th>strength through the wall (uSv/h at 1 m)</th>"
+            "<th>dose rate it adds at the surveyed area's edge (uSv/h)</th></tr>")
+    return ("<section><h2>External field</h2><table class='wide'>" + head + rows + "</table>"
+            "<p class='note'>Sources beyond the surveyed area (the room next door, an injected "
+            "patient behind a wall) fitted as a nuisance: they raise the counts and the detection "
+            "limits near that wall but are not contamination of this room.</p></section>")
 
 
 def _activity(source: dict[str, Any]) -> str:
