@@ -19,7 +19,9 @@ strictly inside the walls, as the thesis ControlApp lays them, :meth:`covplan.Gr
 instead of ``cell_m``, both ``cell_dx_m`` along the width and ``cell_dy_m`` along the height, the
 ControlApp's Dx and Dy, for cells that are not square) or a ROS map_server map
 (``"map": "room.yaml"`` relative to the scenario file, ``cell_m`` and optionally
-``robot_radius_m``). ``blocked`` lists known blocked ``[row, col]`` cells; ``hidden`` lists cells
+``robot_radius_m``, and ``bounds`` ``[xmin, xmax, ymin, ymax]``, the floor the verdict speaks
+for, where the map holds more than the room). ``rooms`` (a map's rooms, for a department) is
+read by :mod:`radscan.department`. ``blocked`` lists known blocked ``[row, col]`` cells; ``hidden`` lists cells
 blocked by obstacles the robot does not know of (the simulated robot meets them and re-plans);
 ``start`` and ``goal`` default to the first and last free cell. ``sources`` (floor points with
 their dose rate at 1 m, uSv/h) are what the simulated counter sees; the real robot ignores them.
@@ -57,11 +59,11 @@ DEFAULT_DETECTOR = {"cps_per_usv_h": 2.9, "dead_time_s": 0.00019, "background_us
 DEFAULT_SCENARIO = "thesis-room"
 
 _TOP = {"name", "room", "detector", "sources", "trigger", "isotope", "speed_mps", "interval_s",
-        "second_pass", "surveyor", "instrument", "timing", "background_map"}
+        "second_pass", "surveyor", "instrument", "timing", "background_map", "rooms"}
 TIMINGS = ("survey", "constant")
 _ROOM_RECT = {"width_m", "height_m", "cell_m", "cell_dx_m", "cell_dy_m", "blocked", "hidden",
               "start", "goal"}
-_ROOM_MAP = {"map", "cell_m", "robot_radius_m", "blocked", "hidden", "start", "goal"}
+_ROOM_MAP = {"map", "cell_m", "robot_radius_m", "blocked", "hidden", "start", "goal", "bounds"}
 _INSTRUMENT = {"model", "serial", "calibrated", "calibration_factor"}
 
 _F = Fields(ScenarioError)
@@ -292,6 +294,8 @@ def _room(room: dict[str, Any], base: Path, data: dict[str, Any]) -> Room:
         x0, y0 = grid.origin
         bounds = (x0 - half_x, x0 + grid.shape[1] * grid.dx - half_x,
                   y0 - half_y, y0 + grid.shape[0] * grid.dy - half_y)
+        if "bounds" in room:  # one room of a department's map (radscan.department)
+            bounds = _bounds(room["bounds"])
     else:
         _F.known(room, _ROOM_RECT, "room")
         for key in ("width_m", "height_m"):
@@ -324,6 +328,15 @@ def _room(room: dict[str, Any], base: Path, data: dict[str, Any]) -> Room:
         if cell_rc in (start, goal):
             raise ScenarioError(f"room.hidden may not hold the start or the goal, got {cell_rc}")
     return Room(grid=grid, start=start, goal=goal, hidden=tuple(hidden), bounds=bounds)
+
+
+def _bounds(value: Any) -> tuple[float, float, float, float]:
+    seq = _F.sequence(value, "room.bounds")
+    nums = [_F.number(v, "room.bounds[]", signed=True) for v in seq]
+    if len(nums) != 4 or not (nums[0] < nums[1] and nums[2] < nums[3]):
+        raise ScenarioError(f"room.bounds must be [xmin, xmax, ymin, ymax] with xmin < xmax and "
+                            f"ymin < ymax, got {value!r}")
+    return nums[0], nums[1], nums[2], nums[3]
 
 
 def _spacing(room: dict[str, Any], width: float, height: float) -> tuple[float, float]:
