@@ -190,6 +190,10 @@ def _run_scan(args: argparse.Namespace, db: Any, progress: Any,
     elif real is not None:
         mission = Mission(real.scenario, args.out, db=db, seed=args.seed, on_state=progress,
                           robot_factory=real.robot_factory)
+    elif _is_department(args):
+        from radscan.department import scan_cli
+
+        return scan_cli(args, db, progress)
     else:
         mission = Mission(args.scenario, args.out, db=db, seed=args.seed, speedup=args.speedup,
                           on_state=progress)
@@ -223,6 +227,13 @@ def _run_scan(args: argparse.Namespace, db: Any, progress: Any,
         progress.close()
     _print_summary(report, mission.out_dir, time.perf_counter() - started, args.quiet)
     return EXIT_OK if report.outcome == "done" else EXIT_FAILED
+
+
+def _is_department(args: argparse.Namespace) -> bool:
+    """Whether the scenario lists a map's rooms (:mod:`radscan.department`)."""
+    from radscan.department import is_department
+
+    return is_department(args.scenario)
 
 
 def _print_summary(scan: ScanReport, out_dir: Path, wall_s: float, quiet: bool) -> None:
