@@ -1,0 +1,95 @@
+"""department: the shipped department (four rooms off a corridor, one F-18 source of 0.3 uSv/h
+at 1 m in uptake 1) surveyed in one mission, seed after seed.
+
+Per seed: every room's verdict (right when the source's room is contaminated and no other is;
+clean or undetermined both count as right for a room without a source, as issue 32 states), the
+distance of the found source from the true one, the planning time (the department's order and
+drives, and each room's coverage plan and survey timing, the wall seconds the rooms' reports
+record for their "plan" phase), and the robot time (surveys and drives between rooms). Once,
+``--separate`` also surveys each room on its own (the same map room, start and goal the room's
+first and last free waypoint, the robot placed in it) and compares the robot times. The
+simulated robot; about two minutes of wall time per room on one core.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import tempfile
+import time
+from typing import Any
+
+from benchmarks.common import progress, table
+
+TRUE_ROOM = "uptake 1"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--seeds", type=int, default=2, help="department scans (seeds)")
+    parser.add_argument("--seed", type=int, default=0, help="first seed")
+    parser.add_argument("--separate", action="store_true",
+                        help="also survey each room on its own once (seed --seed)")
+
+
+def run(args: argparse.Namespace) -> dict[str, Any]:
+    from radscan.department import load_department, plan_department, room_data
+    from radscan.mission import Mission
+
+    dept = load_department("department")
+    truth = dept.scenario.sources[0]
+    t0 = time.perf_counter()
+    plan = plan_department(dept)
+    plan_s = time.perf_counter() - t0
+    rows, results = [], []
+    for seed in range(args.seed, args.seed + args.seeds):
+        from radscan.department import run_department
+
+        t0 = time.perf_counter()
+        with tempfile.TemporaryDirectory() as out:
+            report = run_department(dept, out, seed=seed).data
+        wall = time.perf_counter() - t0
+        right, err = True, math.nan
+        for room in report["rooms"]:
+            status = room["verdict"]["status"]
+            if room["name"] == TRUE_ROOM:
+                right &= status == "contaminated"
+                if room["sources"]:
+                    s = room["sources"][0]
+                    err = math.hypot(s["x"] - truth.x, s["y"] - truth.y)
+            else:
+                right &= status != "contaminated"
+        room_plan = [r.get("plan_wall_s", math.nan) for r in report["rooms"]]
+        entry = {"seed": seed, "verdicts": {r["name"]: r["verdict"]["status"]
+                                            for r in report["rooms"]},
+                 "all_right": right, "source_error_m": err, "robot_s": report["duration_s"],
+                 "survey_s": report["survey_s"], "transit_s": report["transit_s"],
+                 "department_plan_s": report["plan"]["runtime_s"], "room_plan_s": room_plan,
+                 "wall_s": wall}
+        results.append(entry)
+        rows.append([seed, "/".join(v[:5] for v in entry["verdicts"].values()), right,
+                     err * 100, report["duration_s"], report["transit_s"],
+                     report["plan"]["runtime_s"], sum(room_plan), wall])
+        progress("department", f"seed {seed}: right {right}, source error {err * 100:.1f} cm, "
+                 f"{report['duration_s']:.0f} s robot, {wall:.0f} s wall")
+    print(table(["seed", "verdicts (in order)", "all right", "src err cm", "robot s",
+                 "corridor s", "dept plan s", "rooms plan s", "wall s"], rows))
+    out: dict[str, Any] = {"plan_department_s": plan_s, "scans": results}
+    if args.separate:
+        separate = []
+        for k, door in zip(plan.order, plan.doors, strict=True):
+            data = room_data(dept, k, door)
+            del data["room"]["start"], data["room"]["goal"]  # the room's own first/last cell
+            with tempfile.TemporaryDirectory() as folder:
+                rep = Mission(data, folder, seed=args.seed).run()
+            separate.append({"room": dept.rooms[k].name, "robot_s": rep.duration_s,
+                             "status": rep.status})
+            progress("department", f"{dept.rooms[k].name} alone: {rep.duration_s:.0f} s robot")
+        total = sum(r["robot_s"] for r in separate)
+        first = results[0]["robot_s"] if results else math.nan
+        print(table(["room alone", "robot s", "verdict"],
+                    [[r["room"], r["robot_s"], r["status"]] for r in separate]))
+        print(f"department scan (seed {args.seed}) {first:.0f} s robot against {total:.0f} s "
+              f"for the rooms surveyed alone: {first / total:.2f}x (goal <= 3x)")
+        out["separate"] = separate
+        out["ratio"] = first / total
+    return out

@@ -1,0 +1,642 @@
+"""A department in one mission: every room of a map surveyed to its own verdict.
+
+A scenario with a map room may list the department's rooms (``"rooms"``: a list, or a JSON file
+of that list beside the scenario, ``"rooms": "department-rooms.json"``)::
+
+    "rooms": [{"name": "uptake 1", "polygon": [[3.65, 2.0], [7.0, 2.0], [7.0, 5.85],
+                                               [3.65, 5.85]], "trigger": 0.15}, ...]
+
+(map coordinates, metres; ``trigger`` optional, the scenario's by default). :func:`load_department`
+checks them: a polygon with a corner outside the map, two rooms that overlap, a room without a free
+waypoint or one the robot cannot reach from the start is a :class:`radscan.ScenarioError`.
+
+:func:`plan_department` chooses the order of the rooms (all orders tried up to
+:data:`EXACT_ORDER_ROOMS` rooms, else nearest first) and the drives between them: the shortest
+walk through the doors on the map's waypoint grid (covplan's breadth-first search), entering and
+leaving each room by the same door cell. Each room is then surveyed by an ordinary
+:class:`radscan.Mission` on the map with every waypoint outside the room blocked and the room's
+bounding box as the floor its verdict speaks for, its own trigger and its own folder
+(``rooms/NN-name``, its own record in the survey database), so the measurements of a room's
+survey are that room's. The drives between rooms lie in the corridor and count towards no room's
+verdict: they are timed (the thesis spline at the scenario's speed, :func:`radscan.motion.make_leg`)
+but not driven by the simulated robot, which stands at the room's door when its survey starts. A
+contaminated room raises the alarm at once (logged, and in the department's ``alarms``) and the
+mission goes on to the next room.
+
+The department's ``report.json`` holds ``rooms`` (each with its ``verdict``, ``sources``,
+``coverage`` and robot time) and the department's overall ``verdict``: contaminated when any room
+is, else undetermined when any room is, else clean; ``report.html`` opens with the summary table
+and has one section per room, each linking its room's full report.
+"""
+
+from __future__ import annotations
+
+import copy
+import html
+import itertools
+import json
+import logging
+import re
+import secrets
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+import covplan
+from covplan.graph import GridGraph, bfs
+from covplan.types import Cell, Seed
+from radscan.assess import ScanReport
+from radscan.db import SurveyStore
+from radscan.errors import OutDirError, ScenarioError
+from radscan.files import write_atomic, write_json
+from radscan.live import MissionState
+from radscan.motion import TimeLaw, make_leg
+from radscan.records import utc_now
+from radscan.scenario import Scenario, load_scenario
+
+log = logging.getLogger(__name__)
+
+__all__ = ["Department", "DepartmentPlan", "DepartmentRoom", "is_department", "load_department",
+           "plan_department", "run_department"]
+
+#: Up to this many rooms every order is tried; beyond, nearest room first.
+EXACT_ORDER_ROOMS = 7
+#: Raster step of the overlap check, m (the shipped maps' resolution).
+OVERLAP_STEP_M = 0.05
+#: Track width the drives between rooms are timed for: the thesis robot's, m.
+TRACK_WIDTH_M = 0.255
+_ROOM_KEYS = {"name", "polygon", "trigger"}
+
+
+@dataclass(frozen=True)
+class DepartmentRoom:
+    """One room of a department: its name, floor polygon (m), trigger, the map's waypoints
+    inside it (a mask of the map's grid), its door cells (room cells next to free cells outside
+    it) and its bounding box (xmin, xmax, ymin, ymax)."""
+
+    name: str
+    polygon: tuple[tuple[float, float], ...]
+    trigger: float
+    cells: NDArray[np.bool_]
+    doors: tuple[Cell, ...]
+    bounds: tuple[float, float, float, float]
+
+
+@dataclass(frozen=True)
+class Department:
+    """A checked department scenario: the whole map's :class:`radscan.scenario.Scenario` (start,
+    detector, truth), its rooms, and the scenario as JSON (``rooms`` a list)."""
+
+    scenario: Scenario
+    rooms: tuple[DepartmentRoom, ...]
+    data: dict[str, Any]
+
+
+@dataclass(frozen=True)
+class DepartmentPlan:
+    """The rooms' order (indices into :attr:`Department.rooms`), the door cell each is entered
+    and left by, the walk (cells) from the robot's place to each door, each walk's timed length,
+    and the planning time (s)."""
+
+    order: tuple[int, ...]
+    doors: tuple[Cell, ...]
+    transits: tuple[NDArray[np.int64], ...]
+    transit_s: tuple[float, ...]
+    transit_m: tuple[float, ...]
+    runtime_s: float = 0.0
+
+
+def is_department(scenario: str | Path | dict[str, Any] | None) -> bool:
+    """Whether ``scenario`` (what :func:`radscan.load_scenario` takes) lists rooms.
+
+    Examples
+    --------
+    >>> is_department("department"), is_department("thesis-room")
+    (True, False)
+    """
+    return "rooms" in _data(scenario)[0]
+
+
+def load_department(scenario: str | Path | dict[str, Any] | None) -> Department:
+    """Load and check a department scenario (see the module's summary).
+
+    Raises
+    ------
+    ScenarioError
+        The scenario breaks a rule of :func:`radscan.load_scenario`, or a room's: no map, a
+        polygon with fewer than 3 corners or a corner outside the map, overlapping rooms, a room
+        without a free waypoint or none the robot reaches from the start.
+
+    Examples
+    --------
+    >>> d = load_department("department")
+    >>> [r.name for r in d.rooms]
+    ['injection room', 'uptake 1', 'uptake 2', 'hot lab']
+    >>> bad = copy.deepcopy(d.data)
+    >>> bad["rooms"][1]["polygon"][0] = [1.0, 3.0]
+    >>> try:
+    ...     load_department(bad)
+    ... except ScenarioError as exc:
+    ...     print(exc)
+    rooms[0] 'injection room' and rooms[1] 'uptake 1' overlap (at x = 3.28, y = 2.62 m)
+    """
+    data, base = _data(scenario)
+    if "rooms" not in data:
+        raise ScenarioError("a department scenario must have a field 'rooms'")
+    if isinstance(data["rooms"], str):
+        data["rooms"] = _rooms_file(data["rooms"], base)
+    if not isinstance(data.get("room"), dict) or "map" not in data["room"]:
+        raise ScenarioError("rooms need a map room (room.map): a department's rooms are drawn "
+                            "on its map")
+    s = load_scenario(_resolved(data, base))
+    data["room"]["map"] = s.data["room"]["map"]
+    grid = s.room.grid
+    rooms_in = data["rooms"]
+    if not isinstance(rooms_in, list) or not rooms_in:
+        raise ScenarioError(f"rooms must be a non-empty list of rooms, got {rooms_in!r}")
+    rooms = [_room(r, f"rooms[{i}]", s) for i, r in enumerate(rooms_in)]
+    names = [r.name for r in rooms]
+    for name in names:
+        if names.count(name) > 1:
+            raise ScenarioError(f"rooms: each room needs its own name, {name!r} is given twice")
+    _check_overlap(rooms)
+    reach = GridGraph.from_mask(grid.free).bfs_distances(_index(grid, s.room.start))
+    index = GridGraph.from_mask(grid.free).index
+    for i, r in enumerate(rooms):
+        if not (reach[index[r.cells]] >= 0).any():
+            raise ScenarioError(f"rooms[{i}] {r.name!r}: no waypoint of it is reached from the "
+                                f"start {list(s.room.start)} (a closed door?)")
+    return Department(s, tuple(rooms), data)
+
+
+def plan_department(dept: Department) -> DepartmentPlan:
+    """The rooms' order and the walks between them (see the module's summary).
+
+    Examples
+    --------
+    >>> plan = plan_department(load_department("department"))
+    >>> plan.order, [len(t) for t in plan.transits]
+    ((0, 1, 2, 3), [6, 12, 12, 12])
+    """
+    started = time.perf_counter()
+    s = dept.scenario
+    grid = s.room.grid
+    graph = GridGraph.from_mask(grid.free)
+    here = s.room.start
+    distances: dict[Cell, NDArray[np.int64]] = {}
+
+    def dist(a: Cell, b: Cell) -> int:
+        if a not in distances:
+            distances[a] = graph.bfs_distances(int(graph.index[a]))
+        d = int(distances[a][graph.index[b]])
+        return d if d >= 0 else 10**9
+
+    def entry(at: Cell, room: DepartmentRoom) -> Cell:
+        return min(room.doors, key=lambda door: (dist(at, door), door))
+
+    def cost(order: tuple[int, ...]) -> int:
+        total, at = 0, here
+        for k in order:
+            door = entry(at, dept.rooms[k])
+            total, at = total + dist(at, door), door
+        return total
+
+    n = len(dept.rooms)
+    if n <= EXACT_ORDER_ROOMS:
+        order = min(itertools.permutations(range(n)), key=lambda o: (cost(o), o))
+    else:
+        left, at, greedy = set(range(n)), here, []
+        while left:
+            k = min(left, key=lambda j: (dist(at, entry(at, dept.rooms[j])), j))
+            greedy.append(k)
+            at = entry(at, dept.rooms[k])
+            left.remove(k)
+        order = tuple(greedy)
+    doors, transits, seconds, metres = [], [], [], []
+    at = here
+    law = TimeLaw(s.speed_mps, TRACK_WIDTH_M)
+    for k in order:
+        door = entry(at, dept.rooms[k])
+        walk = _walk(graph, at, door)
+        x, y = grid.to_world([at])[0]
+        leg = make_leg(0, walk, grid, np.array([x, y, 0.0]), law)
+        doors.append(door)
+        transits.append(walk)
+        seconds.append(leg.duration_s if len(walk) > 1 else 0.0)
+        xy = grid.to_world(walk)
+        metres.append(float(np.hypot(*np.diff(xy, axis=0).T).sum()) if len(walk) > 1 else 0.0)
+        at = door
+    return DepartmentPlan(tuple(order), tuple(doors), tuple(transits), tuple(seconds),
+                          tuple(metres), time.perf_counter() - started)
+
+
+def room_data(dept: Department, k: int, door: Cell) -> dict[str, Any]:
+    """The scenario (as JSON) of room ``k``'s survey entered by ``door``: the map with every
+    waypoint outside the room blocked, the room's bounding box as its floor, its own trigger."""
+    room = dept.rooms[k]
+    grid = dept.scenario.room.grid
+    data = {key: copy.deepcopy(v) for key, v in dept.data.items() if key != "rooms"}
+    base = data["room"]
+    hidden = [c for c in base.get("hidden", []) if room.cells[tuple(c)] and tuple(c) != door]
+    data["name"] = f"{data.get('name', 'department')}: {room.name}"
+    data["trigger"] = room.trigger
+    data["room"] = {"map": base["map"], "cell_m": base["cell_m"],
+                    **({"robot_radius_m": base["robot_radius_m"]}
+                       if "robot_radius_m" in base else {}),
+                    "blocked": [[int(r), int(c)] for r, c in
+                                np.argwhere(grid.free & ~room.cells)],
+                    "hidden": hidden, "start": list(door), "goal": list(door),
+                    "bounds": list(room.bounds)}
+    return data
+
+
+class DepartmentMission:
+    """Every room of a department, one after the other: build it, then :meth:`run` it.
+
+    Parameters are those of :class:`radscan.Mission`; each room's survey gets the seed
+    ``seed + k`` (k its place in the order) and the folder ``out_dir/rooms/NN-name``.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> d = load_department("department")
+    >>> m = DepartmentMission(d, tempfile.mkdtemp(), seed=0)
+    >>> [d.rooms[k].name for k in m.plan.order][:2]
+    ['injection room', 'uptake 1']
+    """
+
+    def __init__(self, department: Department | str | Path | dict[str, Any] | None,
+                 out_dir: str | Path, *, db: SurveyStore | None = None, seed: Seed = None,
+                 speedup: float | None = None,
+                 on_state: Callable[[MissionState], None] | None = None) -> None:
+        self.department = (department if isinstance(department, Department)
+                           else load_department(department))
+        if isinstance(seed, np.random.Generator):
+            seed = int(seed.integers(2**62))
+        self.seed = secrets.randbits(62) if seed is None else int(seed)
+        self.out_dir = Path(out_dir)
+        if (self.out_dir / "report.json").exists():
+            raise OutDirError(f"out_dir {str(self.out_dir)!r} holds an earlier survey "
+                              f"(report.json): records are never overwritten")
+        self.plan = plan_department(self.department)
+        self._db, self._speedup, self._on_state = db, speedup, on_state
+        self._abort = threading.Event()
+        self._current: Any = None
+        self.alarms: list[dict[str, Any]] = []
+
+    def abort(self) -> None:
+        """Abort the room being surveyed (its partial report kept) and survey no further."""
+        self._abort.set()
+        if self._current is not None:
+            self._current.abort()
+
+    def run(self) -> ScanReport:
+        """Survey every room in the planned order; write and return the department's report."""
+        from radscan.mission import Mission
+
+        d = self.department
+        self.out_dir.mkdir(parents=True, exist_ok=True)
+        write_json(self.out_dir / "department.json", d.data)
+        started_at = utc_now()
+        results: list[dict[str, Any]] = []
+        for n, (k, door) in enumerate(zip(self.plan.order, self.plan.doors, strict=True), 1):
+            room = d.rooms[k]
+            folder = self.out_dir / "rooms" / f"{n:02d}-{_slug(room.name)}"
+            entry = {"name": room.name, "order": n, "folder": str(folder.relative_to(self.out_dir)),
+                     "trigger": room.trigger, "door": list(door),
+                     "transit_in": {"cells": self.plan.transits[n - 1].tolist(),
+                                    "duration_s": self.plan.transit_s[n - 1],
+                                    "length_m": self.plan.transit_m[n - 1]},
+                     "bounds": list(room.bounds), "polygon": [list(p) for p in room.polygon]}
+            if self._abort.is_set():
+                entry.update(outcome="not surveyed", duration_s=0.0, sources=[], coverage={},
+                             verdict={"status": "undetermined",
+                                      "reason": "not surveyed: the department scan was aborted"})
+                results.append(entry)
+                continue
+            log.info("department: room %d of %d, %s, entered by door cell %s after %.0f s "
+                     "of corridor", n, len(d.rooms), room.name, list(door),
+                     self.plan.transit_s[n - 1])
+            self._current = Mission(room_data(d, k, door), folder, db=self._db,
+                                    seed=self.seed + n, speedup=self._speedup,
+                                    on_state=self._on_state)
+            if self._abort.is_set():
+                self._current.abort()
+            report = self._current.run()
+            entry.update(mission_id=report.data["mission_id"], outcome=report.outcome,
+                         duration_s=report.duration_s, verdict=report.verdict,
+                         sources=report.sources, coverage=report.coverage,
+                         external_field=report.data.get("external_field", []),
+                         plan_wall_s=report.data.get("timing_s", {}).get("plan"))
+            if report.status == "contaminated":
+                alarm = {"room": room.name, "at": utc_now(), "sources": report.sources}
+                self.alarms.append(alarm)
+                log.error("ALARM: %s is contaminated (%d source(s), strongest %.3f uSv/h at 1 "
+                          "m); the survey goes on to the next room", room.name,
+                          len(report.sources), max(s["strength"] for s in report.sources))
+            results.append(entry)
+        data = self._report(results, started_at)
+        write_atomic(self.out_dir / "report.html", render_department_html(data).encode())
+        write_json(self.out_dir / "report.json", data)
+        return ScanReport.from_dict(data, self.out_dir)
+
+    def _report(self, rooms: list[dict[str, Any]], started_at: str) -> dict[str, Any]:
+        d = self.department
+        statuses = [r["verdict"]["status"] for r in rooms]
+        if "contaminated" in statuses:
+            status, reason = "contaminated", "contaminated: " + ", ".join(
+                r["name"] for r in rooms if r["verdict"]["status"] == "contaminated")
+        elif "undetermined" in statuses:
+            status, reason = "undetermined", "undetermined: " + ", ".join(
+                r["name"] for r in rooms if r["verdict"]["status"] == "undetermined")
+        else:
+            status, reason = "clean", "every room clean"
+        outcomes = {r["outcome"] for r in rooms}
+        survey_s = sum(r["duration_s"] for r in rooms)
+        transit_s = sum(r["transit_in"]["duration_s"] for r in rooms)
+        simulated = True  # the department runs the simulated robot only (see the summary)
+        return {
+            "title": "SIMULATED department clearance survey" if simulated
+            else "Department clearance survey",
+            "kind": "department", "simulated": simulated, "department": d.scenario.name,
+            "room": {"name": d.scenario.name, "map": d.data["room"]["map"],
+                     "bounds": list(d.scenario.room.bounds)},
+            "outcome": "done" if outcomes == {"done"} else "aborted", "seed": self.seed,
+            "mission_id": "department-" + "-".join(r.get("mission_id", "none")[:4] for r in rooms),
+            "started_at": started_at, "finished_at": utc_now(),
+            "verdict": {"status": status, "reason": reason},
+            "trigger": d.scenario.trigger,
+            "sources": [{**s, "room": r["name"]} for r in rooms for s in r["sources"]],
+            "coverage": {key: sum(r["coverage"].get(key, 0) for r in rooms)
+                         for key in ("cells_required", "cells_visited")},
+            "duration_s": survey_s + transit_s,
+            "survey_s": survey_s, "transit_s": transit_s,
+            "plan": {"order": [d.rooms[k].name for k in self.plan.order],
+                     "runtime_s": self.plan.runtime_s,
+                     "transit_m": sum(self.plan.transit_m)},
+            "alarms": self.alarms, "rooms": rooms,
+        }
+
+
+def run_department(scenario: Department | str | Path | dict[str, Any] | None, out_dir: str | Path,
+                   **kwargs: Any) -> ScanReport:
+    """Plan and survey a department end to end (:class:`DepartmentMission`'s arguments).
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> d = load_department("department")  # one corner of the injection room, 4 waypoints
+    >>> d.data["rooms"] = [{"name": "corner", "polygon": [[1.5, 2], [2.5, 2], [2.5, 3], [1.5, 3]]}]
+    >>> d.data.update(timing="constant", second_pass=False, speed_mps=0.2, sources=[])
+    >>> report = run_department(d.data, tempfile.mkdtemp(), seed=1)
+    >>> [r["name"] for r in report.data["rooms"]], report.outcome
+    (['corner'], 'done')
+    """
+    return DepartmentMission(scenario, out_dir, **kwargs).run()
+
+
+def render_department_html(report: dict[str, Any]) -> str:
+    """The department's report page: the summary table (room, verdict, sources, time), then
+    one section per room linking its full report."""
+    from radscan import report as page
+
+    e = html.escape
+    rows = []
+    for r in report["rooms"]:
+        status = r["verdict"]["status"]
+        colour = page._VERDICT_COLOURS.get(status, "#444")
+        sources = "; ".join(f"({s['x']:.2f}, {s['y']:.2f}) m, {s['strength']:.3f} uSv/h at 1 m"
+                            for s in r["sources"]) or "none"
+        rows.append(f"<tr><td>{e(r['name'])}</td><td style='color:{colour}'><b>"
+                    f"{e(status.upper())}</b></td><td>{e(sources)}</td>"
+                    f"<td>{r['duration_s']:.0f} s</td></tr>")
+    sections = []
+    for r in report["rooms"]:
+        v = r["verdict"]
+        link = f"{r['folder']}/report.html"
+        cov = r["coverage"]
+        sections.append(
+            f"<h2>{r['order']}. {e(r['name'])}: {e(v['status'].upper())}</h2>"
+            f"<p>{e(v.get('reason', ''))}</p><table>"
+            f"<tr><th>trigger</th><td>{r['trigger']:g} uSv/h at 1 m</td></tr>"
+            f"<tr><th>floor</th><td>x {r['bounds'][0]:.2f} to {r['bounds'][1]:.2f} m, "
+            f"y {r['bounds'][2]:.2f} to {r['bounds'][3]:.2f} m</td></tr>"
+            f"<tr><th>waypoints visited</th><td>{cov.get('cells_visited', 0)} of "
+            f"{cov.get('cells_required', 0)}</td></tr>"
+            f"<tr><th>survey time</th><td>{r['duration_s']:.0f} s (robot)</td></tr>"
+            f"<tr><th>drive to its door</th><td>{r['transit_in']['length_m']:.1f} m, "
+            f"{r['transit_in']['duration_s']:.0f} s</td></tr></table>"
+            f"<p><a href='{e(link)}'>The room's full report</a> ({e(r['folder'])}).</p>")
+    status = report["verdict"]["status"]
+    colour = page._VERDICT_COLOURS.get(status, "#444")
+    banner = ("<div class='sim'>SIMULATED: no robot drove; not a record of a real survey</div>"
+              if report.get("simulated") else "")
+    alarms = "".join(f"<p style='color:#b3261e'><b>ALARM</b>: {e(a['room'])} contaminated "
+                     f"({e(a['at'])})</p>" for a in report["alarms"])
+    return "\n".join([
+        "<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'>",
+        f"<title>{e(report['title'])}: {e(report['department'])}</title>",
+        f"<style>{page._CSS}</style></head><body>", banner,
+        f"<h1>{e(report['title'])}</h1><p class='sub'>{e(report['department'])} &middot; "
+        f"{e(report['started_at'])} to {e(report['finished_at'])} &middot; "
+        f"{e(report['outcome'])}</p>",
+        f"<div class='verdict' style='border-color:{colour}'><span style='background:{colour}'>"
+        f"{e(status.upper())}</span><p>{e(report['verdict']['reason'])}</p></div>", alarms,
+        "<h2>Summary</h2><table><tr><th>room</th><th>verdict</th><th>sources</th>"
+        "<th>time</th></tr>", *rows, "</table>",
+        f"<p>Robot time {report['duration_s']:.0f} s: {report['survey_s']:.0f} s surveying, "
+        f"{report['transit_s']:.0f} s driving between rooms ({report['plan']['transit_m']:.1f} m, "
+        "not counted towards any room's verdict).</p>", *sections, "</body></html>"])
+
+
+# --- checks -------------------------------------------------------------------------------------
+def _data(scenario: str | Path | dict[str, Any] | None) -> tuple[dict[str, Any], Path]:
+    from radscan import scenario as sc
+
+    if isinstance(scenario, dict):
+        return copy.deepcopy(scenario), Path.cwd()
+    if scenario is None:
+        return sc._shipped(sc.DEFAULT_SCENARIO), Path.cwd()
+    path = Path(scenario)
+    if not path.suffix and not path.exists():
+        from importlib import resources
+
+        return sc._shipped(str(scenario)), Path(str(resources.files("radscan") / "data"))
+    return sc._read(path), path.resolve().parent
+
+
+def _resolved(data: dict[str, Any], base: Path) -> dict[str, Any]:
+    """``data`` with its map's path made absolute (load_scenario takes a dict from the cwd)."""
+    out = copy.deepcopy(data)
+    path = Path(str(out["room"]["map"]))
+    out["room"]["map"] = str(path if path.is_absolute() else (base / path).resolve())
+    return out
+
+
+def _rooms_file(name: str, base: Path) -> Any:
+    path = Path(name) if Path(name).is_absolute() else base / name
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as exc:
+        raise ScenarioError(f"rooms: the room file {str(path)!r} cannot be read: {exc}") from None
+
+
+def _room(value: Any, name: str, s: Scenario) -> DepartmentRoom:
+    if not isinstance(value, dict):
+        raise ScenarioError(f"{name} must be an object with 'name' and 'polygon', got {value!r}")
+    unknown = sorted(set(value) - _ROOM_KEYS)
+    if unknown:
+        raise ScenarioError(f"{name} has an unknown field {unknown[0]!r} (known: "
+                            f"{', '.join(sorted(_ROOM_KEYS))})")
+    if not isinstance(value.get("name"), str) or not value["name"].strip():
+        raise ScenarioError(f"{name}.name must be a non-empty string, got {value.get('name')!r}")
+    label = f"{name} {value['name']!r}"
+    poly = value.get("polygon")
+    if not (isinstance(poly, list) and len(poly) >= 3 and all(
+            isinstance(p, list) and len(p) == 2 and all(
+                isinstance(v, (int, float)) and not isinstance(v, bool) and np.isfinite(v)
+                for v in p) for p in poly)):
+        raise ScenarioError(f"{label}: polygon must be a list of at least 3 [x, y] corners in "
+                            f"metres, got {poly!r}")
+    trigger = value.get("trigger", s.trigger)
+    if isinstance(trigger, bool) or not isinstance(trigger, (int, float)) or not trigger > 0:
+        raise ScenarioError(f"{label}: trigger must be a positive number (uSv/h at 1 m), "
+                            f"got {trigger!r}")
+    xmin, xmax, ymin, ymax = s.room.bounds
+    for x, y in poly:
+        if not (xmin <= x <= xmax and ymin <= y <= ymax):
+            raise ScenarioError(f"{label}: polygon corner [{x:g}, {y:g}] lies outside the map "
+                                f"(x {xmin:g} to {xmax:g}, y {ymin:g} to {ymax:g} m)")
+    corners = np.array(poly, dtype=float)
+    grid = s.room.grid
+    rr, cc = np.indices(grid.shape)
+    centres = grid.to_world(np.column_stack([rr.ravel(), cc.ravel()]))
+    cells = inside(corners, centres).reshape(grid.shape) & grid.free
+    if not cells.any():
+        raise ScenarioError(f"{label}: no free waypoint of the map's {grid.dx:g} m grid lies in "
+                            f"its polygon (the robot cannot stand in it)")
+    graph_free = grid.free
+    doors = []
+    for r, c in np.argwhere(cells):
+        for dr, dc in ((1, 0), (-1, 0), (0, 1), (0, -1)):
+            rn, cn = r + dr, c + dc
+            if (0 <= rn < grid.shape[0] and 0 <= cn < grid.shape[1] and graph_free[rn, cn]
+                    and not cells[rn, cn]):
+                doors.append((int(r), int(c)))
+                break
+    if not doors:
+        raise ScenarioError(f"{label}: no waypoint of it has a free neighbour outside it (no "
+                            f"door the robot can drive through)")
+    bounds = (float(corners[:, 0].min()), float(corners[:, 0].max()),
+              float(corners[:, 1].min()), float(corners[:, 1].max()))
+    return DepartmentRoom(value["name"], tuple((float(x), float(y)) for x, y in poly),
+                          float(trigger), cells, tuple(doors), bounds)
+
+
+def inside(polygon: NDArray[np.float64], points: NDArray[np.float64]) -> NDArray[np.bool_]:
+    """Which ``points`` (n, 2) lie inside ``polygon`` (k, 2) (even-odd rule).
+
+    Examples
+    --------
+    >>> square = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
+    >>> inside(square, np.array([[0.5, 0.5], [1.5, 0.5]])).tolist()
+    [True, False]
+    """
+    x, y = points[:, 0], points[:, 1]
+    result = np.zeros(len(points), dtype=bool)
+    for (x0, y0), (x1, y1) in zip(polygon, np.roll(polygon, -1, axis=0), strict=True):
+        crosses = (y0 > y) != (y1 > y)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            xc = x0 + (y - y0) * (x1 - x0) / (y1 - y0)
+        result ^= crosses & (x < xc)
+    return result
+
+
+def _check_overlap(rooms: list[DepartmentRoom]) -> None:
+    """Two rooms overlap when a point of a raster every :data:`OVERLAP_STEP_M` lies in both
+    (rooms sharing only an edge do not)."""
+    for (i, a), (j, b) in itertools.combinations(enumerate(rooms), 2):
+        x0, x1 = max(a.bounds[0], b.bounds[0]), min(a.bounds[1], b.bounds[1])
+        y0, y1 = max(a.bounds[2], b.bounds[2]), min(a.bounds[3], b.bounds[3])
+        if x0 >= x1 or y0 >= y1:
+            continue
+        gx, gy = np.meshgrid(np.arange(x0 + OVERLAP_STEP_M / 2, x1, OVERLAP_STEP_M),
+                             np.arange(y0 + OVERLAP_STEP_M / 2, y1, OVERLAP_STEP_M))
+        pts = np.column_stack([gx.ravel(), gy.ravel()])
+        both = (inside(np.array(a.polygon), pts) & inside(np.array(b.polygon), pts)
+                if len(pts) else np.zeros(0, dtype=bool))
+        if both.any():
+            x, y = pts[np.argmax(both)]
+            raise ScenarioError(f"rooms[{i}] {a.name!r} and rooms[{j}] {b.name!r} overlap "
+                                f"(at x = {x:.2f}, y = {y:.2f} m)")
+
+
+def _index(grid: covplan.Grid, cell: Cell) -> int:
+    return int(GridGraph.from_mask(grid.free).index[cell])
+
+
+def _walk(graph: GridGraph, a: Cell, b: Cell) -> NDArray[np.int64]:
+    """The shortest 4-connected walk of cells from ``a`` to ``b`` (covplan's search)."""
+    n = len(graph.cells)
+    dist = np.full(n, -1, dtype=np.int64)
+    parent = np.full(n, -1, dtype=np.int64)
+    order = np.zeros(n, dtype=np.int64)
+    stop = np.zeros(n, dtype=np.bool_)
+    src, dst = int(graph.index[a]), int(graph.index[b])
+    if src == dst:
+        return np.array([a], dtype=np.int64)
+    stop[dst] = True
+    bfs(graph.neighbor, src, stop, dist, parent, order)
+    path = [dst]
+    while path[-1] != src:
+        path.append(int(parent[path[-1]]))
+    return graph.cells[path[::-1]].astype(np.int64)
+
+
+def _slug(name: str) -> str:
+    return re.sub(r"[^a-z0-9]+", "-", name.lower()).strip("-") or "room"
+
+
+
+def scan_cli(args: Any, db: SurveyStore | None, progress: Any) -> int:
+    """``radscan scan`` of a department scenario (the simulated robot): exit 0 when every
+    room's survey ended, 1 otherwise; bad input raises before any record is written."""
+    import signal
+    import sys
+
+    mission = DepartmentMission(args.scenario, args.out or _default_out(), db=db, seed=args.seed,
+                                speedup=args.speedup, on_state=progress)
+    previous = signal.signal(signal.SIGINT, lambda signum, frame: mission.abort())
+    try:
+        report = mission.run()
+    finally:
+        signal.signal(signal.SIGINT, previous)
+        if progress is not None:
+            progress.close()
+    data = report.data
+    out = sys.stdout
+    print(f"department: {data['department']}", file=out)
+    for r in data["rooms"]:
+        found = ", ".join(f"({s['x']:.3f}, {s['y']:.3f}) m {s['strength']:.3f} uSv/h at 1 m"
+                          for s in r["sources"]) or "no source"
+        print(f"  {r['order']}. {r['name']}: {r['verdict']['status'].upper()}, {found}, "
+              f"{r['duration_s']:.0f} s", file=out)
+    print(f"scan: {data['duration_s']:.0f} s of robot time ({data['transit_s']:.0f} s between "
+          f"rooms)", file=out)
+    print(f"verdict: {report.status.upper()} ({data['verdict']['reason']}) [SIMULATED: no "
+          f"robot drove]", file=out)
+    print(f"report: {(mission.out_dir / 'report.html').resolve()}", file=out)
+    return 0 if report.outcome == "done" else 1
+
+
+def _default_out() -> Path:
+    from datetime import datetime, timezone
+
+    stamp = datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ")
+    return Path("radscan-scans") / f"{stamp}-department"
