@@ -1,0 +1,144 @@
+"""A department in one mission (radscan.department): the rooms' checks, the order and drives
+between them, and a small department surveyed end to end."""
+
+from __future__ import annotations
+
+import copy
+import json
+import logging
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from radscan.cli import main
+from radscan.department import (
+    load_department,
+    plan_department,
+    room_data,
+    run_department,
+)
+from radscan.errors import ScenarioError
+from radscan.scenario import load_scenario
+
+
+@pytest.fixture
+def dept() -> dict[str, Any]:
+    """The shipped department scenario as a dict (map path made absolute)."""
+    return copy.deepcopy(load_department("department").data)
+
+
+def _small(data: dict[str, Any]) -> dict[str, Any]:
+    """Two rooms of four waypoints each (corners of the injection room and uptake 1, by their
+    doors), at constant speed, a strong source in one: a department scanned in half a minute."""
+    data["rooms"] = [
+        {"name": "left", "polygon": [[1.5, 2.0], [2.5, 2.0], [2.5, 3.0], [1.5, 3.0]]},
+        {"name": "right", "polygon": [[5.0, 2.0], [6.0, 2.0], [6.0, 3.0], [5.0, 3.0]],
+         "trigger": 0.2},
+    ]
+    data.update(timing="constant", second_pass=False, speed_mps=0.05,
+                sources=[{"x": 5.5, "y": 2.5, "strength": 3.0}])
+    return data
+
+
+def test_shipped_department_rooms_are_disjoint_and_reached() -> None:
+    d = load_department("department")
+    assert len(d.rooms) >= 4
+    masks = np.array([r.cells for r in d.rooms])
+    assert (masks.sum(axis=0) <= 1).all()  # no waypoint in two rooms
+    assert all(r.cells.sum() >= 20 and r.doors for r in d.rooms)
+    plan = plan_department(d)
+    assert sorted(plan.order) == list(range(len(d.rooms)))
+    grid = d.scenario.room.grid
+    at = d.scenario.room.start
+    for k, door, walk in zip(plan.order, plan.doors, plan.transits, strict=True):
+        assert tuple(walk[0]) == at and tuple(walk[-1]) == door
+        assert d.rooms[k].cells[door]
+        steps = np.abs(np.diff(walk, axis=0)).sum(axis=1)
+        assert (steps == 1).all() and all(grid.free[tuple(c)] for c in walk)
+        # the drive lies in the corridor: only its ends, the doors, are in rooms
+        assert not masks[:, walk[1:-1, 0], walk[1:-1, 1]].any()
+        at = door
+    assert all(t > 0 for t in plan.transit_s)
+
+
+def test_room_scenario_is_the_room_alone(dept: dict[str, Any]) -> None:
+    d = load_department(dept)
+    plan = plan_department(d)
+    k = plan.order[1]
+    s = load_scenario(room_data(d, k, plan.doors[1]))
+    assert (s.room.grid.free == d.rooms[k].cells).all()
+    assert s.room.bounds == d.rooms[k].bounds
+    assert s.room.start == s.room.goal == plan.doors[1]
+    assert s.trigger == d.rooms[k].trigger
+
+
+@pytest.mark.parametrize(("change", "message"), [
+    (lambda r: r[0]["polygon"].__setitem__(2, [30.0, 5.0]),
+     "rooms[0] 'injection room': polygon corner [30, 5] lies outside the map"),
+    (lambda r: r[1]["polygon"].__setitem__(0, [3.0, 2.0]),
+     "rooms[0] 'injection room' and rooms[1] 'uptake 1' overlap"),
+    (lambda r: r.append({"name": "wall", "polygon": [[3.5, 2.0], [3.65, 2.0], [3.65, 5.0]]}),
+     "rooms[4] 'wall': no free waypoint"),
+    (lambda r: r[2].__setitem__("name", "uptake 1"), "'uptake 1' is given twice"),
+    (lambda r: r[0].__setitem__("trigger", -1), "trigger must be a positive number"),
+    (lambda r: r[0].__setitem__("polygon", [[0, 0], [1, 1]]), "at least 3 [x, y] corners"),
+])
+def test_bad_rooms_are_refused(dept: dict[str, Any], change: Any, message: str) -> None:
+    change(dept["rooms"])
+    with pytest.raises(ScenarioError, match=message.replace("[", r"\[").replace("(", r"\(")):
+        load_department(dept)
+
+
+def test_rooms_need_a_map() -> None:
+    with pytest.raises(ScenarioError, match="rooms need a map room"):
+        load_department({"room": {"width_m": 2.0, "height_m": 2.0, "cell_m": 0.5},
+                         "trigger": 0.1, "rooms": []})
+
+
+def test_cli_bad_rooms_exit_2_and_write_nothing(dept: dict[str, Any], tmp_path: Path,
+                                                capsys: pytest.CaptureFixture[str]) -> None:
+    dept["rooms"][1]["polygon"][0] = [3.0, 2.0]
+    scenario = tmp_path / "dept.json"
+    scenario.write_text(json.dumps(dept))
+    out = tmp_path / "out"
+    code = main(["scan", "--scenario", str(scenario), "--out", str(out), "--no-db", "--quiet"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and "overlap" in err[0]
+    assert not out.exists()
+
+
+def test_small_department_end_to_end(dept: dict[str, Any], tmp_path: Path,
+                                     caplog: pytest.LogCaptureFixture) -> None:
+    with caplog.at_level(logging.ERROR, logger="radscan.department"):
+        report = run_department(_small(dept), tmp_path / "out", seed=4)
+    data = json.loads((tmp_path / "out" / "report.json").read_text())
+    assert data == report.data
+    rooms = {r["name"]: r for r in data["rooms"]}
+    assert set(rooms) == {"left", "right"}
+    assert rooms["right"]["verdict"]["status"] == "contaminated"
+    assert rooms["left"]["verdict"]["status"] != "contaminated"
+    assert rooms["right"]["trigger"] == 0.2
+    (src,) = rooms["right"]["sources"]
+    assert abs(src["x"] - 5.5) < 0.2 and abs(src["y"] - 2.5) < 0.2
+    assert data["verdict"]["status"] == "contaminated" and data["outcome"] == "done"
+    assert [a["room"] for a in data["alarms"]] == ["right"]
+    assert "ALARM: right is contaminated" in caplog.text
+    for r in data["rooms"]:
+        assert {"verdict", "sources", "coverage"} <= set(r)
+        assert r["coverage"]["cells_visited"] == r["coverage"]["cells_required"] == 4
+        room_report = json.loads((tmp_path / "out" / r["folder"] / "report.json").read_text())
+        assert room_report["verdict"] == r["verdict"]  # each room's record is its own mission's
+    robot = sum(r["duration_s"] + r["transit_in"]["duration_s"] for r in data["rooms"])
+    assert data["duration_s"] == pytest.approx(robot)
+    page = (tmp_path / "out" / "report.html").read_text()
+    assert page.index("<h2>Summary</h2>") < page.index("1. left") < page.index("2. right")
+
+
+def test_department_out_dir_is_not_overwritten(dept: dict[str, Any], tmp_path: Path) -> None:
+    (tmp_path / "report.json").write_text("{}")
+    from radscan.errors import OutDirError
+
+    with pytest.raises(OutDirError, match="never overwritten"):
+        run_department(_small(dept), tmp_path, seed=0)
