@@ -11,7 +11,9 @@
 - :func:`fit_lattice`: distributed contamination as non-negative intensities on a lattice;
 - :func:`dose_map`: the dose rate over the room with its uncertainty;
 - :func:`clearance`: "clean" / "contaminated" / "undetermined" with stated error rates;
-- :func:`plan_survey`: timing along a route so that a trigger-level source is detected.
+- :func:`plan_survey`: timing along a route so that a trigger-level source is detected;
+- :class:`SequentialClearance`: Wald's SPRT at every place, one counting interval at a time (the
+  adaptive survey's pace), with :func:`wald_times` and :func:`sprt_lower_bound` its limits.
 
 Every result has a ``status`` (a :class:`Status`), ``runtime_s`` and ``to_dict()``; a lattice
 spacing is named ``spacing_m`` (``scan_spacing_m`` for the score scan's places where a function
@@ -35,6 +37,7 @@ from radmap.model import (
     simulate,
     track_intervals,
 )
+from radmap.sequential import SequentialClearance, SprtBound, sprt_lower_bound, wald_times
 from radmap.spill import LatticeFit, fit_lattice
 from radmap.status import Status
 from radmap.survey import Survey, plan_survey
@@ -55,8 +58,10 @@ __all__ = [
     "LatticeFit",
     "Measurements",
     "RadmapError",
+    "SequentialClearance",
     "Source",
     "SourceFit",
+    "SprtBound",
     "Status",
     "Survey",
     "Verdict",
@@ -70,5 +75,7 @@ __all__ = [
     "plan_survey",
     "plot_dose_map",
     "simulate",
+    "sprt_lower_bound",
     "track_intervals",
+    "wald_times",
 ]
