@@ -4,9 +4,11 @@ the planned survey (radmap.plan_survey) and the SPRT lower bound (radmap.sprt_lo
 Rooms: the thesis room (4 x 4 m, the 5 x 5 serpentine) and an 8 x 6 m room (serpentine 0.5 m
 apart), bounds 0.3 m from the walls, trigger 0.15 uSv/h at 1 m, SBM-20-like counter 0.1 m above
 the floor, 0.1 uSv/h background, F-18 decaying from the survey's start, the thesis robot's limits
-(0.05 m/s, the mission's wheel headroom). Cases: clean rooms, and one source at 1.0x and 1.5x the
-trigger placed uniformly inside the bounds (corners and walls included). Counts are simulated
-interval by interval (1 s) by ``radmap.expected_counts`` and Poisson draws.
+(the mission's wheel headroom) with both surveys capped at ``--top-speed`` (the scenario's
+0.05 m/s, as the mission caps its planned survey, by default; 0 for the wheels' limit alone).
+Cases: clean rooms, and one source at 1.0x and 1.5x the trigger placed uniformly inside the bounds
+(corners and walls included). Counts are simulated interval by interval (1 s) by
+``radmap.expected_counts`` and Poisson draws.
 
 The pace rule: the planned survey's route and timing are followed; on a stretch where no place
 within ``--pace-reach`` of the robot is undecided the robot drives at its top speed and skips the
@@ -63,12 +65,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--sizes", help="comma-separated room names (default: all)")
     parser.add_argument("--pace-reach", type=float, default=0.5,
                         help="undecided places within this distance (m) slow the robot")
+    parser.add_argument("--top-speed", type=float, default=SCENARIO_SPEED_MPS,
+                        help="speed cap (m/s) of both surveys; 0: the wheels' limit alone")
     parser.add_argument("--quick", action="store_true", help="two rooms per case, thesis room only")
 
 
+#: The scenario's speed, the cap of the mission's planned survey (``radscan.planning``).
+SCENARIO_SPEED_MPS = 0.05
+_TOP = {"speed": SCENARIO_SPEED_MPS}
+
+
 def limits() -> trajopt.Limits:
-    """The thesis robot's limits as the mission sets them (0.05 m/s, the wheel headroom)."""
-    return trajopt.Limits(v_max=0.05, wheel_speed=WHEEL_HEADROOM * WHEEL_SPEED_MAX_MPS)
+    """The thesis robot's limits as the mission sets them (the wheel headroom), capped at the
+    top speed of this run (``--top-speed``: the scenario's 0.05 m/s by default)."""
+    return trajopt.Limits(v_max=_TOP["speed"], wheel_speed=WHEEL_HEADROOM * WHEEL_SPEED_MAX_MPS)
 
 
 class Room:
@@ -229,6 +239,8 @@ def wall_time(interval_s: float = 0.1, seconds: float = 120.0) -> dict[str, Any]
 
 
 def run(args: argparse.Namespace) -> dict[str, Any]:
+    _TOP["speed"] = args.top_speed if args.top_speed > 0 else math.inf
+    _PLANS.clear()
     rooms = 2 if args.quick else args.rooms
     planned_rooms = min(rooms, 1 if args.quick else args.planned_rooms)
     names = (["thesis 4 x 4 m"] if args.quick else
@@ -264,8 +276,10 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
                  for m in [next(r["median_s"] for r in results
                                 if r["room"] == b["room"] and r["case"] == "clean")]]))
     wall = wall_time()
-    print(f"wall time at 10 Hz: {wall['cpu_per_update_us']:.0f} us CPU per update, "
+    print(f"top speed {limits().speed:.3f} m/s; wall time at 10 Hz: "
+          f"{wall['cpu_per_update_us']:.0f} us CPU per update, "
           f"{100 * wall['core_share']:.2f} % of one core")
     return {"suite": "adaptive", "trigger": TRIGGER, "seed": args.seed,
+            "top_speed_mps": limits().speed,
             "pace_reach_m": args.pace_reach, "cases": results, "bounds": bounds_rows,
             "wall": wall}
