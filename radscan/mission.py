@@ -37,7 +37,7 @@ from covplan.types import Seed
 from radscan.assess import ScanReport
 from radscan.core import Phase
 from radscan.db import SurveyStore
-from radscan.errors import MissionError
+from radscan.errors import MissionError, ScenarioError
 from radscan.live import MissionState, Publisher
 from radscan.records import MissionFolder
 from radscan.robots import RobotFactory, sim_robot
@@ -100,6 +100,9 @@ class Mission:
                  robot_factory: RobotFactory | None = None, plan_time_s: float = 60.0,
                  state_period_s: float | None = None) -> None:
         self.scenario = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
+        if "rooms" in self.scenario.data:  # one verdict over the whole map would hide the rooms'
+            raise ScenarioError("the scenario lists rooms: survey it as a department "
+                                "(radscan.department.run_department; radscan scan does)")
         if isinstance(seed, np.random.Generator):
             seed = int(seed.integers(2**63))
         self.seed = secrets.randbits(63) if seed is None else int(seed)
