@@ -305,12 +305,15 @@ class DepartmentMission:
         write_json(self.out_dir / "department.json", d.data)
         started_at = utc_now()
         results: list[dict[str, Any]] = []
+        room_reports: dict[str, dict[str, Any]] = {}
         for n, (k, door) in enumerate(zip(self.plan.order, self.plan.doors, strict=True), 1):
             room = d.rooms[k]
             folder = self.out_dir / "rooms" / f"{n:02d}-{_slug(room.name)}"
             entry = {"name": room.name, "order": n, "folder": str(folder.relative_to(self.out_dir)),
                      "trigger": room.trigger, "door": list(door),
                      "transit_in": {"cells": self.plan.transits[n - 1].tolist(),
+                                    "xy": d.scenario.room.grid.to_world(
+                                        self.plan.transits[n - 1]).round(3).tolist(),
                                     "duration_s": self.plan.transit_s[n - 1],
                                     "length_m": self.plan.transit_m[n - 1]},
                      "bounds": list(room.bounds), "polygon": [list(p) for p in room.polygon]}
@@ -334,6 +337,7 @@ class DepartmentMission:
                          sources=report.sources, coverage=report.coverage,
                          external_field=report.data.get("external_field", []),
                          plan_wall_s=report.data.get("timing_s", {}).get("plan"))
+            room_reports[room.name] = report.data
             if report.status == "contaminated":
                 alarm = {"room": room.name, "at": utc_now(), "sources": report.sources}
                 self.alarms.append(alarm)
@@ -342,7 +346,8 @@ class DepartmentMission:
                           len(report.sources), max(s["strength"] for s in report.sources))
             results.append(entry)
         data = self._report(results, started_at)
-        write_atomic(self.out_dir / "report.html", render_department_html(data).encode())
+        page = render_department_html(data, room_reports)
+        write_atomic(self.out_dir / "report.html", page.encode())
         write_json(self.out_dir / "report.json", data)
         return ScanReport.from_dict(data, self.out_dir)
 
@@ -401,12 +406,32 @@ def run_department(scenario: Department | str | Path | dict[str, Any] | None, ou
     return DepartmentMission(scenario, out_dir, **kwargs).run()
 
 
-def render_department_html(report: dict[str, Any]) -> str:
-    """The department's report page: the summary table (room, verdict, sources, time), then
-    one section per room linking its full report."""
+def render_department_html(report: dict[str, Any],
+                           room_reports: dict[str, dict[str, Any]] | None = None) -> str:
+    """The department's report page: the summary table (room, verdict, sources, time) and
+    the plan of the department with each room's verdict, then one section per room (its dose
+    map and route, sources and external field as in the room's own report, drawn from
+    ``room_reports``, each room's ``report.json`` by name) linking its full report.
+
+    Examples
+    --------
+    >>> page = render_department_html({
+    ...     "title": "t", "department": "d", "started_at": "", "finished_at": "",
+    ...     "outcome": "done", "verdict": {"status": "clean", "reason": "every room clean"},
+    ...     "alarms": [], "duration_s": 10.0, "survey_s": 8.0, "transit_s": 2.0,
+    ...     "plan": {"transit_m": 1.0}, "room": {"bounds": [0, 2, 0, 1]},
+    ...     "rooms": [{"name": "a", "order": 1, "folder": "rooms/01-a", "trigger": 0.15,
+    ...                "verdict": {"status": "clean"}, "sources": [], "coverage": {},
+    ...                "duration_s": 8.0, "bounds": [0, 1, 0, 1],
+    ...                "polygon": [[0, 0], [1, 0], [1, 1], [0, 1]],
+    ...                "transit_in": {"cells": [], "length_m": 1.0, "duration_s": 2.0}}]})
+    >>> page.index("Summary") < page.index("1. a: CLEAN")
+    True
+    """
     from radscan import report as page
 
     e = html.escape
+    room_reports = room_reports or {}
     rows = []
     for r in report["rooms"]:
         status = r["verdict"]["status"]
@@ -421,28 +446,36 @@ def render_department_html(report: dict[str, Any]) -> str:
         v = r["verdict"]
         link = f"{r['folder']}/report.html"
         cov = r["coverage"]
+        places = v.get("undetermined") or []
+        undetermined = (f"{len(places)} of {v.get('places', '?')}: " + ", ".join(
+            f"({x:.2f}, {y:.2f})" for x, y in places[:8]) + (" ..." if len(places) > 8 else "")
+            + " m") if places else "none"
+        full = room_reports.get(r["name"])
+        figures = ("" if full is None or "dose_map" not in full else
+                   "<div class='figs'>" + page._figure(full, "dose") + "</div>"
+                   + page._sources_table(full) + page._external_table(full))
         sections.append(
-            f"<h2>{r['order']}. {e(r['name'])}: {e(v['status'].upper())}</h2>"
+            f"<section><h2>{r['order']}. {e(r['name'])}: {e(v['status'].upper())}</h2>"
             f"<p>{e(v.get('reason', ''))}</p><table>"
             f"<tr><th>trigger</th><td>{r['trigger']:g} uSv/h at 1 m</td></tr>"
             f"<tr><th>floor</th><td>x {r['bounds'][0]:.2f} to {r['bounds'][1]:.2f} m, "
             f"y {r['bounds'][2]:.2f} to {r['bounds'][3]:.2f} m</td></tr>"
             f"<tr><th>waypoints visited</th><td>{cov.get('cells_visited', 0)} of "
             f"{cov.get('cells_required', 0)}</td></tr>"
+            f"<tr><th>places left undetermined</th><td>{e(undetermined)}</td></tr>"
             f"<tr><th>survey time</th><td>{r['duration_s']:.0f} s (robot)</td></tr>"
             f"<tr><th>drive to its door</th><td>{r['transit_in']['length_m']:.1f} m, "
-            f"{r['transit_in']['duration_s']:.0f} s</td></tr></table>"
-            f"<p><a href='{e(link)}'>The room's full report</a> ({e(r['folder'])}).</p>")
+            f"{r['transit_in']['duration_s']:.0f} s</td></tr></table>{figures}"
+            f"<p><a href='{e(link)}'>The room's full report</a> ({e(r['folder'])}).</p>"
+            "</section>")
     status = report["verdict"]["status"]
     colour = page._VERDICT_COLOURS.get(status, "#444")
-    banner = ("<div class='sim'>SIMULATED: no robot drove; not a record of a real survey</div>"
-              if report.get("simulated") else "")
     alarms = "".join(f"<p style='color:#b3261e'><b>ALARM</b>: {e(a['room'])} contaminated "
                      f"({e(a['at'])})</p>" for a in report["alarms"])
     return "\n".join([
         "<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'>",
         f"<title>{e(report['title'])}: {e(report['department'])}</title>",
-        f"<style>{page._CSS}</style></head><body>", banner,
+        f"<style>{page._CSS}</style></head><body>", page._simulated_banner(report),
         f"<h1>{e(report['title'])}</h1><p class='sub'>{e(report['department'])} &middot; "
         f"{e(report['started_at'])} to {e(report['finished_at'])} &middot; "
         f"{e(report['outcome'])}</p>",
@@ -452,7 +485,44 @@ def render_department_html(report: dict[str, Any]) -> str:
         "<th>time</th></tr>", *rows, "</table>",
         f"<p>Robot time {report['duration_s']:.0f} s: {report['survey_s']:.0f} s surveying, "
         f"{report['transit_s']:.0f} s driving between rooms ({report['plan']['transit_m']:.1f} m, "
-        "not counted towards any room's verdict).</p>", *sections, "</body></html>"])
+        "not counted towards any room's verdict).</p>", _plan_svg(report), *sections,
+        "</body></html>"])
+
+
+def _plan_svg(report: dict[str, Any]) -> str:
+    """The department's plan: each room's floor coloured by its verdict, the drives between
+    the rooms dashed, axes in metres."""
+    from radscan import report as page
+
+    xmin, xmax, ymin, ymax = report["room"]["bounds"]
+    width = 640
+    scale = width / max(xmax - xmin, 1e-9)
+    height = (ymax - ymin) * scale
+
+    def px(x: float, y: float) -> str:
+        return f"{(x - xmin) * scale:.1f},{(ymax - y) * scale:.1f}"
+
+    items = [f"<svg xmlns='http://www.w3.org/2000/svg' width='{width}' height='{height:.0f}' "
+             f"viewBox='0 0 {width} {height:.0f}' role='img'>",
+             f"<rect width='{width}' height='{height:.0f}' fill='#f4f4f4' stroke='#222'/>"]
+    for r in report["rooms"]:
+        colour = page._VERDICT_COLOURS.get(r["verdict"]["status"], "#444")
+        points = " ".join(px(x, y) for x, y in r["polygon"])
+        items.append(f"<polygon points='{points}' fill='{colour}' fill-opacity='0.35' "
+                     f"stroke='{colour}'/>")
+        cx = (r["bounds"][0] + r["bounds"][1]) / 2
+        cy = (r["bounds"][2] + r["bounds"][3]) / 2
+        items.append(f"<text x='{px(cx, cy).split(',')[0]}' y='{px(cx, cy).split(',')[1]}' "
+                     f"text-anchor='middle' font-size='13'>{html.escape(r['name'])}: "
+                     f"{html.escape(r['verdict']['status'])}</text>")
+        walk = r["transit_in"].get("xy")
+        if walk:
+            items.append(f"<polyline points='{' '.join(px(x, y) for x, y in walk)}' "
+                         "fill='none' stroke='#222' stroke-dasharray='4 3'/>")
+    items.append("</svg>")
+    return ("<figure>" + "".join(items) + f"<figcaption>The department, x {xmin:.1f} to "
+            f"{xmax:.1f} m, y {ymin:.1f} to {ymax:.1f} m: each room's verdict; dashed, the "
+            "drives between rooms.</figcaption></figure>")
 
 
 # --- checks -------------------------------------------------------------------------------------

@@ -134,6 +134,9 @@ def test_small_department_end_to_end(dept: dict[str, Any], tmp_path: Path,
     assert data["duration_s"] == pytest.approx(robot)
     page = (tmp_path / "out" / "report.html").read_text()
     assert page.index("<h2>Summary</h2>") < page.index("1. left") < page.index("2. right")
+    if rooms["left"]["verdict"]["status"] == "undetermined":  # its places are named
+        x, y = rooms["left"]["verdict"]["undetermined"][0]
+        assert f"({x:.2f}, {y:.2f})" in page
 
 
 def test_department_out_dir_is_not_overwritten(dept: dict[str, Any], tmp_path: Path) -> None:
@@ -142,3 +145,10 @@ def test_department_out_dir_is_not_overwritten(dept: dict[str, Any], tmp_path: P
 
     with pytest.raises(OutDirError, match="never overwritten"):
         run_department(_small(dept), tmp_path, seed=0)
+
+
+def test_a_plain_mission_refuses_a_department(dept: dict[str, Any], tmp_path: Path) -> None:
+    from radscan.mission import Mission
+
+    with pytest.raises(ScenarioError, match="survey it as a department"):
+        Mission(dept, tmp_path / "out")
