@@ -8,13 +8,15 @@ drives, and each room's coverage plan and survey timing, the wall seconds the ro
 record for their "plan" phase), and the robot time (surveys and drives between rooms). Once,
 ``--separate`` also surveys each room on its own (the same map room, start and goal the room's
 first and last free waypoint, the robot placed in it) and compares the robot times. The
-simulated robot; about two minutes of wall time per room on one core.
+simulated robot; about a minute of wall time per room on one free core. No report.pdf is
+printed (``RADSCAN_PDF=off`` unless set): the browser's time is no part of what is measured.
 """
 
 from __future__ import annotations
 
 import argparse
 import math
+import os
 import tempfile
 import time
 from typing import Any
@@ -32,7 +34,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> dict[str, Any]:
-    from radscan.department import load_department, plan_department, room_data
+    os.environ.setdefault("RADSCAN_PDF", "off")
+    from radscan.department import _RoomRobot, load_department, plan_department, room_data
     from radscan.mission import Mission
 
     dept = load_department("department")
@@ -80,7 +83,8 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
             data = room_data(dept, k, door)
             del data["room"]["start"], data["room"]["goal"]  # the room's own first/last cell
             with tempfile.TemporaryDirectory() as folder:
-                rep = Mission(data, folder, seed=args.seed).run()
+                rep = Mission(data, folder, seed=args.seed,
+                              robot_factory=_RoomRobot(dept.rooms[k].cells)).run()
             separate.append({"room": dept.rooms[k].name, "robot_s": rep.duration_s,
                              "status": rep.status})
             progress("department", f"{dept.rooms[k].name} alone: {rep.duration_s:.0f} s robot")

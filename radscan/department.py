@@ -32,6 +32,7 @@ and has one section per room, each linking its room's full report.
 from __future__ import annotations
 
 import copy
+import dataclasses
 import html
 import itertools
 import json
@@ -47,6 +48,7 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy import ndimage
 
 import covplan
 from covplan.graph import GridGraph, bfs
@@ -69,6 +71,9 @@ __all__ = ["Department", "DepartmentPlan", "DepartmentRoom", "is_department", "l
 EXACT_ORDER_ROOMS = 7
 #: Raster step of the overlap check, m (the shipped maps' resolution).
 OVERLAP_STEP_M = 0.05
+#: The simulated robot of a room's survey meets the map's obstacles this many waypoints around
+#: the room (see _RoomRobot).
+NEAR_ROOM_CELLS = 2
 #: Track width the drives between rooms are timed for: the thesis robot's, m.
 TRACK_WIDTH_M = 0.255
 _ROOM_KEYS = {"name", "polygon", "trigger"}
@@ -328,7 +333,8 @@ class DepartmentMission:
                      self.plan.transit_s[n - 1])
             self._current = Mission(room_data(d, k, door), folder, db=self._db,
                                     seed=self.seed + n, speedup=self._speedup,
-                                    on_state=self._on_state)
+                                    on_state=self._on_state,
+                                    robot_factory=_RoomRobot(room.cells))
             if self._abort.is_set():
                 self._current.abort()
             report = self._current.run()
@@ -387,6 +393,27 @@ class DepartmentMission:
                      "transit_m": sum(self.plan.transit_m)},
             "alarms": self.alarms, "rooms": rooms,
         }
+
+
+class _RoomRobot:
+    """The simulated robot of one room's survey (:func:`radscan.robots.sim_robot`) with the
+    obstacles of the map's blocked waypoints within :data:`NEAR_ROOM_CELLS` of the room only:
+    the survey's plan keeps the robot on the room's waypoints, so the walls and rooms beyond
+    cannot touch it, and the simulated range sensor tests every obstacle every control period
+    (with the whole map's ~400 blocked waypoints that was 3/4 of a room's drive time)."""
+
+    def __init__(self, cells: NDArray[np.bool_]) -> None:
+        size = 2 * NEAR_ROOM_CELLS + 1
+        self.near = ndimage.binary_dilation(cells, structure=np.ones((size, size), dtype=bool))
+
+    def __call__(self, scenario: Scenario, pose0: NDArray[np.float64],
+                 rng: np.random.Generator) -> Any:
+        from radscan.robots import sim_robot
+
+        grid = scenario.room.grid
+        seen = covplan.Grid(grid.free | ~self.near, dx=grid.dx, dy=grid.dy, origin=grid.origin)
+        return sim_robot(dataclasses.replace(
+            scenario, room=dataclasses.replace(scenario.room, grid=seen)), pose0, rng)
 
 
 def run_department(scenario: Department | str | Path | dict[str, Any] | None, out_dir: str | Path,
