@@ -264,8 +264,10 @@ def room_data(dept: Department, k: int, door: Cell) -> dict[str, Any]:
 class DepartmentMission:
     """Every room of a department, one after the other: build it, then :meth:`run` it.
 
-    Parameters are those of :class:`radscan.Mission`; each room's survey gets the seed
-    ``seed + k`` (k its place in the order) and the folder ``out_dir/rooms/NN-name``.
+    Parameters are those of :class:`radscan.Mission`, and ``on_alarm``, called with the alarm
+    (``room``, ``at``, ``sources``) as soon as a room's survey ends contaminated. Each room's
+    survey gets the seed ``seed + k`` (k its place in the order) and the folder
+    ``out_dir/rooms/NN-name``.
 
     Examples
     --------
@@ -279,7 +281,8 @@ class DepartmentMission:
     def __init__(self, department: Department | str | Path | dict[str, Any] | None,
                  out_dir: str | Path, *, db: SurveyStore | None = None, seed: Seed = None,
                  speedup: float | None = None,
-                 on_state: Callable[[MissionState], None] | None = None) -> None:
+                 on_state: Callable[[MissionState], None] | None = None,
+                 on_alarm: Callable[[dict[str, Any]], None] | None = None) -> None:
         self.department = (department if isinstance(department, Department)
                            else load_department(department))
         if isinstance(seed, np.random.Generator):
@@ -291,6 +294,7 @@ class DepartmentMission:
                               f"(report.json): records are never overwritten")
         self.plan = plan_department(self.department)
         self._db, self._speedup, self._on_state = db, speedup, on_state
+        self._on_alarm = on_alarm
         self._abort = threading.Event()
         self._current: Any = None
         self.alarms: list[dict[str, Any]] = []
@@ -350,6 +354,8 @@ class DepartmentMission:
                 log.error("ALARM: %s is contaminated (%d source(s), strongest %.3f uSv/h at 1 "
                           "m); the survey goes on to the next room", room.name,
                           len(report.sources), max(s["strength"] for s in report.sources))
+                if self._on_alarm is not None:
+                    self._on_alarm(alarm)
             results.append(entry)
         data = self._report(results, started_at)
         page = render_department_html(data, room_reports)
@@ -707,8 +713,12 @@ def scan_cli(args: Any, db: SurveyStore | None, progress: Any) -> int:
     import signal
     import sys
 
+    def alarm(event: dict[str, Any]) -> None:
+        print(f"ALARM: {event['room']} is contaminated ({len(event['sources'])} source(s)); "
+              f"the survey goes on", file=sys.stderr, flush=True)
+
     mission = DepartmentMission(args.scenario, args.out or _default_out(), db=db, seed=args.seed,
-                                speedup=args.speedup, on_state=progress)
+                                speedup=args.speedup, on_state=progress, on_alarm=alarm)
     previous = signal.signal(signal.SIGINT, lambda signum, frame: mission.abort())
     try:
         report = mission.run()

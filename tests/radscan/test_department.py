@@ -111,8 +111,11 @@ def test_cli_bad_rooms_exit_2_and_write_nothing(dept: dict[str, Any], tmp_path: 
 
 def test_small_department_end_to_end(dept: dict[str, Any], tmp_path: Path,
                                      caplog: pytest.LogCaptureFixture) -> None:
+    heard: list[str] = []
     with caplog.at_level(logging.ERROR, logger="radscan.department"):
-        report = run_department(_small(dept), tmp_path / "out", seed=4)
+        report = run_department(_small(dept), tmp_path / "out", seed=4,
+                                on_alarm=lambda alarm: heard.append(alarm["room"]))
+    assert heard == ["right"]
     data = json.loads((tmp_path / "out" / "report.json").read_text())
     assert data == report.data
     rooms = {r["name"]: r for r in data["rooms"]}
