@@ -197,6 +197,7 @@ def load_scenario(scenario: str | Path | dict[str, Any] | None = None) -> Scenar
         path = Path(scenario)
         if not path.suffix and not path.exists():
             data = _shipped(str(scenario))
+            base = Path(str(resources.files("radscan") / "data"))  # its map, beside it
         else:
             data = _read(path)
             base = path.resolve().parent
