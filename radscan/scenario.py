@@ -19,16 +19,16 @@ strictly inside the walls, as the thesis ControlApp lays them, :meth:`covplan.Gr
 instead of ``cell_m``, both ``cell_dx_m`` along the width and ``cell_dy_m`` along the height, the
 ControlApp's Dx and Dy, for cells that are not square) or a ROS map_server map
 (``"map": "room.yaml"`` relative to the scenario file, ``cell_m`` and optionally
-``robot_radius_m``, and ``bounds`` ``[xmin, xmax, ymin, ymax]``, the floor the verdict speaks
-for, where the map holds more than the room). ``rooms`` (a map's rooms, for a department) is
-read by :mod:`radscan.department`. ``blocked`` lists known blocked ``[row, col]`` cells; ``hidden`` lists cells
-blocked by obstacles the robot does not know of (the simulated robot meets them and re-plans);
-``start`` and ``goal`` default to the first and last free cell. ``sources`` (floor points with
-their dose rate at 1 m, uSv/h) are what the simulated counter sees; the real robot ignores them.
-A source may lie beyond the room's walls (the patient next door) with ``transmission``, the share
-of its dose the wall lets through (0 to 1, default 1). ``background_map`` (``{"x": [...], "y":
-[...], "usv_h": [[...], ...]}``, rows along y, bilinear) makes the simulated background uneven
-(else it is the detector's constant). Only ``room`` and ``trigger`` are required.
+``robot_radius_m``, and ``bounds`` ``[xmin, xmax, ymin, ymax]``, the floor the verdict speaks for,
+where the map holds more than the room). ``rooms`` (a map's rooms, for a department) is read by
+:mod:`radscan.department`. ``blocked`` lists known blocked ``[row, col]`` cells; ``hidden`` lists
+cells blocked by obstacles the robot does not know of (the simulated robot meets them and re-plans);
+``start`` and ``goal`` default to the first and last free cell. ``sources`` (floor points with their
+dose rate at 1 m, uSv/h) are what the simulated counter sees; the real robot ignores them. A source
+may lie beyond the room's walls (the patient next door) with ``transmission``, the share of its dose
+the wall lets through (0 to 1, default 1). ``background_map`` (``{"x": [...], "y": [...], "usv_h":
+[[...], ...]}``, rows along y, bilinear) makes the simulated background uneven (else it is the
+detector's constant). Only ``room`` and ``trigger`` are required.
 """
 
 from __future__ import annotations
