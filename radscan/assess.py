@@ -11,7 +11,10 @@ and returns values; the runner keeps the verdict it computed last (:class:`Verdi
 
 from __future__ import annotations
 
+import csv
+import io
 import json
+import math
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -101,19 +104,31 @@ def clearance(meas: radmap.Measurements, scenario: Scenario, t_start: float) -> 
 
 
 def write_report(folder: Path, report: dict[str, Any]) -> ScanReport:
-    """Write ``report.html``, ``report.pdf`` (where a browser can print it) and ``report.json``
-    into ``folder``; the report as read back (its ``pdf`` says what became of the PDF)."""
+    """Write ``report.html``, ``report.pdf`` (where a browser can print it), ``report.json``
+    and, where the report numbers its measurement points, ``places.csv`` into ``folder``; the
+    report as read back (its ``pdf`` says what became of the PDF)."""
     from radscan.report import render_html, write_pdf
 
     data = json.loads(json.dumps(report))  # as report.json reads
+    if data.get("points"):
+        _write_points(folder / "places.csv", data["points"])
     write_atomic(folder / "report.html", render_html(data).encode())
     data["pdf"] = write_pdf(folder, data)  # never fails the scan: no PDF says why
     write_json(folder / "report.json", data)
     return ScanReport.from_dict(data, folder)
 
 
+def _write_points(path: Path, points: list[dict[str, Any]]) -> None:
+    out = io.StringIO()
+    writer = csv.DictWriter(out, fieldnames=POINT_COLUMNS, lineterminator="\n")
+    writer.writeheader()
+    writer.writerows(points)
+    write_atomic(path, out.getvalue().encode())
+
+
 def build_report(scenario: Scenario, p: Progress, legs: list[Leg], verdict: radmap.Verdict | None,
-                 facts: dict[str, Any]) -> dict[str, Any]:
+                 facts: dict[str, Any], meas: radmap.Measurements | None = None
+                 ) -> dict[str, Any]:
     """The report of a mission: what a technician signs (see :mod:`radscan.report`).
 
     ``facts`` holds what the runner knows beside the progress: ``mission_id``, ``outcome``,
@@ -171,8 +186,67 @@ def build_report(scenario: Scenario, p: Progress, legs: list[Leg], verdict: radm
     report.update(_verdict_part(verdict, s, reason))
     if verdict is not None:
         report["dose_map"] = dose_map(verdict.fit, s)
+        if meas is not None and legs:
+            report["points"] = measurement_points(legs[0].waypoints, meas, verdict, s.detector)
     report["timing_s"]["decide"] = time.perf_counter() - started
     return report
+
+
+#: The columns of ``places.csv``, a measurement point per row (see :func:`measurement_points`).
+POINT_COLUMNS = ("point", "x_m", "y_m", "seconds", "counts", "cpm", "cpm_sd", "usv_h", "usv_h_sd",
+                 "decision_threshold_usv_h_at_1m", "detection_limit_usv_h_at_1m", "cleared")
+
+
+def measurement_points(waypoints: np.ndarray, meas: radmap.Measurements, verdict: radmap.Verdict,
+                       det: radmap.Detector) -> list[dict[str, Any]]:
+    """The first pass's waypoints as numbered measurement points, each with what was counted
+    nearest to it (the intervals whose middle is closer to it than to any other point) and the
+    verdict's places nearest to it: the reading (cpm as counted; uSv/h dead-time corrected) with
+    its Poisson standard deviation, and the largest decision threshold and detection limit of
+    its places (a source's strength at 1 m, as the trigger), cleared when all its places are.
+
+    Examples
+    --------
+    >>> det = radmap.Detector(cps_per_usv_h=3.0, background_usv_h=0.1, dead_time_s=0.0)
+    >>> meas = radmap.Measurements([0, 60], [60, 120], [0, 1], [0, 0], [0, 1], [0, 0], [18, 36])
+    >>> class V:  # the verdict's places and their limits
+    ...     x, y = np.array([0.0, 1.0]), np.array([0.0, 0.0])
+    ...     cleared = np.array([True, False])
+    ...     decision_threshold = detection_limit = np.array([0.05, 0.2])
+    >>> [(q["point"], q["cpm"], q["usv_h"], q["cleared"])
+    ...  for q in measurement_points(np.array([[0.0, 0.0], [1.0, 0.0]]), meas, V(), det)]
+    [(1, 18.0, 0.1, True), (2, 36.0, 0.2, False)]
+    """
+    points = np.unique(np.asarray(waypoints, dtype=float), axis=0, return_index=True)
+    xy = points[0][np.argsort(points[1])]  # the order the robot first reached them
+
+    def nearest(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        return np.argmin(np.hypot(x[:, None] - xy[:, 0], y[:, None] - xy[:, 1]), axis=1)
+
+    by_interval = nearest((meas.x0 + meas.x1) / 2, (meas.y0 + meas.y1) / 2)
+    by_place = nearest(np.asarray(verdict.x), np.asarray(verdict.y))
+    seconds = np.bincount(by_interval, weights=meas.t1 - meas.t0, minlength=len(xy))
+    counts = np.bincount(by_interval, weights=meas.counts, minlength=len(xy))
+    rows = []
+    for i, ((x, y), t, n) in enumerate(zip(xy, seconds.tolist(), counts.tolist(), strict=True)):
+        cps = n / t if t > 0 else 0.0
+        true_cps = cps / max(1.0 - cps * det.dead_time_s, 1e-9)  # non-paralysable dead time
+        mine = by_place == i
+        rows.append({
+            "point": i + 1, "x_m": round(float(x), 3), "y_m": round(float(y), 3),
+            "seconds": round(float(t), 2), "counts": int(n), "cpm": round(60 * cps, 2),
+            "cpm_sd": round(60 * math.sqrt(n) / t, 2) if t > 0 else None,
+            "usv_h": round(true_cps / det.cps_per_usv_h, 5),
+            "usv_h_sd": (round(math.sqrt(n) / t / det.cps_per_usv_h, 5) if t > 0 else None),
+            "decision_threshold_usv_h_at_1m": _largest(verdict.decision_threshold, mine),
+            "detection_limit_usv_h_at_1m": _largest(verdict.detection_limit, mine),
+            "cleared": bool(np.all(verdict.cleared[mine])) if mine.any() else None,
+        })
+    return rows
+
+
+def _largest(values: Any, mine: np.ndarray) -> float | None:
+    return round(float(np.max(np.asarray(values)[mine])), 5) if mine.any() else None
 
 
 def _detector_dict(det: radmap.Detector) -> dict[str, float]:

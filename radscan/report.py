@@ -73,6 +73,7 @@ def render_html(report: dict[str, Any]) -> str:
         "</div>",
         _sources_table(report),
         _external_table(report),
+        _points_table(report),
         _table("Coverage", _coverage_rows(report)),
         _no_signature() if is_simulated(report) else _signature(report),
         "</body></html>",
@@ -231,23 +232,105 @@ def _signature(r: dict[str, Any]) -> str:
 
 
 # --- figures --------------------------------------------------------------------------------------
+_MARGIN_LEFT, _MARGIN_BOTTOM = 30, 20  # px for the axes' labels in metres
+
+
 def _figure(r: dict[str, Any], kind: str) -> str:
-    xmin, xmax, ymin, ymax = r["room"]["bounds"]
+    xmin, xmax, ymin, ymax = _walls(r)
     scale = _SIZE / max(xmax - xmin, 1e-9)
     height = (ymax - ymin) * scale
 
     def px(x: float, y: float) -> tuple[float, float]:
-        return ((x - xmin) * scale, (ymax - y) * scale)
+        return (_MARGIN_LEFT + (x - xmin) * scale, (ymax - y) * scale)
 
     layer, legend, caption = _field_layer(r, kind, px, scale)
-    items = [f"<svg xmlns='http://www.w3.org/2000/svg' width='{_SIZE}' height='{height:.0f}' "
-             f"viewBox='0 0 {_SIZE} {height:.0f}' role='img'>",
-             f"<rect width='{_SIZE}' height='{height:.0f}' fill='#f4f4f4' stroke='#222'/>", layer]
+    bx0, by1 = px(r["room"]["bounds"][0], r["room"]["bounds"][2])
+    bx1, by0 = px(r["room"]["bounds"][1], r["room"]["bounds"][3])
+    items = [f"<svg xmlns='http://www.w3.org/2000/svg' width='{_SIZE + _MARGIN_LEFT}' "
+             f"height='{height + _MARGIN_BOTTOM:.0f}' viewBox='0 0 {_SIZE + _MARGIN_LEFT} "
+             f"{height + _MARGIN_BOTTOM:.0f}' role='img'>",
+             f"<rect x='{_MARGIN_LEFT}' width='{_SIZE}' height='{height:.0f}' fill='#f4f4f4'/>",
+             layer,
+             # the bounds where a source is looked for (dashed) inside the walls (solid)
+             f"<rect x='{bx0:.1f}' y='{by0:.1f}' width='{bx1 - bx0:.1f}' height='{by1 - by0:.1f}' "
+             "fill='none' stroke='#777' stroke-dasharray='3 2'/>",
+             f"<rect x='{_MARGIN_LEFT}' width='{_SIZE}' height='{height:.0f}' fill='none' "
+             "stroke='#222' stroke-width='3'/>"]
     if kind == "dose":
         items += _route_layer(r, px)
+        items += _points_layer(r, px)
     items += _source_layer(r, px, scale)
+    items += _axes(xmin, xmax, ymin, ymax, px, height)
     items.append("</svg>")
     return f"<figure>{''.join(items)}{legend}<figcaption>{_e(caption)}</figcaption></figure>"
+
+
+def _walls(r: dict[str, Any]) -> tuple[float, float, float, float]:
+    """The room's walls (a rectangular room's) or else its bounds, metres."""
+    room = r["room"]
+    if "width_m" in room and "height_m" in room:
+        return 0.0, float(room["width_m"]), 0.0, float(room["height_m"])
+    xmin, xmax, ymin, ymax = (float(v) for v in room["bounds"])
+    return xmin, xmax, ymin, ymax
+
+
+def _axes(xmin: float, xmax: float, ymin: float, ymax: float, px: Any,
+          height: float) -> list[str]:
+    """Tick labels in metres along the bottom and the left."""
+    step = 1.0 if max(xmax - xmin, ymax - ymin) <= 8 else 2.0 if max(xmax - xmin,
+                                                                      ymax - ymin) <= 16 else 5.0
+    items = []
+    for x in np.arange(math.ceil(xmin / step) * step, xmax + 1e-9, step):
+        cx = px(float(x), ymin)[0]
+        items.append(f"<text x='{cx:.1f}' y='{height + 14:.0f}' font-size='10' "
+                     f"text-anchor='middle'>{x:g}</text>")
+    for y in np.arange(math.ceil(ymin / step) * step, ymax + 1e-9, step):
+        cy = px(xmin, float(y))[1]
+        items.append(f"<text x='{_MARGIN_LEFT - 4}' y='{cy + 3:.1f}' font-size='10' "
+                     f"text-anchor='end'>{y:g}</text>")
+    items.append(f"<text x='{_MARGIN_LEFT + _SIZE}' y='{height + 14:.0f}' font-size='10' "
+                 "text-anchor='end'>m</text>")
+    return items
+
+
+def _points_layer(r: dict[str, Any], px: Any) -> list[str]:
+    """The numbered measurement points (``places.csv``)."""
+    items = []
+    for q in r.get("points") or []:
+        cx, cy = px(q["x_m"], q["y_m"])
+        colour = "#222" if q.get("cleared") is not False else "#c00"
+        items.append(f"<text x='{cx + 3:.1f}' y='{cy - 3:.1f}' font-size='9' fill='{colour}'>"
+                     f"{q['point']}</text>")
+    return items
+
+
+#: Most measurement points the report lists one by one (all are in ``places.csv``).
+POINTS_LISTED = 40
+
+
+def _points_table(r: dict[str, Any]) -> str:
+    points = r.get("points") or []
+    if not points:
+        return ""
+    shown = points if len(points) <= POINTS_LISTED else [
+        q for q in points if q.get("cleared") is False][:POINTS_LISTED]
+    note = ("" if shown is points else f" ({len(shown)} of {len(points)} listed: those not "
+            "cleared)")
+    rows = "".join(
+        f"<tr><td>{q['point']}</td><td>{q['x_m']:.2f}, {q['y_m']:.2f}</td>"
+        f"<td>{q['seconds']:.0f}</td><td>{_pm(q['cpm'], q['cpm_sd'])}</td>"
+        f"<td>{_pm(q['usv_h'], q['usv_h_sd'])}</td>"
+        f"<td>{_fmt(q['decision_threshold_usv_h_at_1m'])}</td>"
+        f"<td>{_fmt(q['detection_limit_usv_h_at_1m'])}</td>"
+        f"<td>{'yes' if q['cleared'] else 'no' if q['cleared'] is False else ''}</td></tr>"
+        for q in shown)
+    return ("<section><h2>Measurement points" + _e(note) + "</h2><p class='sub'>Numbered on "
+            "Fig. 1; every point in places.csv. The reading is what was counted nearest the "
+            "point; the decision threshold and detection limit (a source's dose rate at 1 m) are "
+            "the largest of the verdict's places nearest it.</p><table class='points'><tr>"
+            "<th>#</th><th>x, y (m)</th><th>s</th><th>cpm</th><th>uSv/h</th>"
+            "<th>decision threshold</th><th>detection limit</th><th>cleared</th></tr>"
+            f"{rows}</table></section>")
 
 
 def _colour(u: float) -> str:
@@ -262,14 +345,15 @@ def _field_layer(r: dict[str, Any], kind: str, px: Any, scale: float) -> tuple[s
     if kind == "dose":
         field = r.get("dose_map")
         caption = ("Fig. 1: dose rate at detector height (uSv/h, log colour), planned route "
-                   "(dashed), driven path (white), sources found (red, 2-sigma ellipse).")
+                   "(dashed), driven path (white), numbered measurement points, sources found "
+                   "(red, 2-sigma ellipse); walls solid, the surveyed bounds dashed, metres.")
         if not field:
             return "", "", caption
         xs, ys, values = field["x"], field["y"], np.asarray(field["dose_usv_h"], dtype=float)
     else:
         places = r.get("places")
         caption = ("Fig. 2: detection limit per place (uSv/h at 1 m, log colour); hatched: above "
-                   "the trigger.")
+                   "the trigger; walls solid, the surveyed bounds dashed, metres.")
         if not places:
             return "", "", caption
         xs, ys = places["x"], places["y"]
@@ -347,6 +431,7 @@ align-items:center}
 .verdict span{color:#fff;font-weight:700;font-size:20px;padding:6px 14px;border-radius:4px}
 .verdict p{margin:0;font-size:15px}
 .cols,.figs{display:flex;gap:24px;flex-wrap:wrap}.cols section{flex:1;min-width:300px}
+.points{width:auto}.points th,.points td{font-size:12px;padding:1px 8px;white-space:nowrap}
 table{border-collapse:collapse;width:100%}th,td{text-align:left;padding:3px 8px;
 border-bottom:1px solid #ddd;vertical-align:top}th{font-weight:600;color:#333;width:48%}
 table.wide th{width:auto}

@@ -348,7 +348,7 @@ class MissionRun:
                  "robot": io.capabilities(), "simulated": io.robot.simulated}
         legs = [self.folder.leg(i) for i in range(p.drive.legs)]
         report = assess.build_report(self.scenario, p, legs, self._verdict() if ok else None,
-                                     facts)
+                                     facts, self.folder.measurements() if ok else None)
         self.report = assess.write_report(self.folder.path, report)
         if self._db is not None:
             self._db.add_verdict(self.id, outcome.value, self.report.status,

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import csv
 import json
 import threading
 from contextlib import closing
@@ -38,6 +39,26 @@ def test_source_is_found_and_every_cell_visited(tmp_path: Path, tiny: dict[str, 
     assert "CONTAMINATED" in page and "<svg" in page
     assert "<script" not in page and "http://" not in page.replace("http://www.w3.org", "")
     assert "phase done" in (tmp_path / "run.log").read_text()
+    _check_points(report, rows, tmp_path)
+
+
+def _check_points(report: dict[str, Any], rows: np.ndarray, folder: Path) -> None:
+    """The numbered measurement points: one per waypoint, every interval counted at exactly one
+    of them, the same in places.csv, drawn on Fig. 1 and listed; the source's point not cleared."""
+    points = report["points"]
+    assert [q["point"] for q in points] == list(range(1, 10))  # the 9 cells' waypoints
+    assert sum(q["counts"] for q in points) == rows[:, 6].sum()
+    assert sum(q["seconds"] for q in points) == pytest.approx(rows[-1, 1] - rows[0, 0], abs=0.1)
+    with open(folder / "places.csv", newline="") as f:
+        table = list(csv.DictReader(f))
+    assert [int(r["point"]) for r in table] == [q["point"] for q in points]
+    assert [int(r["counts"]) for r in table] == [q["counts"] for q in points]
+    src = report["sources"][0]
+    nearest = min(points, key=lambda q: np.hypot(q["x_m"] - src["x"], q["y_m"] - src["y"]))
+    assert nearest["cleared"] is False
+    assert nearest["usv_h"] > 3 * np.median([q["usv_h"] for q in points])
+    page = (folder / "report.html").read_text()
+    assert "Measurement points" in page and "fill='#c00'>" + str(nearest["point"]) in page
 
 
 def test_empty_room_is_cleared(tmp_path: Path, tiny: dict[str, Any]) -> None:
