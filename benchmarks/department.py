@@ -72,8 +72,10 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         rows.append([seed, "/".join(v[:5] for v in entry["verdicts"].values()), right,
                      err * 100, report["duration_s"], report["transit_s"],
                      report["plan"]["runtime_s"], sum(room_plan), wall])
-        progress("department", f"seed {seed}: right {right}, source error {err * 100:.1f} cm, "
-                 f"{report['duration_s']:.0f} s robot, {wall:.0f} s wall")
+        progress("department", f"seed {seed}: {entry['verdicts']}, right {right}, source "
+                 f"error {err * 100:.1f} cm, {report['duration_s']:.0f} s robot "
+                 f"({report['transit_s']:.0f} s corridor), plans {sum(room_plan):.1f} s + "
+                 f"{report['plan']['runtime_s']:.3f} s, {wall:.0f} s wall")
     print(table(["seed", "verdicts (in order)", "all right", "src err cm", "robot s",
                  "corridor s", "dept plan s", "rooms plan s", "wall s"], rows))
     out: dict[str, Any] = {"plan_department_s": plan_s, "scans": results}
