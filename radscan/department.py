@@ -297,6 +297,7 @@ class DepartmentMission:
         self._on_alarm = on_alarm
         self._abort = threading.Event()
         self._current: Any = None
+        self._status: dict[str, str] = {}
         self.alarms: list[dict[str, Any]] = []
 
     def abort(self) -> None:
@@ -304,6 +305,37 @@ class DepartmentMission:
         self._abort.set()
         if self._current is not None:
             self._current.abort()
+
+    def emergency_stop(self) -> None:
+        """Wheels to zero now (the room being surveyed), then abort; no further room."""
+        self._abort.set()
+        if self._current is not None:
+            self._current.emergency_stop()
+
+    def pause(self) -> None:
+        """Pause the room being surveyed (:meth:`radscan.Mission.pause`)."""
+        if self._current is not None:
+            self._current.pause()
+
+    def resume(self) -> None:
+        """Drive on after :meth:`pause`."""
+        if self._current is not None:
+            self._current.resume()
+
+    def rooms_status(self) -> list[dict[str, str]]:
+        """Each room in the planned order with its status: ``"waiting"``, ``"surveying"`` or
+        its verdict (``"not surveyed"`` after an abort), for an operator's display.
+
+        Examples
+        --------
+        >>> import tempfile
+        >>> m = DepartmentMission("department", tempfile.mkdtemp(), seed=0)
+        >>> m.rooms_status()[0]
+        {'name': 'injection room', 'status': 'waiting'}
+        """
+        return [{"name": self.department.rooms[k].name,
+                 "status": self._status.get(self.department.rooms[k].name, "waiting")}
+                for k in self.plan.order]
 
     def run(self) -> ScanReport:
         """Survey every room in the planned order; write and return the department's report."""
@@ -331,6 +363,7 @@ class DepartmentMission:
                              verdict={"status": "undetermined",
                                       "reason": "not surveyed: the department scan was aborted"})
                 results.append(entry)
+                self._status[room.name] = "not surveyed"
                 continue
             log.info("department: room %d of %d, %s, entered by door cell %s after %.0f s "
                      "of corridor", n, len(d.rooms), room.name, list(door),
@@ -341,7 +374,9 @@ class DepartmentMission:
                                     robot_factory=_RoomRobot(room.cells))
             if self._abort.is_set():
                 self._current.abort()
+            self._status[room.name] = "surveying"
             report = self._current.run()
+            self._status[room.name] = report.status
             entry.update(mission_id=report.data["mission_id"], outcome=report.outcome,
                          duration_s=report.duration_s, verdict=report.verdict,
                          sources=report.sources, coverage=report.coverage,

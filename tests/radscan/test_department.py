@@ -14,6 +14,7 @@ import pytest
 
 from radscan.cli import main
 from radscan.department import (
+    DepartmentMission,
     load_department,
     plan_department,
     room_data,
@@ -111,11 +112,14 @@ def test_cli_bad_rooms_exit_2_and_write_nothing(dept: dict[str, Any], tmp_path: 
 
 def test_small_department_end_to_end(dept: dict[str, Any], tmp_path: Path,
                                      caplog: pytest.LogCaptureFixture) -> None:
-    heard: list[str] = []
+    heard: list[Any] = []
+    mission = DepartmentMission(_small(dept), tmp_path / "out", seed=4,
+                                on_alarm=lambda alarm: heard.append(mission.rooms_status()))
     with caplog.at_level(logging.ERROR, logger="radscan.department"):
-        report = run_department(_small(dept), tmp_path / "out", seed=4,
-                                on_alarm=lambda alarm: heard.append(alarm["room"]))
-    assert heard == ["right"]
+        report = mission.run()
+    # the alarm comes as soon as the contaminated room ends, the status of each room with it
+    assert heard == [[{"name": "left", "status": "undetermined"},
+                      {"name": "right", "status": "contaminated"}]]
     data = json.loads((tmp_path / "out" / "report.json").read_text())
     assert data == report.data
     rooms = {r["name"]: r for r in data["rooms"]}
@@ -127,6 +131,7 @@ def test_small_department_end_to_end(dept: dict[str, Any], tmp_path: Path,
     assert abs(src["x"] - 5.5) < 0.2 and abs(src["y"] - 2.5) < 0.2
     assert data["verdict"]["status"] == "contaminated" and data["outcome"] == "done"
     assert [a["room"] for a in data["alarms"]] == ["right"]
+    assert rooms["left"]["verdict"]["status"] == "undetermined"  # seeded: 4 waypoints in 46 s
     assert "ALARM: right is contaminated" in caplog.text
     for r in data["rooms"]:
         assert {"verdict", "sources", "coverage"} <= set(r)
