@@ -1,7 +1,7 @@
 """A department in one mission: every room of a map surveyed to its own verdict.
 
-A scenario with a map room may list the department's rooms (``"rooms"``: a list, or a JSON file
-of that list beside the scenario, ``"rooms": "department-rooms.json"``)::
+A scenario with a map room may list the department's rooms (``"rooms"``: a list, or the map's
+room file, a JSON file of that list beside the map, ``"rooms": "department-rooms.json"``)::
 
     "rooms": [{"name": "uptake 1", "polygon": [[3.65, 2.0], [7.0, 2.0], [7.0, 5.85],
                                                [3.65, 5.85]], "trigger": 0.15}, ...]
@@ -154,13 +154,13 @@ def load_department(scenario: str | Path | dict[str, Any] | None) -> Department:
     data, base = _data(scenario)
     if "rooms" not in data:
         raise ScenarioError("a department scenario must have a field 'rooms'")
-    if isinstance(data["rooms"], str):
-        data["rooms"] = _rooms_file(data["rooms"], base)
     if not isinstance(data.get("room"), dict) or "map" not in data["room"]:
         raise ScenarioError("rooms need a map room (room.map): a department's rooms are drawn "
                             "on its map")
     s = load_scenario(_resolved(data, base))
     data["room"]["map"] = s.data["room"]["map"]
+    if isinstance(data["rooms"], str):  # the map's room file, beside the map
+        data["rooms"] = _rooms_file(data["rooms"], Path(data["room"]["map"]).parent)
     grid = s.room.grid
     rooms_in = data["rooms"]
     if not isinstance(rooms_in, list) or not rooms_in:
@@ -282,7 +282,8 @@ class DepartmentMission:
                  out_dir: str | Path, *, db: SurveyStore | None = None, seed: Seed = None,
                  speedup: float | None = None,
                  on_state: Callable[[MissionState], None] | None = None,
-                 on_alarm: Callable[[dict[str, Any]], None] | None = None) -> None:
+                 on_alarm: Callable[[dict[str, Any]], None] | None = None,
+                 state_period_s: float | None = None) -> None:
         self.department = (department if isinstance(department, Department)
                            else load_department(department))
         if isinstance(seed, np.random.Generator):
@@ -295,10 +296,21 @@ class DepartmentMission:
         self.plan = plan_department(self.department)
         self._db, self._speedup, self._on_state = db, speedup, on_state
         self._on_alarm = on_alarm
+        self._state_period_s = state_period_s
         self._abort = threading.Event()
         self._current: Any = None
         self._status: dict[str, str] = {}
         self.alarms: list[dict[str, Any]] = []
+
+    @property
+    def scenario(self) -> Scenario:
+        """The whole map's scenario (what an operator's page draws)."""
+        return self.department.scenario
+
+    @property
+    def id(self) -> str:
+        """The department mission's id: its seed and its folder's name."""
+        return f"department-{self.out_dir.name}"
 
     def abort(self) -> None:
         """Abort the room being surveyed (its partial report kept) and survey no further."""
@@ -370,7 +382,7 @@ class DepartmentMission:
                      self.plan.transit_s[n - 1])
             self._current = Mission(room_data(d, k, door), folder, db=self._db,
                                     seed=self.seed + n, speedup=self._speedup,
-                                    on_state=self._on_state,
+                                    on_state=self._on_state, state_period_s=self._state_period_s,
                                     robot_factory=_RoomRobot(room.cells))
             if self._abort.is_set():
                 self._current.abort()
@@ -455,6 +467,22 @@ class _RoomRobot:
         seen = covplan.Grid(grid.free | ~self.near, dx=grid.dx, dy=grid.dy, origin=grid.origin)
         return sim_robot(dataclasses.replace(
             scenario, room=dataclasses.replace(scenario.room, grid=seen)), pose0, rng)
+
+
+def web_mission(data: dict[str, Any], out_dir: Path, on_state: Callable[[Any], None],
+                **kwargs: Any) -> DepartmentMission:
+    """The department mission an operator's web page runs (``radscan serve``): each live state
+    of the room being surveyed (:class:`radscan.live.MissionState`'s fields) with ``rooms``,
+    every room's status (:meth:`DepartmentMission.rooms_status`)."""
+    holder: list[DepartmentMission] = []
+
+    def with_rooms(snapshot: Any) -> None:
+        fields = {f.name: getattr(snapshot, f.name) for f in dataclasses.fields(snapshot)}
+        on_state({**fields, "rooms": holder[0].rooms_status() if holder else []})
+
+    mission = DepartmentMission(data, out_dir, on_state=with_rooms, **kwargs)
+    holder.append(mission)
+    return mission
 
 
 def run_department(scenario: Department | str | Path | dict[str, Any] | None, out_dir: str | Path,

@@ -160,3 +160,37 @@ def test_a_plain_mission_refuses_a_department(dept: dict[str, Any], tmp_path: Pa
 
     with pytest.raises(ScenarioError, match="survey it as a department"):
         Mission(dept, tmp_path / "out")
+
+
+def test_the_web_page_runs_a_department_with_each_rooms_status(dept: dict[str, Any],
+                                                              tmp_path: Path) -> None:
+    pytest.importorskip("fastapi", reason="needs the web extra")
+    import time
+
+    from fastapi.testclient import TestClient
+
+    from radscan.web.server import build_app
+
+    token = "test-token-0123456789"
+    auth = {"Authorization": f"Bearer {token}"}
+    scenario = tmp_path / "dept.json"
+    scenario.write_text(json.dumps(_small(dept)))
+    app = build_app(token, db=tmp_path / "s.sqlite", out=tmp_path / "runs", speedup=200.0,
+                    scenario=scenario, seed=4)
+    with TestClient(app) as client:
+        def state() -> dict[str, Any]:
+            return client.get("/api/state", headers=auth).json()
+
+        assert client.post("/api/mission/start", json={}, headers=auth).status_code == 200
+        seen: list[list[dict[str, str]]] = []
+        deadline = time.monotonic() + 300  # ends only a run that would hang
+        while state()["status"] == "running" and time.monotonic() < deadline:
+            if state().get("rooms"):
+                seen.append(state()["rooms"])
+            time.sleep(0.05)
+        final = state()
+        assert final["status"] == "finished"
+        assert {"name": "left", "status": "surveying"} in seen[0]  # live, room by room
+        assert final["rooms"][0] == {"name": "left", "status": "undetermined"}
+        report = client.get("/api/mission/report", headers=auth).json()
+        assert report["verdict"]["status"] == "contaminated"
