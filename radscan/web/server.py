@@ -87,6 +87,11 @@ def build_app(
     room = {"room": room_view(loaded), "background": map_background(default)}
 
     def factory(data: dict[str, Any], out_dir: Path, on_state: Callable[[Any], None]) -> Any:
+        from radscan import department
+
+        if real is None and department.is_department(data):  # its rooms one after the other
+            return department.web_mission(data, out_dir, on_state, db=survey_db, seed=seed,
+                                          speedup=speedup, state_period_s=speedup / PUSH_HZ)
         points = data.pop("waypoints", None)
         if points is not None:
             data = clicked_room(data, points, load_scenario(data).room.grid)
