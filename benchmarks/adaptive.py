@@ -22,7 +22,19 @@ modelled on the adaptive legs (a switch of speed costs under 0.1 s at 0.5 m/s^2)
 
 The planned survey's verdict is ``radmap.clearance`` on counts simulated along its track in the
 same rooms (the first ``--planned-rooms`` of each case: it costs seconds per room). Room seeds
-start at ``--seed`` (50000 by default); development used seeds 900-979.
+start at ``--seed`` (50000 by default); development used seeds 900-911.
+
+Results (seeds 50000-50039, 40 rooms per case and size; commit 3c8f365 and after). At the
+scenario's 0.05 m/s: clean rooms 40/40 "clean" in both sizes, median (p90) 319 s (335 s) against
+the planned 430 s in the thesis room (0.74; the SPRT bound 267 s, 1.20x) and 1564 s (1672 s)
+against 1753 s in the 8 x 6 m room (0.89; bound 1333 s, 1.17x): the planned survey already
+drives most of the route at the cap, so the goal of 0.6 is out of reach there. At the wheels'
+limit (``--top-speed 0``, 0.15 m/s): 140 s (156 s) against 468 s (0.30; bound 120 s, 1.16x)
+and 630 s (658 s) against 1250 s (0.50; bound 579 s, 1.09x), 40/40 clean each. A source at the
+trigger: 0 "clean" of 40 in every size and speed (all contaminated); at 1.5x the trigger: 40/40
+contaminated, the first alarm on average at 99 s / 644 s (0.05 m/s) and 67 s / 323 s (wheels'
+limit), under half the planned time in each. The test: 0.4-0.5 ms CPU per 0.1 s interval, under
+0.5 % of one core at 10 Hz.
 """
 
 from __future__ import annotations
