@@ -389,6 +389,9 @@ class DepartmentMission:
             self._status[room.name] = "surveying"
             report = self._current.run()
             self._status[room.name] = report.status
+            last = self._current.state()
+            if self._on_state is not None and last is not None:  # the room's verdict, live
+                self._on_state(last)
             entry.update(mission_id=report.data["mission_id"], outcome=report.outcome,
                          duration_s=report.duration_s, verdict=report.verdict,
                          sources=report.sources, coverage=report.coverage,

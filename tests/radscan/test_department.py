@@ -194,3 +194,35 @@ def test_the_web_page_runs_a_department_with_each_rooms_status(dept: dict[str, A
         assert final["rooms"][0] == {"name": "left", "status": "undetermined"}
         report = client.get("/api/mission/report", headers=auth).json()
         assert report["verdict"]["status"] == "contaminated"
+
+
+@pytest.mark.browser
+def test_the_operator_page_lists_each_rooms_status(dept: dict[str, Any], tmp_path: Path) -> None:
+    sync_api = pytest.importorskip("playwright.sync_api", reason="needs playwright (dev extra)")
+    pytest.importorskip("uvicorn", reason="needs uvicorn (the web extra)")
+    import shutil
+
+    chromium = shutil.which("chromium")
+    if chromium is None:
+        pytest.skip("Debian's chromium is not installed")
+    from radscan.web.server import build_app
+    from tests.radscan.serving import served
+
+    token = "browser-test-token-0123"
+    scenario = tmp_path / "dept.json"
+    scenario.write_text(json.dumps(_small(dept)))
+    app = build_app(token, db=tmp_path / "s.sqlite", out=tmp_path / "runs", speedup=50.0,
+                    scenario=scenario, seed=4)
+    with served(app) as port, sync_api.sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=chromium, args=["--no-sandbox"])
+        page = browser.new_page(viewport={"width": 1280, "height": 900})
+        page.goto(f"http://127.0.0.1:{port}/#token={token}")
+        page.wait_for_selector("#link.ok", timeout=10_000)
+        page.click("#start")
+        page.wait_for_function("() => /left: surveying/.test(document.querySelector('#live')"
+                               ".innerText)", timeout=120_000)
+        assert "right: waiting" in page.inner_text("#live")
+        page.wait_for_function("() => /right: contaminated/.test(document.querySelector("
+                               "'#live').innerText)", timeout=240_000)
+        assert "left: undetermined" in page.inner_text("#live")
+        browser.close()
