@@ -41,7 +41,6 @@ from radmap.model import (
     PLACE_BLOCK,
     FloatArray,
     Nodes,
-    kernel,
     quadrature_nodes,
     track_intervals,
 )
@@ -165,24 +164,41 @@ def _segment_nodes(ends: FloatArray, stops: list[int], det: Detector) -> Nodes:
 EFFICIENCY_FLOOR = 0.5
 
 
+#: How far a place's information reaches: the background the verdict fits is a spline with knots
+#: at least 1 m apart, so counts farther off than its support do not pin a place's background, and
+#: they add under 1e-4 of its strength information (1/r^4). Kept sparse, the information grows
+#: with the route and the places, not their product (10 x 8 m: 7125 places x 2000 segments).
+INFO_REACH_M = 2.0
+
+
 @dataclass
 class Information:
     """Per place (rows) and segment (columns), the Fisher information per second on it, with
-    a trigger-level source at the place: about its strength (``ss``), between strength and
-    background (``sb``) and about the background (``bb``). The background must be estimated from
-    the same counts, which leaves ``ss - sb^2 / bb`` of the strength's information (the
-    efficient information, Cox & Hinkley 9.3): that, not ``ss``, sets the detection limit."""
+    a trigger-level source at the place, from the segments within :data:`INFO_REACH_M`: about
+    its strength (``ss``), between strength and background (``sb``) and about the background
+    (``bb``), sparse (CSR). The background must be estimated from the same counts, which
+    leaves ``ss - sb^2 / bb`` of the strength's information (the efficient information, Cox &
+    Hinkley 9.3): that, not ``ss``, sets the detection limit."""
 
-    ss: FloatArray
-    sb: FloatArray
-    bb: FloatArray
+    ss: Any
+    sb: Any
+    bb: Any
 
     def rows(self, keep: NDArray[np.bool_] | NDArray[np.intp]) -> Information:
-        return Information(self.ss[keep], self.sb[keep], self.bb[keep])
+        index = np.flatnonzero(keep) if keep.dtype == bool else keep
+        return Information(self.ss[index], self.sb[index], self.bb[index])
 
     def stack(self, other: Information) -> Information:
-        return Information(np.vstack([self.ss, other.ss]), np.vstack([self.sb, other.sb]),
-                           np.vstack([self.bb, other.bb]))
+        from scipy import sparse
+
+        return Information(*(sparse.vstack([a, b], format="csr") for a, b in
+                             ((self.ss, other.ss), (self.sb, other.sb), (self.bb, other.bb))))
+
+    def strength_rates(self, scale: FloatArray) -> Any:
+        """``ss`` with each segment's column times ``scale`` (CSR)."""
+        from scipy import sparse
+
+        return (self.ss @ sparse.diags(scale)).tocsr()
 
     def efficiency(self, tau: FloatArray, fade: FloatArray) -> FloatArray:
         """The efficient share of the strength's information at timing ``tau`` (s per segment),
@@ -199,16 +215,32 @@ class Information:
 
 def _information(nodes: Nodes, det: Detector, trigger: float, px: FloatArray, py: FloatArray,
                  ) -> Information:
-    """:class:`Information` at the places, :data:`PLACE_BLOCK` places at a time."""
+    """:class:`Information` at the places, :data:`PLACE_BLOCK` places at a time, each block
+    from the nodes within reach of it only."""
+    from scipy import sparse
+
     bg = max(det.background_usv_h, 1e-6)
     eps = det.cps_per_usv_h
-    parts = []
+    segments = nodes.starts.size
+    parts: list[list[Any]] = [[], [], []]
     for lo in range(0, px.size, PLACE_BLOCK):
-        k = kernel(nodes, px[lo:lo + PLACE_BLOCK], py[lo:lo + PLACE_BLOCK], det.height_m)
-        inv = nodes.w[:, None] * eps / (bg + trigger * k)
-        parts.append([nodes.per_interval(inv * k * k).T, nodes.per_interval(inv * k).T,
-                      nodes.per_interval(inv).T])
-    return Information(*(np.vstack([p[i] for p in parts]) for i in range(3)))
+        bx, by = px[lo:lo + PLACE_BLOCK], py[lo:lo + PLACE_BLOCK]
+        near = np.flatnonzero((nodes.x >= bx.min() - INFO_REACH_M)
+                              & (nodes.x <= bx.max() + INFO_REACH_M)
+                              & (nodes.y >= by.min() - INFO_REACH_M)
+                              & (nodes.y <= by.max() + INFO_REACH_M))
+        dx = nodes.x[near, None] - bx[None, :]
+        dy = nodes.y[near, None] - by[None, :]
+        r2 = dx * dx + dy * dy
+        k = 1.0 / (r2 + det.height_m**2)
+        inv = np.where(r2 <= INFO_REACH_M**2, nodes.w[near, None] * eps / (bg + trigger * k),
+                       0.0)
+        summing = sparse.csr_matrix((np.ones(near.size), (nodes.interval[near],
+                                                           np.arange(near.size))),
+                                    shape=(segments, near.size))
+        for i, values in enumerate((inv * k * k, inv * k, inv)):
+            parts[i].append(sparse.csr_matrix((summing @ values).T))
+    return Information(*(sparse.vstack(p, format="csr") for p in parts))
 
 
 #: Places the covering LP starts with (evenly spread); the rest join only when violated.
@@ -216,10 +248,10 @@ FIRST_ROWS = 200
 
 #: Share of a place's largest information rate under which a segment's is left out of the
 #: covering programme.
-SPARSE_SHARE = 1e-3
+SPARSE_SHARE = 1e-2
 
 
-def _covering_times(g: FloatArray, need: FloatArray, least: FloatArray) -> FloatArray:
+def _covering_times(g: Any, need: FloatArray, least: FloatArray) -> FloatArray:
     """The least total time on the pieces (at least ``least`` each) such that every place ``p``
     collects ``g[p] @ t >= need``: the covering LP, solved by row generation.
 
@@ -228,25 +260,33 @@ def _covering_times(g: FloatArray, need: FloatArray, least: FloatArray) -> Float
     as the LP over all places, without its places x pieces constraint matrix (10 x 8 m at
     0.1 m: 7296 x 1420) in HiGHS.
     """
-    from scipy import sparse
-
     rows = np.zeros(g.shape[0], dtype=bool)
     rows[np.linspace(0, g.shape[0] - 1, min(FIRST_ROWS, g.shape[0])).astype(int)] = True
     bounds = np.column_stack([least, np.full(least.size, np.inf)])
     while True:
-        # the far segments' share of a place's information (1/r^4) dropped: the programme then
-        # counts less than the place gets, so its timing meets the full constraint too, and
-        # HiGHS solves the sparse matrix several times faster
-        a = g[rows]
-        a = sparse.csr_matrix(np.where(a >= SPARSE_SHARE * a.max(axis=1, keepdims=True), a, 0.0))
-        res = optimize.linprog(np.ones(least.size), A_ub=-a, b_ub=-need[rows],
-                               bounds=bounds, method="highs-ds")
+        res = optimize.linprog(np.ones(least.size), A_ub=-_sparsified(g[np.flatnonzero(rows)]),
+                               b_ub=-need[rows], bounds=bounds, method="highs-ds")
         if res.status != 0:
             raise RadmapError(f"the covering LP failed: {res.message}")
         violated = (g @ res.x < need * (1 - 1e-9)) & ~rows
         if not violated.any():
             return np.asarray(res.x)
         rows |= violated
+
+
+def _sparsified(a: Any) -> Any:
+    """``a`` (CSR) without the entries under :data:`SPARSE_SHARE` of their row's largest.
+
+    The far segments' share of a place's information (1/r^4) dropped: the programme then counts
+    less than the place gets, so its timing meets the full constraint too, and HiGHS solves the
+    sparser matrix several times faster.
+    """
+    a = a.copy()
+    row_max = np.asarray(a.max(axis=1).todense()).ravel()
+    of_row = np.repeat(np.arange(a.shape[0]), np.diff(a.indptr))
+    a.data[a.data < SPARSE_SHARE * row_max[of_row]] = 0.0
+    a.eliminate_zeros()
+    return a
 
 
 def _ramp_time(length: float, v0: float, v1: float, vcap: float, accel: float) -> float:
@@ -421,6 +461,11 @@ def plan_survey(
             raise InputError("places must be two equal-length, non-empty arrays of finite values")
     nodes = _segment_nodes(ends, corners, det)
     info = _information(nodes, det, trigger, px, py)
+    unseen = np.flatnonzero(np.diff(info.ss.indptr) == 0)
+    if unseen.size:
+        raise InputError(f"{unseen.size} place(s) lie more than {INFO_REACH_M} m from the route, "
+                         f"where its counts say nothing, e.g. ({px[unseen[0]]:.2f}, "
+                         f"{py[unseen[0]]:.2f}): a route that covers the bounds is needed")
     v_max = min(limits.v_max, limits.wheel_speed)
     n = lengths.size
     least = np.r_[lengths / v_max, np.zeros(len(corners))]  # the pieces at top speed, no stop
@@ -440,6 +485,10 @@ def plan_survey(
                                     limits, dwell)
         return track, _fade(decay, np.r_[mid[:n], mid[n:][corners]]), hold
 
+    def covering(info: Information, fade: FloatArray, eta: FloatArray) -> FloatArray:
+        return _stops_cut(_covering_times(info.strength_rates(fade**2), need_of(u_plan) / eta,
+                                          least), n)
+
     def verified(tau: FloatArray) -> tuple[FloatArray, float]:
         """``tau`` stretched by what is still short on the finer lattice, and its margin."""
         fade = drive(tau)[1]
@@ -452,7 +501,7 @@ def plan_survey(
         return tau, _short_places(nodes, det, trigger, fx, fy, tau, fade, need_of(u_plan))[1]
 
     for _ in range(max(1, rounds)):
-        tau = _stops_cut(_covering_times(info.ss * fade**2, need_of(u_plan) / eta, least), n)
+        tau = covering(info, fade, eta)
         track, fade, _ = drive(tau)
         eta = info.efficiency(tau, fade)
         u_plan = _threshold(*track, det, b, alpha, scan_spacing_m, n_sim, rng)
@@ -462,7 +511,7 @@ def plan_survey(
         constant, _, _ = _profile(ends, lengths, corners, np.full(lengths.size, v_base), limits)
         u_base = _threshold(*constant, det, b, alpha, scan_spacing_m, n_sim, rng)
     # the timing for the threshold calibrated last (the baseline's too)
-    tau = _stops_cut(_covering_times(info.ss * fade**2, need_of(u_plan) / eta, least), n)
+    tau = covering(info, fade, eta)
     track, fade, _ = drive(tau)
     # the guarantee between the lattice's places: a lattice VERIFY_FINER times finer, with the
     # decay and the background's estimation; every place found short joins the programme
@@ -475,7 +524,7 @@ def plan_survey(
         info, px, py = info.stack(short[0]), np.r_[px, short[1]], np.r_[py, short[2]]
         added += short[1].size
         eta = info.efficiency(tau, fade)
-        tau = _stops_cut(_covering_times(info.ss * fade**2, need_of(u_plan) / eta, least), n)
+        tau = covering(info, fade, eta)
         track, fade, _ = drive(tau)
     tau, margin = verified(tau)
     track, fade, hold = drive(tau)
@@ -483,6 +532,11 @@ def plan_survey(
         info, lengths, len(corners), need_of(u_plan) / eta, fade, v_max,
         lambda timing: float(drive(timing)[0][0][-1])))
     base = drive(tau_base)[0]
+    if base[0][-1] < track[0][-1] and base_margin >= 1.0:
+        # the programmes count only each place's nearer segments, so in a small room the
+        # baseline's timing can come out a little shorter: it meets the same guarantee
+        tau, margin = tau_base, base_margin
+        track, fade, hold = drive(tau)
     return Survey(
         t=track[0], x=track[1], y=track[2], hold=hold, duration_s=float(track[0][-1]),
         baseline_duration_s=float(base[0][-1]),
@@ -556,7 +610,8 @@ def _dwell_baseline(info: Information, lengths: FloatArray, n_stops: int, need: 
 
     def at_speed(v: float) -> FloatArray:
         moving = info.ss[:, :n] @ (lengths / v * fade[:n] ** 2)
-        stop = _covering_times(info.ss[:, n:] * fade[n:] ** 2, np.maximum(need - moving, 0.0),
+        stop = _covering_times(info.strength_rates(fade**2)[:, n:],
+                               np.maximum(need - moving, 0.0),
                                np.zeros(n_stops))
         return _stops_cut(np.r_[lengths / v, stop], n)
 
