@@ -50,8 +50,8 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+from scipy import sparse
 
-from radmap import survey as _survey
 from radmap.detector import Decay, Detector
 from radmap.errors import InputError
 from radmap.measurements import Bounds, Measurements, check_bounds
@@ -350,16 +350,6 @@ def wald_times(t: ArrayLike, x: ArrayLike, y: ArrayLike, det: Detector,
     return np.asarray(out, dtype=float)
 
 
-def _rates(g: FloatArray) -> Any:
-    """``g`` as :func:`radmap.survey._covering_times` takes it: CSR where the survey keeps its
-    information sparse (``_sparsified`` present), dense before."""
-    if hasattr(_survey, "_sparsified"):
-        from scipy import sparse
-
-        return sparse.csr_matrix(g)
-    return g
-
-
 @dataclass(frozen=True)
 class SprtBound:
     """Result of :func:`sprt_lower_bound`.
@@ -465,7 +455,7 @@ def sprt_lower_bound(waypoints_xy: ArrayLike, det: Detector, bounds: Bounds, tri
         least = np.r_[lengths[:c] / v_max, np.zeros(m + 1)]
         if best is not None and least.sum() >= best[0]:
             break  # a longer prefix driven at top speed already takes longer
-        tau = _covering_times(_rates(g[:, cols]), np.full(px.size, need), least)
+        tau = _covering_times(sparse.csr_matrix(g[:, cols]), np.full(px.size, need), least)
         tau[c:] = np.where(tau[c:] > 1e-3, tau[c:], 0.0)
         dwell = np.zeros(c + 1)
         dwell[corners[:m + 1]] = tau[c:]
