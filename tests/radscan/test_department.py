@@ -226,3 +226,18 @@ def test_the_operator_page_lists_each_rooms_status(dept: dict[str, Any], tmp_pat
                                "'#live').innerText)", timeout=240_000)
         assert "left: undetermined" in page.inner_text("#live")
         browser.close()
+
+
+def test_the_ward_maps_room_file_is_one_room() -> None:
+    from importlib import resources
+
+    ward = resources.files("covplan") / "data/maps/ward.yaml"
+    d = load_department({"room": {"map": str(ward), "cell_m": 0.5}, "trigger": 0.15,
+                         "rooms": "ward-rooms.json"})
+    (room,) = d.rooms
+    grid = d.scenario.room.grid
+    outside = np.argwhere(grid.free & ~room.cells)
+    # every free waypoint but the bit of corridor the lidar saw through the door is the ward's
+    assert room.name == "four-bed ward" and room.cells.sum() > 100
+    assert len(outside) > 0 and (grid.to_world(outside)[:, 1] < 0.15).all()
+    assert plan_department(d).order == (0,)
