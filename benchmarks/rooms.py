@@ -40,6 +40,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--quick", action="store_true", help="two rooms per case, sizes 4x4 only")
     parser.add_argument("--cases", help="comma-separated cases (default: all)")
     parser.add_argument("--sizes", help="comma-separated WxH rooms for the size case, e.g. 10x8")
+    parser.add_argument("--missions", type=int, default=0,
+                        help="whole missions (later passes included) per strength of the "
+                             "mission case: a source at 1.0x and 1.5x the trigger (0: none)")
 
 
 def _profile(f: Any) -> radmap.BackgroundMap:
@@ -146,9 +149,38 @@ def size_case(width: float, height: float) -> dict[str, Any]:
     return row
 
 
+MISSION_FACTORS = (1.0, 1.5)
+
+
+def mission_case(factor: float, missions: int, seed: int) -> dict[str, Any]:
+    """Whole missions (``radscan.run_scan``, the simulated robot, later passes as the mission
+    plans them) of the shipped thesis room with one source of ``factor`` times the trigger
+    anywhere inside the bounds: the verdicts at the end of each mission."""
+    import tempfile
+
+    from radscan import load_scenario, run_scan
+
+    os.environ.setdefault("RADSCAN_PDF", "off")  # the browser's time is no part of a verdict
+    base = load_scenario("thesis-room").data
+    statuses, passes = [], []
+    for k in range(missions):
+        rng = np.random.default_rng(seed + k)
+        x, y = rng.uniform(INNER[0], INNER[1]), rng.uniform(INNER[2], INNER[3])
+        scenario = dict(base, sources=[{"x": x, "y": y, "strength": factor * TRIGGER}])
+        progress("rooms", f"mission {factor:g}x trigger {k + 1}/{missions}", transient=True)
+        with tempfile.TemporaryDirectory() as out:
+            report = run_scan(scenario, out, seed=seed + k).to_dict()
+        statuses.append(report["verdict"]["status"])
+        passes.append(1 + len(report["extra_passes"]))
+    return {"factor": factor, "missions": missions,
+            **{s: statuses.count(s) for s in ("clean", "contaminated", "undetermined")},
+            "median_passes": float(np.median(passes)) if passes else None}
+
+
 def run(args: argparse.Namespace) -> dict[str, Any]:
     rooms = 2 if args.quick else args.rooms
-    names = args.cases.split(",") if args.cases else list(CASES)
+    # an empty --cases or --sizes leaves that part out
+    names = [n for n in args.cases.split(",") if n] if args.cases is not None else list(CASES)
     unknown = sorted(set(names) - set(CASES))
     if unknown:
         raise SystemExit(f"unknown case(s) {', '.join(unknown)}; known: {', '.join(CASES)}")
@@ -159,8 +191,8 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
                 [[r["case"], r["model"], r["rooms"], r["clean"], r["contaminated"],
                   r["undetermined"], r["source_inside"], r["external_east"], r["within_5cm"],
                   f"{r['median_s']:.2f}"] for r in results]))
-    if args.sizes:
-        sizes = [tuple(float(v) for v in s.split("x")) for s in args.sizes.split(",")]
+    if args.sizes is not None:
+        sizes = [tuple(float(v) for v in s.split("x")) for s in args.sizes.split(",") if s]
     else:
         sizes = list(SIZES[:1] if args.quick else SIZES)
     rows = []
@@ -172,8 +204,15 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
                 [[r["room"], r["area_m2"], f"{r['peak_rss_mib']:.0f}", _f(r.get("plan_s")),
                   _f(r.get("decide_s")), r.get("intervals", ""), _f(r.get("survey_s")),
                   r.get("status", f"exit {r['exit']}"), _f(r.get("error_m"), 3)] for r in rows]))
+    missions = [mission_case(f, args.missions, args.seed) for f in MISSION_FACTORS
+                if args.missions > 0]
+    if missions:
+        print(table(["source", "missions", "clean", "contaminated", "undetermined",
+                     "median passes"],
+                    [[f"{m['factor']:g}x trigger", m["missions"], m["clean"], m["contaminated"],
+                      m["undetermined"], m["median_passes"]] for m in missions]))
     return {"suite": "rooms", "trigger": TRIGGER, "bounds": INNER, "seed": args.seed,
-            "cases": results, "sizes": rows}
+            "cases": results, "sizes": rows, "missions": missions}
 
 
 def _f(value: Any, digits: int = 1) -> str:

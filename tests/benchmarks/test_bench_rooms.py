@@ -1,0 +1,38 @@
+"""The rooms benchmark's cases are the rooms the issue describes, and its tallies add up."""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import json
+from pathlib import Path
+
+import numpy as np
+
+from benchmarks import __main__ as cli
+from benchmarks import rooms
+
+
+def test_the_patient_lies_beyond_the_east_wall_and_spills_inside() -> None:
+    x, y, strength = rooms.PATIENT
+    assert x > 4.0 and strength == 53 * 0.1  # a tenth of 53 uSv/h at 1 m through the wall
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        ((sx, sy, s),) = rooms._spill(rng, 0.3)
+        assert rooms.INNER[0] <= sx <= rooms.INNER[1] and rooms.INNER[2] <= sy <= rooms.INNER[3]
+
+
+def test_one_room_per_case_tallies(tmp_path: Path) -> None:
+    path = tmp_path / "r.json"
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):
+        assert cli.main(["rooms", "--rooms", "1", "--cases", "patient next door,uniform 0.10",
+                         "--sizes", "", "--json", str(path)]) == 0
+    report = json.loads(path.read_text())
+    assert [(c["case"], c["model"].split()[0]) for c in report["cases"]] == [
+        ("patient next door", "default"), ("patient next door", "former"),
+        ("uniform 0.10", "default"), ("uniform 0.10", "former")]
+    for case in report["cases"]:
+        assert case["clean"] + case["contaminated"] + case["undetermined"] == case["rooms"] == 1
+    assert report["sizes"] == [] and report["missions"] == []
+    assert "external east" in out.getvalue()
