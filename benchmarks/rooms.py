@@ -186,11 +186,12 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         raise SystemExit(f"unknown case(s) {', '.join(unknown)}; known: {', '.join(CASES)}")
     results = [dict(verdict_case(name, rooms, args.seed, model), model=label)
                for name in names for label, model in MODELS.items()]
-    print(table(["case", "model", "rooms", "clean", "contam.", "undet.", "source inside",
-                 "external east", "within 5 cm", "median s"],
-                [[r["case"], r["model"], r["rooms"], r["clean"], r["contaminated"],
-                  r["undetermined"], r["source_inside"], r["external_east"], r["within_5cm"],
-                  f"{r['median_s']:.2f}"] for r in results]))
+    if results:
+        print(table(["case", "model", "rooms", "clean", "contam.", "undet.", "source inside",
+                     "external east", "within 5 cm", "median s"],
+                    [[r["case"], r["model"], r["rooms"], r["clean"], r["contaminated"],
+                      r["undetermined"], r["source_inside"], r["external_east"], r["within_5cm"],
+                      f"{r['median_s']:.2f}"] for r in results]))
     if args.sizes is not None:
         sizes = [tuple(float(v) for v in s.split("x")) for s in args.sizes.split(",") if s]
     else:
@@ -199,11 +200,13 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     for w, h in sizes:
         progress("rooms", f"size {w:g} x {h:g} m ...")
         rows.append(size_case(w, h))
-    print(table(["room", "area m2", "peak RSS MiB", "plan_survey s", "clearance s", "intervals",
-                 "survey s", "verdict", "source error m"],
-                [[r["room"], r["area_m2"], f"{r['peak_rss_mib']:.0f}", _f(r.get("plan_s")),
-                  _f(r.get("decide_s")), r.get("intervals", ""), _f(r.get("survey_s")),
-                  r.get("status", f"exit {r['exit']}"), _f(r.get("error_m"), 3)] for r in rows]))
+    if rows:
+        print(table(["room", "area m2", "peak RSS MiB", "plan_survey s", "clearance s", "intervals",
+                     "survey s", "verdict", "source error m"],
+                    [[r["room"], r["area_m2"], f"{r['peak_rss_mib']:.0f}", _f(r.get("plan_s")),
+                      _f(r.get("decide_s")), r.get("intervals", ""), _f(r.get("survey_s")),
+                      r.get("status", f"exit {r['exit']}"), _f(r.get("error_m"), 3)]
+                     for r in rows]))
     missions = [mission_case(f, args.missions, args.seed) for f in MISSION_FACTORS
                 if args.missions > 0]
     if missions:
