@@ -10,6 +10,16 @@ record for their "plan" phase), and the robot time (surveys and drives between r
 first and last free waypoint, the robot placed in it) and compares the robot times. The
 simulated robot; about a minute of wall time per room on one free core. No report.pdf is
 printed (``RADSCAN_PDF=off`` unless set): the browser's time is no part of what is measured.
+
+Results (2026-12-22, seeds 0-9, ``--seeds 1 --separate``, then ``--seeds 3 --seed 1``, then
+``--seeds 6 --seed 4``, at a load of 1-3 on 2 cores): every room's verdict right on all 10 seeds
+(uptake 1 contaminated, the source 0.6-1.8 cm off; injection room and hot lab clean; uptake 2,
+2 m from the source, clean on 7 and undetermined on seeds 1, 3 and 9); robot time 6809-9195 s,
+of which 387 s the corridor; the order and the drives planned in 0.03-0.11 s, but the rooms'
+survey plans (``radmap.plan_survey``, the default ``"timing": "survey"``) took 5-38 s each and
+26-71 s for the four (the 2 s goal for the whole ward is met only with ``"timing":
+"constant"``: about 1 s from loading to the last room's walk); seed 0's department scan 8277 s
+against 6604 s for the four rooms surveyed alone, 1.25x (goal 3x).
 """
 
 from __future__ import annotations
