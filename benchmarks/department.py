@@ -58,8 +58,8 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         from radscan.department import run_department
 
         t0 = time.perf_counter()
-        with tempfile.TemporaryDirectory() as out:
-            report = run_department(dept, out, seed=seed).data
+        with tempfile.TemporaryDirectory() as scan_dir:
+            report = run_department(dept, scan_dir, seed=seed).data
         wall = time.perf_counter() - t0
         right, err = True, math.nan
         for room in report["rooms"]:
@@ -90,7 +90,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
                  "corridor s", "dept plan s", "rooms plan s", "wall s"], rows))
     out: dict[str, Any] = {"plan_department_s": plan_s, "scans": results}
     if args.separate:
-        separate = []
+        separate: list[dict[str, Any]] = []
         for k, door in zip(plan.order, plan.doors, strict=True):
             data = room_data(dept, k, door)
             del data["room"]["start"], data["room"]["goal"]  # the room's own first/last cell
