@@ -19,9 +19,9 @@ strictly inside the walls, as the thesis ControlApp lays them, :meth:`covplan.Gr
 instead of ``cell_m``, both ``cell_dx_m`` along the width and ``cell_dy_m`` along the height, the
 ControlApp's Dx and Dy, for cells that are not square) or a ROS map_server map
 (``"map": "room.yaml"`` relative to the scenario file, ``cell_m`` and optionally
-``robot_radius_m``, and ``bounds`` ``[xmin, xmax, ymin, ymax]``, the floor the verdict speaks for,
-where the map holds more than the room). ``rooms`` (a map's rooms, for a department) is read by
-:mod:`radscan.department`. ``blocked`` lists known blocked ``[row, col]`` cells; ``hidden`` lists
+``robot_radius_m``). Either may take ``bounds`` ``[xmin, xmax, ymin, ymax]``, the floor the
+verdict speaks for (default: the whole room or map; a rectangle's lie inside its walls).
+``rooms`` (a map's rooms, for a department) is read by :mod:`radscan.department`. ``blocked`` lists known blocked ``[row, col]`` cells; ``hidden`` lists
 cells blocked by obstacles the robot does not know of (the simulated robot meets them and re-plans);
 ``start`` and ``goal`` default to the first and last free cell. ``sources`` (floor points with their
 dose rate at 1 m, uSv/h) are what the simulated counter sees; the real robot ignores them. A source
@@ -62,7 +62,7 @@ _TOP = {"name", "room", "detector", "sources", "trigger", "isotope", "speed_mps"
         "second_pass", "surveyor", "instrument", "timing", "background_map", "rooms"}
 TIMINGS = ("survey", "constant")
 _ROOM_RECT = {"width_m", "height_m", "cell_m", "cell_dx_m", "cell_dy_m", "blocked", "hidden",
-              "start", "goal"}
+              "start", "goal", "bounds"}
 _ROOM_MAP = {"map", "cell_m", "robot_radius_m", "blocked", "hidden", "start", "goal", "bounds"}
 _INSTRUMENT = {"model", "serial", "calibrated", "calibration_factor"}
 
@@ -310,6 +310,12 @@ def _room(room: dict[str, Any], base: Path, data: dict[str, Any]) -> Room:
         except covplan.InvalidGridError as exc:
             raise ScenarioError(f"room: {exc}") from None
         bounds = (0.0, width, 0.0, height)
+        if "bounds" in room:  # the floor a physicist signs for, e.g. 0.3 m in from the walls
+            bounds = _bounds(room["bounds"])
+            if not (0.0 <= bounds[0] and bounds[1] <= width and 0.0 <= bounds[2]
+                    and bounds[3] <= height):
+                raise ScenarioError(f"room.bounds must lie inside the {width:g} x {height:g} m "
+                                    f"room, got {room['bounds']!r}")
     blocked = _cells(room.get("blocked", []), "room.blocked", grid)
     free = grid.free.copy()
     for cell_rc in blocked:

@@ -58,6 +58,19 @@ def test_ros_map_room(tmp_path: Path) -> None:
     assert (xmin, ymin) == (-0.5, -0.5) and xmax == pytest.approx(10.5)
 
 
+def test_rectangle_takes_the_bounds_the_verdict_speaks_for(tiny: dict[str, Any]) -> None:
+    tiny["room"] = {"width_m": 4.0, "height_m": 3.0, "cell_m": 0.5, "bounds": [0.3, 3.7, 0.3, 2.7]}
+    room = load_scenario(tiny).room
+    assert room.bounds == (0.3, 3.7, 0.3, 2.7)
+    assert room.grid == covplan.Grid.from_room(4.0, 3.0, 0.5, 0.5)  # the route is the room's
+    tiny["room"]["bounds"] = [0.3, 4.2, 0.3, 2.7]
+    with pytest.raises(ScenarioError, match=r"room.bounds must lie inside the 4 x 3 m room"):
+        load_scenario(tiny)
+    tiny["room"]["bounds"] = [0.3, 0.2, 0.3, 2.7]
+    with pytest.raises(ScenarioError, match=r"room.bounds must be \[xmin, xmax, ymin, ymax\]"):
+        load_scenario(tiny)
+
+
 def test_rectangle_with_dx_and_dy_lays_cells_that_are_not_square(tiny: dict[str, Any]) -> None:
     # the thesis ControlApp's grid (Dx, Dy), covplan.Grid.from_room(width, height, dx, dy)
     tiny["room"] = {"width_m": 3.0, "height_m": 2.0, "cell_dx_m": 0.5, "cell_dy_m": 0.4}
