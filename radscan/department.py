@@ -301,6 +301,14 @@ class DepartmentMission:
         self._current: Any = None
         self._status: dict[str, str] = {}
         self.alarms: list[dict[str, Any]] = []
+        self._observers: list[Callable[[MissionState], None]] = []
+
+    def add_observer(self, observer: Callable[[MissionState], None]) -> None:
+        """Call ``observer`` with every later state of each room's survey, as
+        :meth:`radscan.Mission.add_observer` does, its ``t_s`` the department's robot time (the
+        rooms surveyed before and the drives between rooms counted): a log such as
+        :class:`radscan.mcaplog.McapLog` of the whole department."""
+        self._observers.append(observer)
 
     @property
     def scenario(self) -> Scenario:
@@ -359,6 +367,7 @@ class DepartmentMission:
         started_at = utc_now()
         results: list[dict[str, Any]] = []
         room_reports: dict[str, dict[str, Any]] = {}
+        elapsed_s = 0.0  # the department's robot time when the room's survey begins
         for n, (k, door) in enumerate(zip(self.plan.order, self.plan.doors, strict=True), 1):
             room = d.rooms[k]
             folder = self.out_dir / "rooms" / f"{n:02d}-{_slug(room.name)}"
@@ -384,10 +393,14 @@ class DepartmentMission:
                                     seed=self.seed + n, speedup=self._speedup,
                                     on_state=self._on_state, state_period_s=self._state_period_s,
                                     robot_factory=_RoomRobot(room.cells))
+            elapsed_s += self.plan.transit_s[n - 1]
+            for observer in self._observers:
+                self._current.add_observer(_shifted(observer, elapsed_s))
             if self._abort.is_set():
                 self._current.abort()
             self._status[room.name] = "surveying"
             report = self._current.run()
+            elapsed_s += report.duration_s
             self._status[room.name] = report.status
             last = self._current.state()
             if self._on_state is not None and last is not None:  # the room's verdict, live
@@ -449,6 +462,15 @@ class DepartmentMission:
                      "transit_m": sum(self.plan.transit_m)},
             "alarms": self.alarms, "rooms": rooms,
         }
+
+
+def _shifted(observer: Callable[[MissionState], None],
+             offset_s: float) -> Callable[[MissionState], None]:
+    """``observer`` handed each state with ``offset_s`` added to its robot time."""
+    def shifted(state: MissionState) -> None:
+        observer(dataclasses.replace(state, t_s=state.t_s + offset_s))
+
+    return shifted
 
 
 class _RoomRobot:
@@ -785,11 +807,20 @@ def scan_cli(args: Any, db: SurveyStore | None, progress: Any) -> int:
 
     mission = DepartmentMission(args.scenario, args.out or _default_out(), db=db, seed=args.seed,
                                 speedup=args.speedup, on_state=progress, on_alarm=alarm)
+    mcap_log = None
+    if args.log is not None:
+        from radscan.mcaplog import McapLog
+
+        mcap_log = McapLog(args.log, mission.scenario, simulated=True)
+        mission.add_observer(mcap_log)
     previous = signal.signal(signal.SIGINT, lambda signum, frame: mission.abort())
+    report = None
     try:
         report = mission.run()
     finally:
         signal.signal(signal.SIGINT, previous)
+        if mcap_log is not None:
+            mcap_log.close(report)
         if progress is not None:
             progress.close()
     data = report.data

@@ -21,7 +21,9 @@ Topics (frame ``room``: the scenario's metres):
 ==================  =====================  ==============================================
 
 Log times are the robot's clock since the mission started (a simulated mission's clock is the
-simulation's); the ``radscan`` metadata record says whether the robot was simulated.
+simulation's); the ``radscan`` metadata record says whether the robot was simulated. A
+department's log holds its rooms' missions one after the other on the department's map and
+clock (robot time since the first room's survey began, the drives between rooms included).
 """
 
 from __future__ import annotations
@@ -218,6 +220,7 @@ class Seen:
     blocked: list[list[int]] = field(default_factory=list)
     intervals: int = 0  # counting intervals closed so far
     counts: int = 0
+    mission: str = ""  # the id of the mission whose states these are
 
 
 Message = tuple[str, int, dict[str, Any]]
@@ -264,6 +267,7 @@ def state_messages(room: RoomView, seen: Seen, state: MissionState) -> list[Mess
     seen.paused, seen.verdict = state.paused, state.verdict
     seen.route, seen.blocked = state.route, state.blocked
     seen.intervals, seen.counts = state.intervals, state.counts
+    seen.mission = state.id
     return out
 
 
@@ -397,6 +401,10 @@ class McapLog:
         if self._seen.first:
             note = "simulated mission: no robot drove" if self._simulated else "real robot"
             self._write("/events", to_ns(state.t_s), _log(to_ns(state.t_s), INFO, note))
+        elif state.id != self._seen.mission:
+            # a department's next room: a mission of its own (its intervals and route count
+            # from zero) on the same map, so the map is not drawn again
+            self._seen = Seen(first=False)
         for topic, t, message in state_messages(self._room, self._seen, state):
             self._write(topic, t, message)
 

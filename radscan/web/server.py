@@ -25,6 +25,8 @@ from radscan.web.session import MissionSession
 
 DEFAULT_PORT = 8000
 
+logger = logging.getLogger(__name__)
+
 
 def build_app(
     token: str,
@@ -37,6 +39,7 @@ def build_app(
     seed: int | None = None,
     robot_factory: Callable[..., Any] | None = None,
     real: RealScan | None = None,
+    log: str | Path | None = None,
 ) -> FastAPI:
     """The web app driving ``radscan.Mission`` on the simulated robot or the real one.
 
@@ -63,6 +66,11 @@ def build_app(
     real : radscan.robotcli.RealScan, optional
         The real robot, checked (``radscan.robotcli.ready_to_scan``): its factory drives every
         mission, in real time, measured with its tube.
+    log : path, optional
+        An ``.mcap`` file: each mission writes its MCAP log (:class:`radscan.mcaplog.McapLog`),
+        the first to the first of ``log``, ``log-2.mcap``, ``log-3.mcap``, ... that does not
+        exist yet, the next to the next free one (:func:`next_log_path`): no log replaces
+        another.
 
     Examples
     --------
@@ -86,7 +94,7 @@ def build_app(
         robot_factory, speedup = real.robot_factory, 1.0
     room = {"room": room_view(loaded), "background": map_background(default)}
 
-    def factory(data: dict[str, Any], out_dir: Path, on_state: Callable[[Any], None]) -> Any:
+    def build(data: dict[str, Any], out_dir: Path, on_state: Callable[[Any], None]) -> Any:
         from radscan import department
 
         if real is None and department.is_department(data):  # its rooms one after the other
@@ -101,12 +109,99 @@ def build_app(
                        on_state=on_state, state_period_s=speedup / PUSH_HZ,
                        robot_factory=robot_factory)
 
+    def factory(data: dict[str, Any], out_dir: Path, on_state: Callable[[Any], None]) -> Any:
+        mission = build(data, out_dir, on_state)
+        if log is None:
+            return mission
+        simulated = real is None or real.config.simulated
+        return LoggedMission(mission, next_log_path(Path(log)), simulated=simulated)
+
     def surveys() -> list[dict[str, Any]]:
         return [dict(s, report_html=str(Path(s["out_dir"]) / "report.html"))
                 for s in reversed(survey_db.history())]
 
     return create_app(MissionSession(factory, Path(out), describe=describe), token, default,
                       surveys, room=room)
+
+
+def next_log_path(path: Path) -> Path:
+    """The first of ``path`` (``FILE.mcap``), ``FILE-2.mcap``, ``FILE-3.mcap``, ... that does
+    not exist: a mission's log never replaces an earlier one.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> first = Path(tempfile.mkdtemp()) / "run.mcap"
+    >>> next_log_path(first).name
+    'run.mcap'
+    >>> _ = first.write_bytes(b"")
+    >>> next_log_path(first).name
+    'run-2.mcap'
+    """
+    candidate, n = path, 1
+    while candidate.exists():
+        n += 1
+        candidate = path.with_name(f"{path.stem}-{n}{path.suffix}")
+    return candidate
+
+
+class LoggedMission:
+    """A mission of the web app (a :class:`radscan.Mission` or a department's) whose live states
+    also go to an MCAP log (:class:`radscan.mcaplog.McapLog`), closed with the mission's report
+    (its sources drawn) when the mission ends, however it ends.
+
+    Parameters
+    ----------
+    mission : radscan.Mission or radscan.department.DepartmentMission
+        The mission (its ``add_observer`` gets the log).
+    path : Path
+        The ``.mcap`` file.
+    simulated : bool
+        Whether the robot is simulated (the log's metadata says so).
+    """
+
+    def __init__(self, mission: Any, path: Path, *, simulated: bool) -> None:
+        from radscan.mcaplog import McapLog
+
+        self.mission = mission
+        self.log = McapLog(path, mission.scenario, simulated=simulated)
+        mission.add_observer(self.log)
+        logger.info("mission %s logs to %s", mission.id, path)
+
+    @property
+    def scenario(self) -> Any:
+        """The mission's scenario (what the page draws)."""
+        return self.mission.scenario
+
+    @property
+    def id(self) -> str:
+        """The mission's id."""
+        return str(self.mission.id)
+
+    def run(self) -> Any:
+        """Run the mission to its end, then close the log."""
+        report = None
+        try:
+            report = self.mission.run()
+        finally:
+            self.log.close(report)
+        return report
+
+    def pause(self) -> None:
+        """Pause the mission."""
+        self.mission.pause()
+
+    def resume(self) -> None:
+        """Resume it."""
+        self.mission.resume()
+
+    def abort(self) -> None:
+        """Abort it (its log is closed when its run ends)."""
+        self.mission.abort()
+
+    def emergency_stop(self) -> None:
+        """Stop its robot now."""
+        self.mission.emergency_stop()
 
 
 def describe(mission: Any) -> dict[str, Any]:
@@ -209,6 +304,8 @@ def clicked_room(
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """The options of ``radscan serve``."""
+    from radscan.cli import _mcap_path  # the check of ``scan --log``
+
     parser.add_argument("--sim", action="store_true", help="drive the simulated robot")
     parser.add_argument("--host", default="127.0.0.1",
                         help=f"address to listen on (default 127.0.0.1; others need {TOKEN_ENV})")
@@ -221,6 +318,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", type=Path, default=Path("radscan-runs"),
                         help="folder that receives one sub-folder per scan")
     parser.add_argument("--seed", type=int, help="seed of the simulation")
+    parser.add_argument("--log", type=_mcap_path, metavar="FILE.mcap",
+                        help="write each mission's MCAP log (poses, route, room, dose map, "
+                        "counts, events) for Foxglove or Lichtblick: the first mission to "
+                        "FILE.mcap, the next to FILE-2.mcap, FILE-3.mcap, ...; an existing "
+                        "log is never replaced (the next free name is taken)")
     parser.add_argument("--robot", type=Path, metavar="FILE",
                         help="drive the real robot of this configuration (checked first)")
     parser.add_argument("--allow-stale-calibration", action="store_true",
@@ -247,7 +349,8 @@ def main(args: argparse.Namespace) -> int:
     tls = tls_files(args.host, cert, key, args.insecure_http)
     real = None if args.robot is None else ready_to_scan(args)
     app = build_app(token, sim=real is None, db=args.db, speedup=args.speedup,
-                    scenario=args.scenario, out=args.out, seed=args.seed, real=real)
+                    scenario=args.scenario, out=args.out, seed=args.seed, real=real,
+                    log=args.log)
     host = f"[{args.host}]" if ":" in args.host else args.host
     scheme = "http" if tls is None else "https"
     if generated:

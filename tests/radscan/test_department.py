@@ -147,6 +147,43 @@ def test_small_department_end_to_end(dept: dict[str, Any], tmp_path: Path,
         assert f"({x:.2f}, {y:.2f})" in page
 
 
+def test_a_department_scan_logs_every_room_on_one_clock(dept: dict[str, Any],
+                                                       tmp_path: Path) -> None:
+    """``scan --log`` of a department: each room's counting intervals, on the department's
+    robot time (the rooms before and the drives between rooms counted), and the sources."""
+    import base64
+    import csv
+
+    from tests.radscan.test_mcaplog import read_mcap
+
+    scenario = tmp_path / "dept.json"
+    scenario.write_text(json.dumps(_small(dept)))
+    path = tmp_path / "run.mcap"
+    assert main(["scan", "--scenario", str(scenario), "--out", str(tmp_path / "out"),
+                 "--seed", "4", "--no-db", "--quiet", "--log", str(path)]) == 0
+    data = json.loads((tmp_path / "out" / "report.json").read_text())
+    schemas, messages = read_mcap(path)
+    assert schemas["/counts"] == "foxglove.PointCloud"
+    dtype = np.dtype([("x", "<f4"), ("y", "<f4"), ("z", "<f4"), ("counts", "<u4"),
+                      ("rate_cps", "<f4")])
+    logged = [(t / 1e9, int(np.frombuffer(base64.b64decode(m["data"]), dtype=dtype)["counts"][0]))
+              for topic, t, m in messages if topic == "/counts"]
+    expected, begun = [], 0.0
+    for r in data["rooms"]:
+        begun += r["transit_in"]["duration_s"]
+        with (tmp_path / "out" / r["folder"] / "measurements.csv").open() as f:
+            expected += [(begun + float(row["t1"]), int(row["counts"]))
+                         for row in csv.DictReader(f)]
+        begun += r["duration_s"]
+    assert [c for _, c in logged] == [c for _, c in expected] and len(expected) > 8
+    assert [t for t, _ in logged] == pytest.approx([t for t, _ in expected], abs=0.05)
+    events = [m["message"] for topic, _, m in messages if topic == "/events"]
+    assert [e for e in events if e.startswith("verdict: ")] == [
+        f"verdict: {r['verdict']['status']}" for r in data["rooms"]]
+    (sources,) = [m for topic, _, m in messages if topic == "/sources"]
+    assert len(sources["entities"][0]["spheres"]) == len(data["sources"]) == 1
+
+
 def test_department_out_dir_is_not_overwritten(dept: dict[str, Any], tmp_path: Path) -> None:
     (tmp_path / "report.json").write_text("{}")
     from radscan.errors import OutDirError
@@ -165,11 +202,10 @@ def test_a_plain_mission_refuses_a_department(dept: dict[str, Any], tmp_path: Pa
 def test_the_web_page_runs_a_department_with_each_rooms_status(dept: dict[str, Any],
                                                               tmp_path: Path) -> None:
     pytest.importorskip("fastapi", reason="needs the web extra")
-    import time
-
     from fastapi.testclient import TestClient
 
     from radscan.web.server import build_app
+    from tests.radscan.test_web_api import wait_for
 
     token = "test-token-0123456789"
     auth = {"Authorization": f"Bearer {token}"}
@@ -183,11 +219,14 @@ def test_the_web_page_runs_a_department_with_each_rooms_status(dept: dict[str, A
 
         assert client.post("/api/mission/start", json={}, headers=auth).status_code == 200
         seen: list[list[dict[str, str]]] = []
-        deadline = time.monotonic() + 300  # ends only a run that would hang
-        while state()["status"] == "running" and time.monotonic() < deadline:
-            if state().get("rooms"):
-                seen.append(state()["rooms"])
-            time.sleep(0.05)
+
+        def finished() -> bool:
+            now = state()
+            if now.get("rooms"):
+                seen.append(now["rooms"])
+            return bool(now["status"] != "running")
+
+        wait_for(finished, 300)
         final = state()
         assert final["status"] == "finished"
         assert {"name": "left", "status": "surveying"} in seen[0]  # live, room by room

@@ -34,6 +34,19 @@ SCENE_ENTITY_FIELDS = {"timestamp", "frame_id", "id", "lifetime", "frame_locked"
 BINARY = {"foxglove.Grid", "foxglove.PointCloud"}  # their `data` is base64 in JSON
 
 
+def read_mcap(path: Path) -> tuple[dict[str, str], list[tuple[str, int, dict[str, Any]]]]:
+    """An MCAP file read back with the mcap reader: each topic's schema name, and the
+    messages (topic, log time in ns, the JSON message) in the file's order."""
+    with path.open("rb") as f:
+        mcap = reader.make_reader(f)
+        summary = mcap.get_summary()
+        assert summary is not None
+        schemas = {c.topic: summary.schemas[c.schema_id].name for c in summary.channels.values()}
+        messages = [(channel.topic, msg.log_time, json.loads(msg.data))
+                    for _, channel, msg in mcap.iter_messages(log_time_order=False)]
+    return schemas, messages
+
+
 @pytest.fixture(scope="module")
 def logged(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
     """One small scan with a source, logged: the MCAP file's channels and messages, the

@@ -394,3 +394,65 @@ def test_a_scan_from_a_grid_with_dx_unlike_dy_runs_the_real_mission(tmp_path: Pa
         scale = final["dose_scale"]
         assert scale["low_usv_h"] == pytest.approx(background)
         assert scale["high_usv_h"] == pytest.approx(background + 0.15 / (0.2**2 + height**2))
+
+
+def test_serve_log_writes_each_missions_mcap_log_and_replaces_none(tmp_path: Path) -> None:
+    import base64
+    import csv
+    import json
+
+    import numpy as np
+
+    from radscan.web.server import build_app
+    from tests.radscan.test_mcaplog import read_mcap
+
+    scenario = tmp_path / "room.json"
+    scenario.write_text(json.dumps({"room": {"width_m": 2.0, "height_m": 2.0, "cell_m": 0.5},
+                                    "trigger": 0.15, "speed_mps": 0.2, "timing": "constant",
+                                    "second_pass": False,
+                                    "sources": [{"x": 1.4, "y": 0.6, "strength": 0.3}]}))
+    earlier = tmp_path / "run.mcap"
+    earlier.write_bytes(b"an earlier server's log")
+    app = build_app(TOKEN, db=tmp_path / "s.sqlite", out=tmp_path / "runs", speedup=100.0,
+                    scenario=scenario, seed=0, log=earlier)
+    folders = []
+    with TestClient(app) as client:
+        def state() -> dict[str, Any]:
+            return client.get("/api/state", headers=AUTH).json()
+
+        for _ in range(2):
+            assert client.post("/api/mission/start", json={}, headers=AUTH).status_code == 200
+            wait_for(lambda: state()["status"] == "finished", 120)
+            folders.append(Path(state()["out_dir"]))
+    assert earlier.read_bytes() == b"an earlier server's log"
+    assert not (tmp_path / "run-4.mcap").exists()
+    dtype = np.dtype([("x", "<f4"), ("y", "<f4"), ("z", "<f4"), ("counts", "<u4"),
+                      ("rate_cps", "<f4")])
+    for name, folder in zip(["run-2.mcap", "run-3.mcap"], folders, strict=True):
+        schemas, messages = read_mcap(tmp_path / name)
+        assert set(schemas.values()) <= {"foxglove.PoseInFrame", "foxglove.PosesInFrame",
+                                         "foxglove.SceneUpdate", "foxglove.Grid",
+                                         "foxglove.PointCloud", "foxglove.Log"}
+        with (folder / "measurements.csv").open() as f:
+            rows = list(csv.DictReader(f))
+        counts = [int(np.frombuffer(base64.b64decode(m["data"]), dtype=dtype)["counts"][0])
+                  for topic, _, m in messages if topic == "/counts"]
+        assert counts == [int(r["counts"]) for r in rows] and len(rows) > 3  # this mission's
+        report = json.loads((folder / "report.json").read_text())
+        events = [m["message"] for topic, _, m in messages if topic == "/events"]
+        assert f"verdict: {report['verdict']['status']}" in events
+        assert any(e == f"mission {report['mission_id']}: done" for e in events)
+        (sources,) = [m for topic, _, m in messages if topic == "/sources"]
+        assert len(sources["entities"][0]["spheres"]) == len(report["sources"])
+
+
+def test_serve_log_must_be_an_mcap_file_in_a_folder_that_exists(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from radscan.cli import main
+
+    for name in ("run.json", "no-such-folder/run.mcap"):
+        with pytest.raises(SystemExit) as exc:
+            main(["serve", "--sim", "--log", str(tmp_path / name)])
+        assert exc.value.code == 2
+        assert "--log" in capsys.readouterr().err
