@@ -41,8 +41,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--cases", help="comma-separated cases (default: all)")
     parser.add_argument("--sizes", help="comma-separated WxH rooms for the size case, e.g. 10x8")
     parser.add_argument("--missions", type=int, default=0,
-                        help="whole missions (later passes included) per strength of the "
-                             "mission case: a source at 1.0x and 1.5x the trigger (0: none)")
+                        help="whole missions (later passes included) per mission case: a "
+                             "source at 1.0x and 1.5x the trigger, the patient next door alone "
+                             "and with a 0.3 spill (0: none)")
+    parser.add_argument("--mission-cases", help="comma-separated mission cases (default: all)")
 
 
 def _profile(f: Any) -> radmap.BackgroundMap:
@@ -56,7 +58,10 @@ def _spill(rng: np.random.Generator, strength: float) -> list[tuple[float, float
     return [(rng.uniform(INNER[0], INNER[1]), rng.uniform(INNER[2], INNER[3]), strength)]
 
 
-PATIENT = (5.5, 2.0, 53.0 * 0.1)  # 53 uSv/h at 1 m, 1.5 m beyond the east wall, a tenth through
+#: An injected patient next door: 53 uSv/h at 1 m (370 MBq of F-18, AAPM TG-108), 1.5 m beyond
+#: the east wall, a tenth through the wall; as the fit sees it, (x, y, dose at 1 m through it).
+PATIENT_AT_1M, PATIENT_TRANSMISSION = 53.0, 0.1
+PATIENT = (5.5, 2.0, PATIENT_AT_1M * PATIENT_TRANSMISSION)
 
 #: case -> (background, truth from a room's generator, what the goal counts)
 CASES: dict[str, tuple[Any, Any]] = {
@@ -149,32 +154,48 @@ def size_case(width: float, height: float) -> dict[str, Any]:
     return row
 
 
-MISSION_FACTORS = (1.0, 1.5)
+#: mission case -> the simulated truth from a room's generator (sources inside, dose at 1 m)
+MISSION_CASES: dict[str, Any] = {
+    "1.0 x trigger": lambda rng: _spill(rng, TRIGGER),
+    "1.5 x trigger": lambda rng: _spill(rng, 1.5 * TRIGGER),
+    "patient next door": lambda rng: [],
+    "patient + 0.3 spill": lambda rng: _spill(rng, 0.3),
+}
 
 
-def mission_case(factor: float, missions: int, seed: int) -> dict[str, Any]:
+def mission_case(name: str, missions: int, seed: int) -> dict[str, Any]:
     """Whole missions (``radscan.run_scan``, the simulated robot, later passes as the mission
-    plans them) of the shipped thesis room with one source of ``factor`` times the trigger
-    anywhere inside the bounds: the verdicts at the end of each mission."""
+    plans them) of the shipped thesis room, its verdict over the bounds 0.3 m in from the walls,
+    with the case's sources (the patient cases: 53 uSv/h at 1 m 1.5 m beyond the east wall, a
+    tenth through): each mission's verdict, passes and the found sources."""
     import tempfile
 
     from radscan import load_scenario, run_scan
 
     os.environ.setdefault("RADSCAN_PDF", "off")  # the browser's time is no part of a verdict
     base = load_scenario("thesis-room").data
-    statuses, passes = [], []
+    room = dict(base["room"], bounds=list(INNER))
+    patient = [{"x": PATIENT[0], "y": PATIENT[1], "strength": PATIENT_AT_1M,
+                "transmission": PATIENT_TRANSMISSION}] if name.startswith("patient") else []
+    runs = []
     for k in range(missions):
         rng = np.random.default_rng(seed + k)
-        x, y = rng.uniform(INNER[0], INNER[1]), rng.uniform(INNER[2], INNER[3])
-        scenario = dict(base, sources=[{"x": x, "y": y, "strength": factor * TRIGGER}])
-        progress("rooms", f"mission {factor:g}x trigger {k + 1}/{missions}", transient=True)
+        inside = MISSION_CASES[name](rng)
+        sources = patient + [{"x": x, "y": y, "strength": q} for x, y, q in inside]
+        progress("rooms", f"mission {name} {k + 1}/{missions}", transient=True)
         with tempfile.TemporaryDirectory() as out:
-            report = run_scan(scenario, out, seed=seed + k).to_dict()
-        statuses.append(report["verdict"]["status"])
-        passes.append(1 + len(report["extra_passes"]))
-    return {"factor": factor, "missions": missions,
-            **{s: statuses.count(s) for s in ("clean", "contaminated", "undetermined")},
-            "median_passes": float(np.median(passes)) if passes else None}
+            report = run_scan(dict(base, room=room, sources=sources), out, seed=seed + k).to_dict()
+        found = [[f["x"], f["y"], f["strength"]] for f in report["sources"]]
+        error = (min(float(np.hypot(f[0] - inside[0][0], f[1] - inside[0][1])) for f in found)
+                 if inside and found else None)
+        runs.append({"seed": seed + k, "truth": sources, "status": report["verdict"]["status"],
+                     "found": found, "external": report.get("external_field", []),
+                     "error_m": error, "passes": 1 + len(report["extra_passes"]),
+                     "robot_s": report["duration_s"], "s": report["timing_s"].get("decide", 0.0)})
+    tally = _tally(runs)
+    return {"case": name, "runs": runs, **tally,
+            "median_passes": float(np.median([r["passes"] for r in runs])) if runs else None,
+            "median_robot_s": float(np.median([r["robot_s"] for r in runs])) if runs else None}
 
 
 def run(args: argparse.Namespace) -> dict[str, Any]:
@@ -207,13 +228,20 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
                       _f(r.get("decide_s")), r.get("intervals", ""), _f(r.get("survey_s")),
                       r.get("status", f"exit {r['exit']}"), _f(r.get("error_m"), 3)]
                      for r in rows]))
-    missions = [mission_case(f, args.missions, args.seed) for f in MISSION_FACTORS
+    chosen = (args.mission_cases.split(",") if args.mission_cases is not None
+              else list(MISSION_CASES))
+    unknown = sorted(set(chosen) - set(MISSION_CASES))
+    if unknown:
+        raise SystemExit(f"unknown mission case(s) {', '.join(unknown)}; "
+                         f"known: {', '.join(MISSION_CASES)}")
+    missions = [mission_case(name, args.missions, args.seed) for name in chosen
                 if args.missions > 0]
     if missions:
-        print(table(["source", "missions", "clean", "contaminated", "undetermined",
-                     "median passes"],
-                    [[f"{m['factor']:g}x trigger", m["missions"], m["clean"], m["contaminated"],
-                      m["undetermined"], m["median_passes"]] for m in missions]))
+        print(table(["mission case", "missions", "clean", "contam.", "undet.", "external east",
+                     "within 5 cm", "median passes", "median robot s"],
+                    [[m["case"], m["rooms"], m["clean"], m["contaminated"], m["undetermined"],
+                      m["external_east"], m["within_5cm"], m["median_passes"],
+                      f"{m['median_robot_s']:.0f}"] for m in missions]))
     return {"suite": "rooms", "trigger": TRIGGER, "bounds": INNER, "seed": args.seed,
             "cases": results, "sizes": rows, "missions": missions}
 

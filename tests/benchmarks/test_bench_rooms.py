@@ -36,3 +36,14 @@ def test_one_room_per_case_tallies(tmp_path: Path) -> None:
         assert case["clean"] + case["contaminated"] + case["undetermined"] == case["rooms"] == 1
     assert report["sizes"] == [] and report["missions"] == []
     assert "external east" in out.getvalue()
+
+
+def test_a_mission_next_to_the_patient_is_tallied_with_its_passes() -> None:
+    case = rooms.mission_case("patient next door", 1, seed=7)
+    (run,) = case["runs"]
+    assert case["clean"] + case["contaminated"] + case["undetermined"] == case["rooms"] == 1
+    assert run["truth"] == [{"x": 5.5, "y": 2.0, "strength": 53.0, "transmission": 0.1}]
+    assert run["error_m"] is None and run["passes"] >= 1 and run["robot_s"] > 0
+    assert case["median_passes"] == run["passes"]
+    # the field through the east wall is named as such, never taken for a source inside
+    assert case["external_east"] == 1 and run["found"] == []
