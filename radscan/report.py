@@ -275,8 +275,8 @@ def _walls(r: dict[str, Any]) -> tuple[float, float, float, float]:
 
 
 def _axes(xmin: float, xmax: float, ymin: float, ymax: float, px: Any,
-          height: float) -> list[str]:
-    """Tick labels in metres along the bottom and the left."""
+          height: float, width: float = _SIZE) -> list[str]:
+    """Tick labels in metres along the bottom and the left (of a plot ``width`` px wide)."""
     step = 1.0 if max(xmax - xmin, ymax - ymin) <= 8 else 2.0 if max(xmax - xmin,
                                                                       ymax - ymin) <= 16 else 5.0
     items = []
@@ -288,7 +288,7 @@ def _axes(xmin: float, xmax: float, ymin: float, ymax: float, px: Any,
         cy = px(xmin, float(y))[1]
         items.append(f"<text x='{_MARGIN_LEFT - 4}' y='{cy + 3:.1f}' font-size='10' "
                      f"text-anchor='end'>{y:g}</text>")
-    items.append(f"<text x='{_MARGIN_LEFT + _SIZE}' y='{height + 14:.0f}' font-size='10' "
+    items.append(f"<text x='{_MARGIN_LEFT + width}' y='{height + 14:.0f}' font-size='10' "
                  "text-anchor='end'>m</text>")
     return items
 
