@@ -610,40 +610,118 @@ def render_department_html(report: dict[str, Any],
         "</body></html>"])
 
 
+#: Width of the department's plan figure, px (a ward is wider than one room's figure).
+PLAN_WIDTH_PX = 720
+
+
 def _plan_svg(report: dict[str, Any]) -> str:
-    """The department's plan: each room's floor coloured by its verdict, the drives between
-    the rooms dashed, axes in metres."""
+    """The department's plan: the map's walls (what is not free on the map, as covplan reads
+    it), each room's floor coloured by its verdict with its place in the order, name and
+    verdict, the drives between the rooms dashed from the start to each room's door, axes in
+    metres."""
     from radscan import report as page
 
-    xmin, xmax, ymin, ymax = report["room"]["bounds"]
-    width = 640
+    walls = _map_walls(report["room"].get("map"))
+    xmin, xmax, ymin, ymax = (walls[1] if walls is not None
+                              else [float(v) for v in report["room"]["bounds"]])
+    width = PLAN_WIDTH_PX
     scale = width / max(xmax - xmin, 1e-9)
     height = (ymax - ymin) * scale
+    left = page._MARGIN_LEFT
+
+    def at(x: float, y: float) -> tuple[float, float]:
+        return left + (x - xmin) * scale, (ymax - y) * scale
 
     def px(x: float, y: float) -> str:
-        return f"{(x - xmin) * scale:.1f},{(ymax - y) * scale:.1f}"
+        u, v = at(x, y)
+        return f"{u:.1f},{v:.1f}"
 
-    items = [f"<svg xmlns='http://www.w3.org/2000/svg' width='{width}' height='{height:.0f}' "
-             f"viewBox='0 0 {width} {height:.0f}' role='img'>",
-             f"<rect width='{width}' height='{height:.0f}' fill='#f4f4f4' stroke='#222'/>"]
+    e = html.escape
+    items = [f"<svg xmlns='http://www.w3.org/2000/svg' width='{width + left}' "
+             f"height='{height + page._MARGIN_BOTTOM:.0f}' viewBox='0 0 {width + left} "
+             f"{height + page._MARGIN_BOTTOM:.0f}' role='img' font-family='sans-serif'>",
+             f"<rect x='{left}' width='{width}' height='{height:.0f}' fill='#fff'/>"]
+    if walls is not None:
+        items.append(_walls_path(walls[0], walls[1], at))
     for r in report["rooms"]:
         colour = page._VERDICT_COLOURS.get(r["verdict"]["status"], "#444")
         points = " ".join(px(x, y) for x, y in r["polygon"])
-        items.append(f"<polygon points='{points}' fill='{colour}' fill-opacity='0.35' "
-                     f"stroke='{colour}'/>")
-        cx = (r["bounds"][0] + r["bounds"][1]) / 2
-        cy = (r["bounds"][2] + r["bounds"][3]) / 2
-        items.append(f"<text x='{px(cx, cy).split(',')[0]}' y='{px(cx, cy).split(',')[1]}' "
-                     f"text-anchor='middle' font-size='13'>{html.escape(r['name'])}: "
-                     f"{html.escape(r['verdict']['status'])}</text>")
+        items.append(f"<polygon points='{points}' fill='{colour}' fill-opacity='0.25' "
+                     f"stroke='{colour}' stroke-width='2'/>")
+    halo = "stroke='#fff' stroke-width='3' paint-order='stroke'"
+    for r in report["rooms"]:
         walk = r["transit_in"].get("xy")
-        if walk:
+        if walk and len(walk) > 1:
             items.append(f"<polyline points='{' '.join(px(x, y) for x, y in walk)}' "
-                         "fill='none' stroke='#222' stroke-dasharray='4 3'/>")
+                         "fill='none' stroke='#1f4e9c' stroke-width='1.5' "
+                         "stroke-dasharray='5 3'/>")
+    for r in report["rooms"]:
+        status = r["verdict"]["status"]
+        colour = page._VERDICT_COLOURS.get(status, "#444")
+        u, v = at((r["bounds"][0] + r["bounds"][1]) / 2, (r["bounds"][2] + r["bounds"][3]) / 2)
+        items.append(f"<text x='{u:.1f}' y='{v - 4:.1f}' text-anchor='middle' font-size='12' "
+                     f"{halo}><tspan font-weight='bold'>{r['order']}.</tspan> "
+                     f"{e(r['name'])}</text>"
+                     f"<text x='{u:.1f}' y='{v + 11:.1f}' text-anchor='middle' font-size='11' "
+                     f"font-weight='bold' fill='{colour}' {halo}>{e(status.upper())}</text>")
+        walk = r["transit_in"].get("xy")
+        if walk:  # the door the room is entered and left by, numbered in the order
+            du, dv = at(*walk[-1])
+            items.append(f"<circle cx='{du:.1f}' cy='{dv:.1f}' r='7' fill='#1f4e9c'/>"
+                         f"<text x='{du:.1f}' y='{dv + 3.5:.1f}' text-anchor='middle' "
+                         f"font-size='10' fill='#fff'>{r['order']}</text>")
+    first = next((r["transit_in"]["xy"][0] for r in report["rooms"]
+                  if r["transit_in"].get("xy")), None)
+    if first is not None:
+        su, sv = at(*first)
+        items.append(f"<rect x='{su - 6:.1f}' y='{sv - 6:.1f}' width='12' height='12' "
+                     f"fill='#222'/><text x='{su + 9:.1f}' y='{sv + 4:.1f}' font-size='11' "
+                     f"{halo}>start</text>")
+    items += page._axes(xmin, xmax, ymin, ymax, lambda x, y: at(x, y), height, width)
     items.append("</svg>")
-    return ("<figure>" + "".join(items) + f"<figcaption>The department, x {xmin:.1f} to "
-            f"{xmax:.1f} m, y {ymin:.1f} to {ymax:.1f} m: each room's verdict; dashed, the "
-            "drives between rooms.</figcaption></figure>")
+    return ("<figure>" + "".join(items) + f"<figcaption>The department's map, x {xmin:.1f} to "
+            f"{xmax:.1f} m, y {ymin:.1f} to {ymax:.1f} m (walls and what the map does not "
+            "know dark): each room coloured by its verdict and numbered in the order surveyed; "
+            "dashed, the drives from the start (black square) to each room's door (blue "
+            "disc).</figcaption></figure>")
+
+
+def _map_walls(path: str | None) -> tuple[NDArray[np.bool_], list[float]] | None:
+    """The map's pixels that are not free (top row first) and its extent (xmin, xmax, ymin,
+    ymax, m), as covplan reads a ROS map; None without a map that can be read."""
+    if path is None:
+        return None
+    from covplan.maps import known_free, read_image, read_map_yaml
+
+    try:
+        meta = read_map_yaml(path)
+        pixels, white = read_image(meta.image)
+    except (OSError, ValueError) as exc:  # the figure without its walls, the report still made
+        log.warning("department plan: the map %r cannot be read (%s); drawn without walls",
+                    path, exc)
+        return None
+    free = known_free(pixels, white, meta)
+    x0, y0 = meta.origin
+    extent = [x0, x0 + free.shape[1] * meta.resolution, y0, y0 + free.shape[0] * meta.resolution]
+    return ~free, extent
+
+
+def _walls_path(solid: NDArray[np.bool_], extent: list[float],
+                at: Callable[[float, float], tuple[float, float]]) -> str:
+    """``solid`` pixels (top row first, covering ``extent``: xmin, xmax, ymin, ymax) as one SVG
+    path of runs along each row."""
+    rows, cols = solid.shape
+    left, top = at(extent[0], extent[3])
+    right, bottom = at(extent[1], extent[2])
+    pw, ph = (right - left) / cols, (bottom - top) / rows  # a pixel's size in px
+    parts = []
+    for i in range(rows):
+        line = np.concatenate([[False], solid[i], [False]])
+        edges = np.flatnonzero(line[1:] != line[:-1])
+        for a, b in zip(edges[::2], edges[1::2], strict=True):
+            parts.append(f"M{left + a * pw:.1f} {top + i * ph:.1f}h{(b - a) * pw:.1f}"
+                         f"v{ph:.2f}h{-(b - a) * pw:.1f}z")
+    return f"<path d='{''.join(parts)}' fill='#555' shape-rendering='crispEdges'/>"
 
 
 # --- checks -------------------------------------------------------------------------------------

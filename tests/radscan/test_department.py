@@ -280,3 +280,35 @@ def test_the_ward_maps_room_file_is_one_room() -> None:
     assert room.name == "four-bed ward" and room.cells.sum() > 100
     assert len(outside) > 0 and (grid.to_world(outside)[:, 1] < 0.15).all()
     assert plan_department(d).order == (0,)
+
+
+def test_the_plan_figure_draws_the_maps_walls_under_the_rooms_and_drives() -> None:
+    import re
+
+    from covplan.maps import known_free, read_image, read_map_yaml
+    from radscan.department import PLAN_WIDTH_PX, _plan_svg
+
+    d = load_department("department")
+    plan = plan_department(d)
+    grid = d.scenario.room.grid
+    rooms = [{"name": d.rooms[k].name, "order": n, "polygon": [list(p) for p in d.rooms[k].polygon],
+              "bounds": list(d.rooms[k].bounds), "verdict": {"status": "clean"},
+              "transit_in": {"xy": grid.to_world(walk).tolist()}}
+             for n, (k, walk) in enumerate(zip(plan.order, plan.transits, strict=True), 1)]
+    svg = _plan_svg({"room": {"map": d.data["room"]["map"], "bounds": [0, 1, 0, 1]},
+                     "rooms": rooms})
+    meta = read_map_yaml(d.data["room"]["map"])
+    pixels, white = read_image(meta.image)
+    solid = ~known_free(pixels, white, meta)
+    # every pixel the map does not call free is in the walls' path, once
+    (path,) = re.findall(r"<path d='([^']*)' fill='#555'", svg)
+    widths = [float(w) for w in re.findall(r"h(\d+\.\d+)v", path)]
+    pixel_px = PLAN_WIDTH_PX / solid.shape[1]
+    assert sum(widths) / pixel_px == pytest.approx(solid.sum(), rel=1e-3)
+    assert len(widths) == sum(np.count_nonzero(np.diff(np.r_[0, row.astype(int), 0]) == 1)
+                              for row in solid)
+    # the walls first, under the rooms; a numbered door disc per room; the map's extent
+    assert svg.index("<path") < svg.index("<polygon") < svg.index("<polyline")
+    for n, room in enumerate(rooms, 1):
+        assert f">{n}</text>" in svg and room["name"] in svg
+    assert "x -0.5 to 14.5 m, y -0.5 to 6.5 m" in svg
