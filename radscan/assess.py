@@ -4,6 +4,9 @@ Every function takes plain data (the scenario, the measurements, the mission's p
 and returns values; the runner keeps the verdict it computed last (:class:`VerdictCache`).
 
 * :func:`clearance`: the clearance verdict on the measurements so far;
+* :func:`sequential_test` and :func:`sequential_add`: with adaptive timing, the sequential test
+  (:class:`radmap.SequentialClearance`) the runner feeds every counting row;
+  :func:`adaptive_verdict` combines its result with the clearance verdict;
 * :func:`build_report`: the fit, the verdict with its per-place limits and the dose map as the
   report's dict; :func:`write_report` writes it as ``report.json`` (the one source of truth) and
   renders it into ``report.html``; :class:`ScanReport` is what ``Mission.run`` returns.
@@ -23,8 +26,9 @@ from typing import Any
 import numpy as np
 
 import radmap
+from radmap.sequential import ALARM, UNDECIDED, SequentialClearance, Step
 from radscan.core import Progress
-from radscan.files import write_atomic, write_json
+from radscan.files import Row, write_atomic, write_json
 from radscan.motion import Leg
 from radscan.scenario import Scenario
 from radscan.version import __version__
@@ -101,6 +105,120 @@ def clearance(meas: radmap.Measurements, scenario: Scenario, t_start: float) -> 
     # places tested every detector height: the width of the sharpest response (radmap's advice)
     return radmap.clearance(meas, s.detector, s.room.bounds, s.trigger,
                             spacing_m=s.detector.height_m, decay=decay(s, t_start))
+
+
+#: The sequential test's room-level rates: a trigger-level source anywhere is cleared at most
+#: ``SEQUENTIAL_BETA`` of the time (the clearance verdict's 5 %), a clean room raises an alarm at
+#: most ``SEQUENTIAL_ALPHA`` of the time (clean rooms pass at least 90 %).
+SEQUENTIAL_BETA, SEQUENTIAL_ALPHA = 0.05, 0.10
+#: Undecided places within this distance of the robot keep the planned pace, m (the benchmark's).
+PACE_REACH_M = 0.5
+
+
+def sequential_test(scenario: Scenario) -> SequentialClearance:
+    """The sequential test of a trigger-level source at every place of the room, on the
+    detector's known background, its clock in mission time (the isotope's decay from the start).
+
+    Examples
+    --------
+    >>> from radscan.scenario import load_scenario
+    >>> test = sequential_test(load_scenario({"room": {"width_m": 2, "height_m": 2,
+    ...                                                "cell_m": 0.5}, "trigger": 0.15}))
+    >>> test.beta, test.alpha_room, str(test.status)
+    (0.05, 0.1, 'undetermined')
+    """
+    s = scenario
+    return SequentialClearance(s.detector, s.room.bounds, s.trigger, beta=SEQUENTIAL_BETA,
+                               alpha_room=SEQUENTIAL_ALPHA, decay=decay(s, 0.0))
+
+
+def sequential_add(test: SequentialClearance, row: Row, t_start: float) -> Step:
+    """Feed one counting row ``(t0, t1, x0, y0, x1, y1, counts)`` of a mission that started at
+    robot time ``t_start`` to ``test``.
+
+    Examples
+    --------
+    >>> from radscan.scenario import load_scenario
+    >>> test = sequential_test(load_scenario({"room": {"width_m": 2, "height_m": 2,
+    ...                                                "cell_m": 0.5}, "trigger": 0.15}))
+    >>> step = sequential_add(test, (10.0, 11.0, 1.0, 1.0, 1.0, 1.0, 0), 10.0)
+    >>> step.touched > 0, test.clock_s
+    (True, 1.0)
+    """
+    # the clock at the row's own start: an interval dropped on a resume leaves a gap the
+    # isotope decays over
+    test.clock_s = float(row[0] - t_start)
+    return test.update(float(row[1] - row[0]), float(row[2]), float(row[3]), float(row[4]),
+                       float(row[5]), int(row[6]))
+
+
+def sequential_settled(test: SequentialClearance, xy: tuple[float, float]) -> bool:
+    """Whether no place within :data:`PACE_REACH_M` of ``xy`` is undecided.
+
+    Examples
+    --------
+    >>> from radscan.scenario import load_scenario
+    >>> test = sequential_test(load_scenario({"room": {"width_m": 2, "height_m": 2,
+    ...                                                "cell_m": 0.5}, "trigger": 0.15}))
+    >>> sequential_settled(test, (1.0, 1.0))
+    False
+    """
+    idx = test.near(xy[0], xy[1], xy[0], xy[1], PACE_REACH_M)
+    return not bool(np.any(test.undecided[idx]))
+
+
+def sequential_summary(test: SequentialClearance) -> dict[str, Any]:
+    """The test's result as the report and the live state give it: :meth:`to_dict` with the
+    places alarmed and left undecided and the pace reach."""
+    out = test.to_dict()
+    for key, state in (("alarm_places", ALARM), ("undecided_places", UNDECIDED)):
+        idx = np.flatnonzero(test.state == state)
+        out[key] = np.column_stack([test.x[idx], test.y[idx]]).round(3).tolist()
+    out["pace_reach_m"] = PACE_REACH_M
+    return out
+
+
+def adaptive_verdict(verdict: dict[str, Any], test: SequentialClearance) -> dict[str, Any]:
+    """The verdict of an adaptive survey: the clearance verdict's part (``verdict``, as the
+    report holds it) with its status replaced by the combination with the sequential test.
+
+    * ``"contaminated"`` when the test raised an alarm (a place crossed the upper boundary) or
+      the clearance verdict located a source above the trigger: either alone keeps the room shut;
+    * ``"clean"`` when the test cleared every place and the verdict located no such source: the
+      test is the stated basis (a trigger-level source anywhere is cleared at most ``beta`` of
+      the time, Ville's inequality, whatever the pace the counts set), since the survey stopped
+      as soon as it could and the fixed-time verdict on fewer counts is mostly undetermined;
+    * ``"undetermined"`` otherwise, even where the verdict alone says clean: one basis of
+      "clean" keeps one stated false-clean rate.
+
+    The verdict's own status stays as ``clearance_status``.
+
+    Examples
+    --------
+    >>> from radscan.scenario import load_scenario
+    >>> test = sequential_test(load_scenario({"room": {"width_m": 2, "height_m": 2,
+    ...                                                "cell_m": 0.5}, "trigger": 0.15}))
+    >>> test.state[:] = 1  # every place cleared
+    >>> v = adaptive_verdict({"status": "undetermined"}, test)
+    >>> v["status"], v["clearance_status"], v["basis"]
+    ('clean', 'undetermined', 'sequential test')
+    """
+    out = dict(verdict)
+    fixed = str(verdict["status"])
+    seq = test.status.value
+    out["clearance_status"] = fixed
+    out["sequential_status"] = seq
+    if seq == "contaminated" or fixed == "contaminated":
+        out["status"] = "contaminated"
+        out["basis"] = " and ".join(b for b, hit in (
+            ("sequential test", seq == "contaminated"),
+            ("clearance", fixed == "contaminated")) if hit)
+    elif seq == "clean":
+        out["status"], out["basis"] = "clean", "sequential test"
+        out["false_clean_rate"] = test.beta
+    else:
+        out["status"], out["basis"] = "undetermined", "sequential test"
+    return out
 
 
 def write_report(folder: Path, report: dict[str, Any]) -> ScanReport:
@@ -184,6 +302,10 @@ def build_report(scenario: Scenario, p: Progress, legs: list[Leg], verdict: radm
                                 "driven_true": p.truth}
     reason = p.counting.fault or "fewer than 2 counting intervals"
     report.update(_verdict_part(verdict, s, reason))
+    if p.sequential is not None:
+        report["sequential"] = sequential_summary(p.sequential)
+        if verdict is not None:  # a faulty counter's silence would clear every place
+            report["verdict"] = adaptive_verdict(report["verdict"], p.sequential)
     if verdict is not None:
         report["dose_map"] = dose_map(verdict.fit, s)
         if meas is not None and legs:

@@ -6,6 +6,14 @@ progress; it gets back the wheel command and the :class:`Event` list (cells reac
 ahead, a stall begun or ended), and acts on them: it sends the command, re-plans,
 logs. At each counting interval it hands the counter's reading to :func:`count_interval`, which
 closes the interval into a row and says whether the counter restarted or the tube fell silent.
+
+Adaptive timing (``"timing": "adaptive"``): the legs stay as planned and the runner tells the core,
+each control period, whether the places near the robot are all decided by the sequential test
+(:attr:`Drive.settled`, from :class:`radmap.SequentialClearance`, which lives in the
+:class:`Progress`). Where they are, the clock of a tracked move runs faster (:func:`move_pace`: the
+reference driven at the top speed, :attr:`Geometry.top_mps`, the tracker's command scaled by the
+same factor, which is the same tracking in the move's own time) and a stop ends. The pace is a
+function of the progress and the observation only, so a resumed mission drives as before.
 Nothing here touches a robot, a file or a clock: the same progress and observations give the
 same commands and events, which is what makes a resumed mission drive as an uninterrupted one.
 
@@ -28,6 +36,7 @@ from scipy import stats
 
 import covplan
 from hwio import GeigerReading
+from radmap.sequential import SequentialClearance
 from radscan.faults import CounterWatch, StallWatch
 from radscan.files import Row
 from radscan.motion import Leg, Move
@@ -116,6 +125,8 @@ class Drive:
     command: Command = (0.0, 0.0)
     collisions: int = 0
     stall: StallWatch = field(default_factory=StallWatch)
+    #: No place near the robot is left undecided (adaptive timing; set by the runner each period)
+    settled: bool = False
 
     def start_leg(self) -> None:
         """The next leg (just made) is the one driven, from its start."""
@@ -125,10 +136,38 @@ class Drive:
 
 @dataclass(frozen=True)
 class Geometry:
-    """What the core needs of the room and the robot: the room's grid and the track width."""
+    """What the core needs of the room and the robot: the room's grid, the track width and,
+    for adaptive timing, the top speed a settled stretch is driven at (None: as planned)."""
 
     grid: covplan.Grid
     track_width_m: float
+    top_mps: float | None = None
+
+
+#: Most a tracked move's clock is sped up: a stop inside a reference (speed zero) lasts at least
+#: this share of its planned time, and the tracker's gains stay within ten times their own.
+PACE_MAX = 10.0
+
+
+def move_pace(d: Drive, move: Move, geometry: Geometry) -> float:
+    """How many times faster than planned the clock of ``move`` runs now: the top speed over
+    the reference's speed (at most :data:`PACE_MAX`, at least 1) on a tracked move while the
+    robot is :attr:`Drive.settled` under adaptive timing, else 1.
+
+    Examples
+    --------
+    >>> grid = covplan.Grid.from_room(2.0, 2.0, 0.5, 0.5)
+    >>> move = Move("track", t=np.array([0.0, 10.0]), speed=np.array([0.02, 0.02]))
+    >>> d = Drive(visits=np.zeros((3, 3), dtype=np.int64), settled=True)
+    >>> move_pace(d, move, Geometry(grid, 0.255, top_mps=0.05)), move_pace(d, move, Geometry(
+    ...     grid, 0.255))
+    (2.5, 1.0)
+    """
+    top = geometry.top_mps
+    if top is None or not d.settled or move.kind != "track":
+        return 1.0
+    speed = float(np.interp(d.t_move, move.t, move.speed))
+    return min(PACE_MAX, max(1.0, top / max(speed, top / PACE_MAX)))
 
 
 class Trackers:
@@ -165,7 +204,8 @@ def drive_step(d: Drive, leg: Leg, obs: Observation, geometry: Geometry,
         command: Command = (0.0, 0.0)
     else:
         if not stalled:  # a stalled robot holds its move's clock and is commanded on
-            d.t_move += dt
+            d.t_move += dt * (move_pace(d, leg.moves[d.move], geometry)
+                              if d.move < len(leg.moves) else 1.0)
         command = _command(d, leg, obs, geometry, trackers, events)
     d.command = command
     return command, events
@@ -184,7 +224,8 @@ def _command(d: Drive, leg: Leg, obs: Observation, geometry: Geometry, trackers:
                 half = w * geometry.track_width_m / 2.0
                 return (-half, half)
         elif move.kind == "hold":
-            if d.t_move < move.t[-1]:
+            # a stop ends early once its places are decided (adaptive timing)
+            if d.t_move < move.t[-1] and not (geometry.top_mps is not None and d.settled):
                 return (0.0, 0.0)
         else:
             if move.route:
@@ -194,11 +235,23 @@ def _command(d: Drive, leg: Leg, obs: Observation, geometry: Geometry, trackers:
                     events.append(blocked)
                     return (0.0, 0.0)
             tracker = trackers.get(d.leg, d.move, move)
-            command = tracker.command(pose, d.t_move)
+            command = _paced(tracker.command(pose, d.t_move), move_pace(d, move, geometry),
+                             tracker.limits.wheel_speed)
             if not tracker.finished:
                 return command
         d.move, d.t_move = d.move + 1, 0.0
     return (0.0, 0.0)
+
+
+def _paced(command: Command, pace: float, wheel_speed: float) -> Command:
+    """The tracker's wheel speeds for its move driven ``pace`` times faster, both wheels scaled
+    down together where one would pass ``wheel_speed`` (the curvature kept)."""
+    if pace == 1.0:
+        return command
+    left, right = command[0] * pace, command[1] * pace
+    peak = max(abs(left), abs(right))
+    scale = wheel_speed / peak if peak > wheel_speed else 1.0
+    return (left * scale, right * scale)
 
 
 def _mark_reached(d: Drive, leg: Leg, pose: Array, geometry: Geometry,
@@ -388,3 +441,5 @@ class Progress:
     driven: list[tuple[float, float]] = field(default_factory=list)
     truth: list[tuple[float, float]] = field(default_factory=list)
     wall: dict[str, float] = field(default_factory=dict)  # wall-clock seconds per phase
+    #: The sequential test fed every counting row (adaptive timing; None otherwise)
+    sequential: SequentialClearance | None = None

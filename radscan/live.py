@@ -49,7 +49,11 @@ class MissionState:
     verdict : str or None
         The clearance status once decided.
     message : str
-        What the runner did last (a re-plan, a pause, an error).
+        What the runner did last (a re-plan, a pause, an error, the sequential test's alarm).
+    sequential : dict or None
+        Adaptive timing's sequential test so far: ``status``, ``first_alarm_s`` (robot time of
+        the first alarm, None before), ``places``, ``cleared``, ``alarmed``, ``undecided``
+        (None: another timing).
     """
 
     id: str
@@ -72,6 +76,7 @@ class MissionState:
     alarm: bool
     verdict: str | None
     message: str
+    sequential: dict[str, Any] | None = None
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready dict (the phase as its string)."""
@@ -130,4 +135,13 @@ def snapshot(mission_id: str, p: Progress, t: float, *, pose: np.ndarray, cov: n
         driven=[list(xy) for xy in p.driven], cells_required=cells[0], cells_covered=cells[1],
         blocked=[list(c) for c in p.plans.blocked], counts=p.counting.counts,
         count_rate_cps=p.counting.rate_cps, intervals=p.counting.rows, dose_map=p.live.to_dict(),
-        alarm=p.alarm, verdict=verdict, message=p.message)
+        alarm=p.alarm, verdict=verdict, message=p.message, sequential=_sequential(p))
+
+
+def _sequential(p: Progress) -> dict[str, Any] | None:
+    test = p.sequential
+    if test is None:
+        return None
+    summary = test.to_dict()
+    return {k: summary[k] for k in ("status", "first_alarm_s", "places", "cleared", "alarmed",
+                                    "undecided")}

@@ -5,11 +5,13 @@ Each function takes values and returns values (no robot, no files):
 * :func:`first_pass`: the coverage walk of the known map (``covplan.solve``, method ``auto``,
   stopped by a work limit so a seed gives the same walk on any machine) and its time law: timed
   by :func:`radmap.plan_survey` to the detection limit (``"timing": "survey"``) or the thesis
-  spline at constant speed (``"constant"``);
+  spline at constant speed (``"constant"``); adaptive timing (``"adaptive"``) drives the survey's
+  leg too, its pace set while driving (:func:`top_speed`, :func:`radscan.core.move_pace`);
 * :func:`around_obstacle`: the rest of the walk when a cell ahead turned out blocked
   (``covplan.replan``);
-* :func:`later_pass_cells` and :func:`later_pass`: the cells nearest the places a verdict left
-  undetermined and a walk over just those, driven slower with stops (:func:`pass_timing`).
+* :func:`later_pass_cells` and :func:`later_pass`: the cells nearest the places a verdict (or,
+  with adaptive timing, the sequential test) left undetermined and a walk over just those, driven
+  slower with stops (:func:`pass_timing`).
 """
 
 from __future__ import annotations
@@ -90,6 +92,31 @@ def pass_timing(scenario: Scenario, pass_no: int, track_width_m: float,
                    dwell=trajopt.Dwell(stop_s=stop))
 
 
+def survey_limits(scenario: Scenario, track_width_m: float) -> trajopt.Limits:
+    """The limits the first pass is timed within: the robot's wheels (less the tracker's
+    headroom) and the scenario's speed."""
+    return trajopt.Limits(v_max=scenario.speed_mps,
+                          wheel_speed=WHEEL_HEADROOM * WHEEL_SPEED_MAX_MPS,
+                          track_width=track_width_m)
+
+
+def top_speed(scenario: Scenario, track_width_m: float) -> float | None:
+    """The speed adaptive timing drives where the places near the robot are decided: the
+    fastest straight line within :func:`survey_limits` (None: the scenario's timing is not
+    adaptive).
+
+    Examples
+    --------
+    >>> from radscan.scenario import load_scenario
+    >>> top_speed(load_scenario({"room": {"width_m": 2, "height_m": 2, "cell_m": 0.5},
+    ...                          "trigger": 0.15, "timing": "adaptive"}), 0.255)
+    0.05
+    """
+    if scenario.timing != "adaptive":
+        return None
+    return survey_limits(scenario, track_width_m).speed
+
+
 def survey_plan(scenario: Scenario, cells: NDArray[np.int64],
                 track_width_m: float) -> radmap.Survey:
     """The first pass's timing along the cells (straight lines, turns on the spot) such that a
@@ -97,8 +124,7 @@ def survey_plan(scenario: Scenario, cells: NDArray[np.int64],
     decay over the survey counted (:func:`radmap.plan_survey`), within the robot's wheel limits
     and the scenario's speed."""
     s = scenario
-    limits = trajopt.Limits(v_max=s.speed_mps, wheel_speed=WHEEL_HEADROOM * WHEEL_SPEED_MAX_MPS,
-                            track_width=track_width_m)
+    limits = survey_limits(s, track_width_m)
     # places tested every detector height: the width of the sharpest response (radmap's advice)
     decay = radmap.Decay(s.isotope) if s.isotope in radmap.HALF_LIFE_S else None
     return radmap.plan_survey(s.room.grid.to_world(cells), s.detector, s.room.bounds, s.trigger,
@@ -120,7 +146,7 @@ def first_pass(scenario: Scenario, track_width_m: float, rng: np.random.Generato
              problem.n_cells, result.lower_bound, result.status.value, result.runtime_s)
     pose = start_pose(scenario)
     grid = scenario.room.grid
-    if scenario.timing != "survey" or len(result.path) < 2:
+    if scenario.timing == "constant" or len(result.path) < 2:
         leg = make_leg(1, result.path, grid, pose, pass_timing(scenario, 1, track_width_m))
         return FirstPass(leg, plan, {}, None)
     survey = survey_plan(scenario, result.path, track_width_m)
@@ -164,12 +190,19 @@ def later_pass_walk(scenario: Scenario, plans: Plans, verdict: radmap.Verdict,
                     here: Cell, rng: np.random.Generator) -> covplan.ReplanResult | None:
     """The walk of the next pass over the cells nearest the places ``verdict`` leaves
     undetermined (recorded in ``plans``); None when it leaves none."""
-    room = scenario.room
     if verdict.status != "undetermined":
         return None
+    return open_places_walk(scenario, plans, verdict.undetermined_x, verdict.undetermined_y,
+                            here, rng)
+
+
+def open_places_walk(scenario: Scenario, plans: Plans, xs: ArrayLike, ys: ArrayLike, here: Cell,
+                     rng: np.random.Generator) -> covplan.ReplanResult | None:
+    """The walk of the next pass over the cells nearest the places ``(xs, ys)`` (recorded in
+    ``plans``); None when no cell is near them."""
+    room = scenario.room
     grid = known_grid(room.grid, plans.blocked)
-    cells = later_pass_cells(grid, room.problem.cover_mask & grid.free, verdict.undetermined_x,
-                             verdict.undetermined_y)
+    cells = later_pass_cells(grid, room.problem.cover_mask & grid.free, xs, ys)
     if not cells:
         return None
     plans.extra_passes.append([list(c) for c in cells])

@@ -7,6 +7,10 @@ isotope and decay reference time, the route and the dose-rate map, the sources f
 uncertainty, the decision threshold and detection limit per place, the verdict, and lines for the
 surveyor's name and signature.
 
+An adaptive survey (``report.json["sequential"]``) says how the sequential test ended, the robot
+time of its first alarm, and, where it cleared every place, that it is the basis of "clean" with
+its error rate (Ville's bound).
+
 A simulated survey never passes for a real one: its report opens with a SIMULATED banner and has
 no sign-off block. A calibration used past its 12 months (``--allow-stale-calibration``) is
 stated in red.
@@ -37,6 +41,12 @@ _STATEMENTS = {
     "undetermined": "The measurements neither exclude nor show a source of {trigger} uSv/h at "
                     "1 m everywhere: survey again where the detection limit exceeds the trigger.",
 }
+#: The statement of a room the sequential test certified (adaptive timing).
+_SEQUENTIAL_CLEAN = (
+    "Every place passed the sequential test (Wald's SPRT) against a source of {trigger} uSv/h at "
+    "1 m: a trigger-level source anywhere is called clean at most {beta:.0%} of the time. The "
+    "bound is Ville's inequality, exact whatever the pace the counts set and wherever the survey "
+    "stopped; the survey ended as soon as the last place was cleared.")
 _SIZE = 460  # figure width, px
 
 
@@ -52,7 +62,7 @@ def render_html(report: dict[str, Any]) -> str:
     """
     status = report["verdict"]["status"]
     colour = _VERDICT_COLOURS.get(status, "#444")
-    statement = _STATEMENTS.get(status, "").format(trigger=report.get("trigger"))
+    statement = _statement(report)
     parts = [
         "<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'>",
         f"<title>{_e(report.get('title', 'report'))}: {_e(report['room'].get('name', ''))}</title>",
@@ -71,6 +81,7 @@ def render_html(report: dict[str, Any]) -> str:
         _figure(report, "dose"),
         _figure(report, "limit"),
         "</div>",
+        _sequential_table(report),
         _sources_table(report),
         _external_table(report),
         _points_table(report),
@@ -79,6 +90,36 @@ def render_html(report: dict[str, Any]) -> str:
         "</body></html>",
     ]
     return "\n".join(parts)
+
+
+def _statement(r: dict[str, Any]) -> str:
+    verdict, seq = r["verdict"], r.get("sequential")
+    status = verdict["status"]
+    if seq is not None and status == "clean" and verdict.get("basis") == "sequential test":
+        return _SEQUENTIAL_CLEAN.format(trigger=r.get("trigger"), beta=seq["beta"])
+    text = _STATEMENTS.get(status, "").format(trigger=r.get("trigger"))
+    if seq is not None and seq.get("first_alarm_s") is not None:
+        text += (f" The sequential test raised the alarm at t = {seq['first_alarm_s']:.1f} s "
+                 f"of robot time.")
+    return text
+
+
+def _sequential_table(r: dict[str, Any]) -> str:
+    seq = r.get("sequential")
+    if seq is None:
+        return ""
+    alarm = seq.get("first_alarm_s")
+    verdict = r["verdict"]
+    rows = [("Timing", "adaptive: the pace set by the sequential test"),
+            ("Sequential test", seq["status"]),
+            ("First alarm (robot time, s)", "none" if alarm is None else f"{alarm:.1f} s"),
+            ("Places cleared / alarmed / undecided",
+             f"{seq['cleared']} / {seq['alarmed']} / {seq['undecided']} of {seq['places']}"),
+            ("False clean at most (beta, Ville's bound)", seq["beta"]),
+            ("False alarm at most (room)", seq["alpha_room"]),
+            ("Basis of the verdict", verdict.get("basis", "")),
+            ("Clearance verdict on the same counts", verdict.get("clearance_status", ""))]
+    return _table("Sequential test (adaptive survey)", rows)
 
 
 def pdf_job(report: dict[str, Any], html_file: Path, pdf_file: Path) -> PdfJob:

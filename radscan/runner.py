@@ -4,6 +4,25 @@
 restores) and its adapters (the robot, the folder, the survey store, the live state) and does
 each phase's work: the plan, the drive (one control period at a time through
 :func:`radscan.core.drive_step`), the counting intervals, the later passes and the report.
+
+Adaptive timing (``"timing": "adaptive"``). The first pass is the planned survey's leg, route and
+timing as :func:`radscan.planning.survey_plan` makes them; its pace follows the sequential test
+(:class:`radmap.SequentialClearance`, kept in the progress, so a checkpoint holds it with the rows
+it was fed). Every counting row is fed to it as it is stored; each control period, just after the
+row of that period, the runner tells the core whether a place within
+:data:`radscan.assess.PACE_REACH_M` of the robot is still undecided (:attr:`radscan.core.Drive
+.settled`); where none is, the core drives the leg at the top speed and ends its stops
+(:func:`radscan.core.move_pace`). The mechanism is a pace factor on the planned legs rather than
+legs made anew: the legs on disk, the re-plans around obstacles and the report's route stay as
+they are, and a resumed mission, given the same progress and the same robot, makes the same
+decisions. Later passes keep their own time law (slower, a stop at each cell: they go where the
+first left places undecided). The pass (any pass) ends in the control period whose row cleared
+the last place: the room is certified clean. A row that makes a place cross the upper boundary
+raises the alarm at once (logged, the live state's ``sequential.first_alarm_s``). Places left
+undecided at the end of a pass, with no alarm, are revisited by the later passes (over the cells
+nearest them), as many as the mission allows (:data:`radscan.planning.MAX_EXTRA_PASSES`); the
+first pass is never longer than the planned survey's route. The verdict:
+:func:`radscan.assess.adaptive_verdict`.
 """
 
 from __future__ import annotations
@@ -19,6 +38,8 @@ from typing import Any
 import numpy as np
 
 from localize import EkfPose
+from radmap import Status
+from radmap.sequential import SequentialClearance
 from radscan import assess, core, live, planning
 from radscan.assess import ScanReport, VerdictCache
 from radscan.core import Counting, Drive, Event, Phase, Plans, Progress
@@ -192,6 +213,8 @@ class MissionRun:
     # --- planning -------------------------------------------------------------------------------
     def _plan(self) -> None:
         p = self.p
+        if self.scenario.timing == "adaptive":
+            p.sequential = assess.sequential_test(self.scenario)
         first = planning.first_pass(self.scenario, self._robot_io().robot.track_width_m, p.rng,
                                     time_limit_s=self.config.plan_time_s)
         p.plans.plan, p.plans.survey = first.plan, first.survey
@@ -223,8 +246,17 @@ class MissionRun:
         p, leg = self.p, self._current_leg()
         if leg.pass_no + 1 > 1 + planning.MAX_EXTRA_PASSES:
             return None
-        result = planning.later_pass_walk(self.scenario, p.plans, self._verdict(),
-                                          core.current_cell(p.drive, leg), p.rng)
+        here = core.current_cell(p.drive, leg)
+        test = p.sequential
+        if test is None:
+            result = planning.later_pass_walk(self.scenario, p.plans, self._verdict(), here,
+                                              p.rng)
+        elif test.status is Status.UNDETERMINED:  # no alarm and places left undecided
+            open_ = test.undecided
+            result = planning.open_places_walk(self.scenario, p.plans, test.x[open_],
+                                               test.y[open_], here, p.rng)
+        else:
+            result = None
         if result is None:
             return None
         pose = self._robot_io().pose()
@@ -234,23 +266,41 @@ class MissionRun:
     def _drive(self) -> None:
         """Drive the current leg (and the legs re-plans put after it) to its end."""
         while not core.leg_done(self.p.drive, self._current_leg()):
-            self._tick()
+            if not self._tick():
+                io = self._robot_io()
+                io.send((0.0, 0.0))
+                self.p.drive.command = io.command
+                log.info("mission %s: every place cleared by the sequential test at t = %.1f s; "
+                         "the pass ends", self.id, io.time() - self.p.t_start)
+                break
         self._record(self._robot_io().pose())  # the counts since the last interval
 
-    def _tick(self) -> None:
-        """One control period: observe, decide, command, act on the events, wait."""
+    def _tick(self) -> bool:
+        """One control period: observe, decide, command, act on the events, wait; False (and
+        nothing commanded) once the sequential test has cleared every place."""
         if self._controls.abort.is_set():
             raise Aborted
         p, io = self.p, self._robot_io()
         now = io.time()
         pose = io.pose()
+        test = p.sequential
+        if test is not None and test.status is Status.CLEAN:
+            return False
         if now >= p.counting.next_boundary - 1e-9:
             self._record(pose)
+        if test is not None:
+            # decided after this period's row, as a resume from its checkpoint decides
+            if test.status is Status.CLEAN:
+                return False
+            # later passes keep their own time law: they go where the first left places open
+            p.drive.settled = (self._current_leg().pass_no == 1 and assess.sequential_settled(
+                test, (float(pose[0]), float(pose[1]))))
         if self._publisher.due(now):  # the live state between counting intervals
             self._publish()
         paused = self._controls.paused.is_set()
         grid = self.scenario.room.grid
-        geometry = core.Geometry(grid, io.robot.track_width_m)
+        geometry = core.Geometry(grid, io.robot.track_width_m,
+                                 planning.top_speed(self.scenario, io.robot.track_width_m))
         command, events = core.drive_step(p.drive, self._current_leg(),
                                           io.observe(now, pose, paused), geometry, self._trackers)
         io.send(command)
@@ -258,6 +308,7 @@ class MissionRun:
         for event in events:
             self._on_event(event, pose)
         io.wait(PERIOD_S, paused)
+        return True
 
     def _on_event(self, event: Event, pose: np.ndarray) -> None:
         if isinstance(event, core.ObstacleAhead):
@@ -314,6 +365,22 @@ class MissionRun:
         expected = det.cps_per_usv_h * det.background_usv_h * (row[1] - row[0])
         p.alarm = core.far_above(row[6], expected)
         p.live.add(row)
+        if p.sequential is not None:
+            self._sequential(p.sequential, row)
+
+    def _sequential(self, test: SequentialClearance, row: Row) -> None:
+        """Feed the row to the sequential test; its first alarm is raised at once."""
+        p = self.p
+        first = test.first_alarm_s is None
+        step = assess.sequential_add(test, row, p.t_start)
+        if step.alarmed.size:
+            p.alarm = True
+        if first and test.first_alarm_s is not None:
+            k = int(step.alarmed[0])
+            p.message = (f"alarm: a source of the trigger or more near ({test.x[k]:.2f}, "
+                         f"{test.y[k]:.2f}) m (sequential test) at t = "
+                         f"{test.first_alarm_s:.1f} s")
+            log.warning("mission %s: %s", self.id, p.message)
 
     def _verdict(self) -> Any:
         p = self.p

@@ -21,8 +21,9 @@ ControlApp's Dx and Dy, for cells that are not square) or a ROS map_server map
 (``"map": "room.yaml"`` relative to the scenario file, ``cell_m`` and optionally
 ``robot_radius_m``). Either may take ``bounds`` ``[xmin, xmax, ymin, ymax]``, the floor the
 verdict speaks for (default: the whole room or map; a rectangle's lie inside its walls).
-``rooms`` (a map's rooms, for a department) is read by :mod:`radscan.department`. ``blocked`` lists known blocked ``[row, col]`` cells; ``hidden`` lists
-cells blocked by obstacles the robot does not know of (the simulated robot meets them and re-plans);
+``rooms`` (a map's rooms, for a department) is read by :mod:`radscan.department`. ``blocked``
+lists known blocked ``[row, col]`` cells; ``hidden`` lists cells blocked by obstacles the robot
+does not know of (the simulated robot meets them and re-plans);
 ``start`` and ``goal`` default to the first and last free cell. ``sources`` (floor points with their
 dose rate at 1 m, uSv/h) are what the simulated counter sees; the real robot ignores them. A source
 may lie beyond the room's walls (the patient next door) with ``transmission``, the share of its dose
@@ -60,7 +61,7 @@ DEFAULT_SCENARIO = "thesis-room"
 
 _TOP = {"name", "room", "detector", "sources", "trigger", "isotope", "speed_mps", "interval_s",
         "second_pass", "surveyor", "instrument", "timing", "background_map", "rooms"}
-TIMINGS = ("survey", "constant")
+TIMINGS = ("survey", "constant", "adaptive")
 _ROOM_RECT = {"width_m", "height_m", "cell_m", "cell_dx_m", "cell_dy_m", "blocked", "hidden",
               "start", "goal", "bounds"}
 _ROOM_MAP = {"map", "cell_m", "robot_radius_m", "blocked", "hidden", "start", "goal", "bounds"}
@@ -126,10 +127,13 @@ class Scenario:
         Cruise speed of the robot and length of a counting interval.
     second_pass : bool
         Revisit the places left undetermined by the first pass.
-    timing : {"survey", "constant"}
+    timing : {"survey", "constant", "adaptive"}
         The first pass's time law: ``"survey"`` (the default) drives straight lines between the
         cells at the speeds :func:`radmap.plan_survey` chooses to reach the detection limit
-        (``speed_mps`` the most); ``"constant"`` drives the thesis spline at ``speed_mps``.
+        (``speed_mps`` the most); ``"constant"`` drives the thesis spline at ``speed_mps``;
+        ``"adaptive"`` drives the survey's route and timing but sets the pace from the counts
+        (:class:`radmap.SequentialClearance`; :mod:`radscan.runner`): top speed and no stop
+        where the places near the robot are decided, an end once every place is cleared.
     surveyor : str
     instrument : dict
     data : dict
