@@ -61,7 +61,8 @@ def _parser() -> argparse.ArgumentParser:
     scan.add_argument("--speedup", type=_positive, help="simulated seconds per second "
                       "(default: as fast as it computes)")
     scan.add_argument("--resume", type=Path, metavar="DIR",
-                      help="continue the mission kept in DIR after it was killed")
+                      help="continue the mission kept in DIR after it was killed (a "
+                      "department's: from the room it was in)")
     scan.add_argument("--quiet", action="store_true", help="no progress line")
     scan.add_argument("--log", type=_mcap_path, metavar="FILE.mcap", help="also write the run "
                       "as an MCAP log (poses, route, room, dose map, counts, events) for "
@@ -167,6 +168,14 @@ def _check_resume(args: argparse.Namespace) -> None:
     if args.scenario is not None or args.out is not None or args.seed is not None:
         raise ResumeError("--resume takes the scenario, the folder and the seed from DIR: "
                           "drop --scenario, --out and --seed")
+    if _is_department_folder(args.resume):
+        from radscan.department import DepartmentMission
+
+        if args.robot is not None:
+            raise ResumeError(f"--resume {str(args.resume)!r}: a department scan drives the "
+                              f"simulated robot only: drop --robot")
+        DepartmentMission.resume_from(args.resume)  # refused here if it cannot go on
+        return
     folder = MissionFolder(args.resume)
     folder.check_resumable()
     kept, where = folder.robot_kept(), f"--resume {str(args.resume)!r}"
@@ -182,6 +191,10 @@ def _run_scan(args: argparse.Namespace, db: Any, progress: Any,
               real: robotcli.RealScan | None) -> int:
     from radscan.mission import Mission
 
+    if args.resume is not None and _is_department_folder(args.resume):
+        from radscan.department import scan_cli
+
+        return scan_cli(args, db, progress)
     if args.resume is not None:
         mission = Mission.resume_from(
             args.resume, db=db, speedup=args.speedup, on_state=progress,
@@ -234,6 +247,13 @@ def _is_department(args: argparse.Namespace) -> bool:
     from radscan.department import is_department
 
     return is_department(args.scenario)
+
+
+def _is_department_folder(folder: Path) -> bool:
+    """Whether ``folder`` holds a department mission (:mod:`radscan.department`)."""
+    from radscan.department import MISSION_FILE
+
+    return (folder / MISSION_FILE).is_file()
 
 
 def _print_summary(scan: ScanReport, out_dir: Path, wall_s: float, quiet: bool) -> None:

@@ -55,8 +55,8 @@ from covplan.graph import GridGraph, bfs
 from covplan.types import Cell, Seed
 from radscan.assess import ScanReport
 from radscan.db import SurveyStore
-from radscan.errors import OutDirError, ScenarioError
-from radscan.files import write_atomic, write_json
+from radscan.errors import OutDirError, ResumeError, ScenarioError
+from radscan.files import read_json, write_atomic, write_json
 from radscan.live import MissionState
 from radscan.motion import TimeLaw, make_leg
 from radscan.records import utc_now
@@ -76,6 +76,9 @@ OVERLAP_STEP_M = 0.05
 NEAR_ROOM_CELLS = 2
 #: Track width the drives between rooms are timed for: the thesis robot's, m.
 TRACK_WIDTH_M = 0.255
+#: The department mission's own record in its folder, beside ``department.json`` (the scenario):
+#: its seed, when it started and the alarms raised so far (what a resume needs of it).
+MISSION_FILE = "department-mission.json"
 _ROOM_KEYS = {"name", "polygon", "trigger"}
 
 
@@ -302,6 +305,31 @@ class DepartmentMission:
         self._status: dict[str, str] = {}
         self.alarms: list[dict[str, Any]] = []
         self._observers: list[Callable[[MissionState], None]] = []
+        self._started_at: str | None = None  # set by resume_from: the run goes on
+
+    @classmethod
+    def resume_from(cls, out_dir: str | Path, **kwargs: Any) -> DepartmentMission:
+        """The department mission kept in ``out_dir`` (killed before its report), ready to
+        :meth:`run` on: the rooms surveyed keep their reports, the room it was in goes on from
+        its last checkpoint (:meth:`radscan.Mission.resume_from`), the rooms after it are
+        surveyed as planned. ``kwargs`` are the constructor's but the seed (the folder's).
+
+        Raises
+        ------
+        ResumeError
+            ``out_dir`` holds no department mission, or one that ended (its report written).
+        """
+        path = Path(out_dir)
+        where = f"--resume {str(path)!r}"
+        if not (path / MISSION_FILE).is_file() or not (path / "department.json").is_file():
+            raise ResumeError(f"{where}: no {MISSION_FILE}, no department mission to resume")
+        if (path / "report.json").is_file():
+            raise ResumeError(f"{where}: the department scan ended (report.json is written)")
+        kept = read_json(path / MISSION_FILE)
+        mission = cls(read_json(path / "department.json"), path, seed=kept["seed"], **kwargs)
+        mission._started_at = kept["started_at"]
+        mission.alarms = list(kept["alarms"])
+        return mission
 
     def add_observer(self, observer: Callable[[MissionState], None]) -> None:
         """Call ``observer`` with every later state of each room's survey, as
@@ -359,12 +387,13 @@ class DepartmentMission:
 
     def run(self) -> ScanReport:
         """Survey every room in the planned order; write and return the department's report."""
-        from radscan.mission import Mission
-
         d = self.department
-        self.out_dir.mkdir(parents=True, exist_ok=True)
-        write_json(self.out_dir / "department.json", d.data)
-        started_at = utc_now()
+        if self._started_at is None:
+            self.out_dir.mkdir(parents=True, exist_ok=True)
+            write_json(self.out_dir / "department.json", d.data)
+            self._started_at = utc_now()
+            self._keep()
+        started_at = self._started_at
         results: list[dict[str, Any]] = []
         room_reports: dict[str, dict[str, Any]] = {}
         elapsed_s = 0.0  # the department's robot time when the room's survey begins
@@ -386,34 +415,39 @@ class DepartmentMission:
                 results.append(entry)
                 self._status[room.name] = "not surveyed"
                 continue
-            log.info("department: room %d of %d, %s, entered by door cell %s after %.0f s "
-                     "of corridor", n, len(d.rooms), room.name, list(door),
-                     self.plan.transit_s[n - 1])
-            self._current = Mission(room_data(d, k, door), folder, db=self._db,
-                                    seed=self.seed + n, speedup=self._speedup,
-                                    on_state=self._on_state, state_period_s=self._state_period_s,
-                                    robot_factory=_RoomRobot(room.cells))
             elapsed_s += self.plan.transit_s[n - 1]
-            for observer in self._observers:
-                self._current.add_observer(_shifted(observer, elapsed_s))
-            if self._abort.is_set():
-                self._current.abort()
-            self._status[room.name] = "surveying"
-            report = self._current.run()
+            report = _surveyed(folder)
+            if report is None:
+                log.info("department: room %d of %d, %s, entered by door cell %s after %.0f s "
+                         "of corridor", n, len(d.rooms), room.name, list(door),
+                         self.plan.transit_s[n - 1])
+                self._current = self._room_mission(k, n, door, folder)
+                for observer in self._observers:
+                    self._current.add_observer(_shifted(observer, elapsed_s))
+                if self._abort.is_set():
+                    self._current.abort()
+                self._status[room.name] = "surveying"
+                report = self._current.run()
+                last = self._current.state()
+                self._status[room.name] = report.status
+                if self._on_state is not None and last is not None:  # the room's verdict, live
+                    self._on_state(last)
+            else:
+                log.info("department: room %d of %d, %s, surveyed before the resume: %s", n,
+                         len(d.rooms), room.name, report.status)
+                self._status[room.name] = report.status
             elapsed_s += report.duration_s
-            self._status[room.name] = report.status
-            last = self._current.state()
-            if self._on_state is not None and last is not None:  # the room's verdict, live
-                self._on_state(last)
             entry.update(mission_id=report.data["mission_id"], outcome=report.outcome,
                          duration_s=report.duration_s, verdict=report.verdict,
                          sources=report.sources, coverage=report.coverage,
                          external_field=report.data.get("external_field", []),
                          plan_wall_s=report.data.get("timing_s", {}).get("plan"))
             room_reports[room.name] = report.data
-            if report.status == "contaminated":
+            if report.status == "contaminated" and all(a["room"] != room.name
+                                                         for a in self.alarms):
                 alarm = {"room": room.name, "at": utc_now(), "sources": report.sources}
                 self.alarms.append(alarm)
+                self._keep()
                 log.error("ALARM: %s is contaminated (%d source(s), strongest %.3f uSv/h at 1 "
                           "m); the survey goes on to the next room", room.name,
                           len(report.sources), max(s["strength"] for s in report.sources))
@@ -425,6 +459,27 @@ class DepartmentMission:
         write_atomic(self.out_dir / "report.html", page.encode())
         write_json(self.out_dir / "report.json", data)
         return ScanReport.from_dict(data, self.out_dir)
+
+    def _keep(self) -> None:
+        """Write down what a resume needs of the department mission (:data:`MISSION_FILE`)."""
+        write_json(self.out_dir / MISSION_FILE, {"seed": self.seed,
+                                                 "started_at": self._started_at,
+                                                 "alarms": self.alarms})
+
+    def _room_mission(self, k: int, n: int, door: Cell, folder: Path) -> Any:
+        """Room ``k``'s survey (``n``-th in the order): a new mission, or the one kept in
+        ``folder`` when a resume finds it there unfinished."""
+        from radscan.mission import Mission
+
+        room = self.department.rooms[k]
+        common: dict[str, Any] = dict(db=self._db, speedup=self._speedup,
+                                      on_state=self._on_state,
+                                      robot_factory=_RoomRobot(room.cells))
+        if (folder / "mission.json").is_file():
+            log.info("department: %s goes on from its checkpoint", room.name)
+            return Mission.resume_from(folder, **common)
+        return Mission(room_data(self.department, k, door), folder, seed=self.seed + n,
+                       state_period_s=self._state_period_s, **common)
 
     def _report(self, rooms: list[dict[str, Any]], started_at: str) -> dict[str, Any]:
         d = self.department
@@ -462,6 +517,12 @@ class DepartmentMission:
                      "transit_m": sum(self.plan.transit_m)},
             "alarms": self.alarms, "rooms": rooms,
         }
+
+
+def _surveyed(folder: Path) -> ScanReport | None:
+    """The report of a room surveyed before a resume (None: not surveyed to its end)."""
+    path = folder / "report.json"
+    return ScanReport.from_dict(read_json(path), folder) if path.is_file() else None
 
 
 def _shifted(observer: Callable[[MissionState], None],
@@ -883,8 +944,13 @@ def scan_cli(args: Any, db: SurveyStore | None, progress: Any) -> int:
         print(f"ALARM: {event['room']} is contaminated ({len(event['sources'])} source(s)); "
               f"the survey goes on", file=sys.stderr, flush=True)
 
-    mission = DepartmentMission(args.scenario, args.out or _default_out(), db=db, seed=args.seed,
-                                speedup=args.speedup, on_state=progress, on_alarm=alarm)
+    if args.resume is not None:
+        mission = DepartmentMission.resume_from(args.resume, db=db, speedup=args.speedup,
+                                                on_state=progress, on_alarm=alarm)
+    else:
+        mission = DepartmentMission(args.scenario, args.out or _default_out(), db=db,
+                                    seed=args.seed, speedup=args.speedup, on_state=progress,
+                                    on_alarm=alarm)
     mcap_log = None
     if args.log is not None:
         from radscan.mcaplog import McapLog

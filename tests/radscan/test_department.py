@@ -312,3 +312,56 @@ def test_the_plan_figure_draws_the_maps_walls_under_the_rooms_and_drives() -> No
     for n, room in enumerate(rooms, 1):
         assert f">{n}</text>" in svg and room["name"] in svg
     assert "x -0.5 to 14.5 m, y -0.5 to 6.5 m" in svg
+
+
+def test_a_department_scan_killed_in_a_room_resumes_from_that_room(
+        dept: dict[str, Any], tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """Killed (SIGKILL) while surveying its second room, ``scan --resume DIR`` keeps the first
+    room's report, goes on in the second from its checkpoint and ends as the uninterrupted
+    department scan does."""
+    import os
+    import signal
+    import subprocess
+    import sys
+
+    from tests.radscan.test_resume import _rows
+    from tests.radscan.test_web_api import wait_for
+
+    data = _small(dept)
+    reference = run_department(copy.deepcopy(data), tmp_path / "ref", seed=4).data
+    scenario = tmp_path / "dept.json"
+    scenario.write_text(json.dumps(data))
+    out = tmp_path / "killed"
+    root = Path(__file__).resolve().parents[2]
+    env = dict(os.environ, PYTHONPATH=str(root), RADSCAN_PDF="off")
+    proc = subprocess.Popen([sys.executable, "-m", "radscan", "scan", "--scenario",
+                             str(scenario), "--out", str(out), "--seed", "4", "--no-db",
+                             "--quiet", "--speedup", "8"], cwd=root, env=env,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    second = out / "rooms" / "02-right"
+    try:  # killed once the second room has a checkpoint and two counting intervals
+        wait_for(lambda: proc.poll() is not None or (
+            (second / "checkpoint.pkl").exists() and len(_rows(second / "measurements.csv")) >= 2),
+            240)
+        assert proc.poll() is None, "the scan ended before it could be killed; slow it down"
+        proc.send_signal(signal.SIGKILL)
+    finally:
+        proc.wait()
+    assert not (out / "report.json").exists() and not (second / "report.json").exists()
+    first_report = (out / "rooms" / "01-left" / "report.json").read_bytes()
+    kept = _rows(second / "measurements.csv")
+    want = _rows(tmp_path / "ref" / "rooms" / "02-right" / "measurements.csv")
+    assert kept == want[:len(kept)] and len(kept) < len(want)
+
+    assert main(["scan", "--resume", str(out), "--no-db", "--quiet"]) == 0
+    assert (out / "rooms" / "01-left" / "report.json").read_bytes() == first_report  # kept
+    assert _rows(second / "measurements.csv") == want  # nothing lost, nothing twice
+    data_out = json.loads((out / "report.json").read_text())
+    assert [(r["name"], r["verdict"]["status"], r["sources"]) for r in data_out["rooms"]] == [
+        (r["name"], r["verdict"]["status"], r["sources"]) for r in reference["rooms"]]
+    assert data_out["duration_s"] == pytest.approx(reference["duration_s"])
+    assert [a["room"] for a in data_out["alarms"]] == ["right"]
+    # a department scan that ended is not resumed
+    capsys.readouterr()
+    assert main(["scan", "--resume", str(out), "--no-db", "--quiet"]) == 2
+    assert "the department scan ended" in capsys.readouterr().err
