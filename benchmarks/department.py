@@ -27,6 +27,7 @@ from __future__ import annotations
 import argparse
 import math
 import os
+import statistics
 import tempfile
 import time
 from typing import Any
@@ -34,6 +35,8 @@ from typing import Any
 from benchmarks.common import progress, table
 
 TRUE_ROOM = "uptake 1"
+#: Timings of the ward's plan (a median of at least 5, as the suite's timings are).
+PLAN_REPEATS = 5
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -48,11 +51,19 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     from radscan.department import _RoomRobot, load_department, plan_department, room_data
     from radscan.mission import Mission
 
-    dept = load_department("department")
+    # the ward's own plan (what is planned before the robot moves: the rooms' checks, their
+    # order and the drives); each room's survey is planned at that room's start, as a single
+    # room's mission plans at its own
+    plan_times = []
+    for _ in range(PLAN_REPEATS):
+        t0 = time.perf_counter()
+        dept = load_department("department")
+        plan = plan_department(dept)
+        plan_times.append(time.perf_counter() - t0)
+    plan_s = statistics.median(plan_times)
+    print(f"the ward's plan (load, checks, order and drives): median {plan_s:.3f} s, "
+          f"{min(plan_times):.3f}-{max(plan_times):.3f} s over {PLAN_REPEATS} runs (goal 2 s)")
     truth = dept.scenario.sources[0]
-    t0 = time.perf_counter()
-    plan = plan_department(dept)
-    plan_s = time.perf_counter() - t0
     rows, results = [], []
     for seed in range(args.seed, args.seed + args.seeds):
         from radscan.department import run_department
@@ -88,7 +99,8 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
                  f"{report['plan']['runtime_s']:.3f} s, {wall:.0f} s wall")
     print(table(["seed", "verdicts (in order)", "all right", "src err cm", "robot s",
                  "corridor s", "dept plan s", "rooms plan s", "wall s"], rows))
-    out: dict[str, Any] = {"plan_department_s": plan_s, "scans": results}
+    out: dict[str, Any] = {"plan_department_s": plan_s, "plan_department_runs_s": plan_times,
+                           "scans": results}
     if args.separate:
         separate: list[dict[str, Any]] = []
         for k, door in zip(plan.order, plan.doors, strict=True):
@@ -98,12 +110,16 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
                 rep = Mission(data, folder, seed=args.seed,
                               robot_factory=_RoomRobot(dept.rooms[k].cells)).run()
             separate.append({"room": dept.rooms[k].name, "robot_s": rep.duration_s,
-                             "status": rep.status})
-            progress("department", f"{dept.rooms[k].name} alone: {rep.duration_s:.0f} s robot")
+                             "status": rep.status,
+                             "plan_wall_s": rep.data.get("timing_s", {}).get("plan", math.nan)})
+            progress("department", f"{dept.rooms[k].name} alone: {rep.duration_s:.0f} s robot, "
+                     f"plan {separate[-1]['plan_wall_s']:.1f} s")
         total = sum(r["robot_s"] for r in separate)
         first = results[0]["robot_s"] if results else math.nan
-        print(table(["room alone", "robot s", "verdict"],
-                    [[r["room"], r["robot_s"], r["status"]] for r in separate]))
+        in_dept = results[0]["room_plan_s"] if results else [math.nan] * len(separate)
+        print(table(["room alone", "robot s", "verdict", "plan s alone", "plan s in dept"],
+                    [[r["room"], r["robot_s"], r["status"], r["plan_wall_s"], p]
+                     for r, p in zip(separate, in_dept, strict=True)]))
         print(f"department scan (seed {args.seed}) {first:.0f} s robot against {total:.0f} s "
               f"for the rooms surveyed alone: {first / total:.2f}x (goal <= 3x)")
         out["separate"] = separate
