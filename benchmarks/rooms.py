@@ -44,7 +44,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="whole missions (later passes included) per mission case: a "
                              "source at 1.0x and 1.5x the trigger, the patient next door alone "
                              "and with a 0.3 spill (0: none)")
-    parser.add_argument("--mission-cases", help="comma-separated mission cases (default: all)")
+    parser.add_argument("--mission-cases", help="comma-separated mission cases (default: all "
+                        "but clean)")
+    parser.add_argument("--mission-timing", choices=("survey", "adaptive"), default="survey",
+                        help="the missions' first-pass timing (default: survey)")
 
 
 def _profile(f: Any) -> radmap.BackgroundMap:
@@ -156,6 +159,7 @@ def size_case(width: float, height: float) -> dict[str, Any]:
 
 #: mission case -> the simulated truth from a room's generator (sources inside, dose at 1 m)
 MISSION_CASES: dict[str, Any] = {
+    "clean": lambda rng: [],
     "1.0 x trigger": lambda rng: _spill(rng, TRIGGER),
     "1.5 x trigger": lambda rng: _spill(rng, 1.5 * TRIGGER),
     "patient next door": lambda rng: [],
@@ -163,11 +167,12 @@ MISSION_CASES: dict[str, Any] = {
 }
 
 
-def mission_case(name: str, missions: int, seed: int) -> dict[str, Any]:
+def mission_case(name: str, missions: int, seed: int, timing: str = "survey") -> dict[str, Any]:
     """Whole missions (``radscan.run_scan``, the simulated robot, later passes as the mission
     plans them) of the shipped thesis room, its verdict over the bounds 0.3 m in from the walls,
     with the case's sources (the patient cases: 53 uSv/h at 1 m 1.5 m beyond the east wall, a
-    tenth through): each mission's verdict, passes and the found sources."""
+    tenth through) and the first pass timed by ``timing`` (the scenario's ``"timing"``): each
+    mission's verdict, passes, robot time, first alarm (adaptive timing) and found sources."""
     import tempfile
 
     from radscan import load_scenario, run_scan
@@ -184,16 +189,21 @@ def mission_case(name: str, missions: int, seed: int) -> dict[str, Any]:
         sources = patient + [{"x": x, "y": y, "strength": q} for x, y, q in inside]
         progress("rooms", f"mission {name} {k + 1}/{missions}", transient=True)
         with tempfile.TemporaryDirectory() as out:
-            report = run_scan(dict(base, room=room, sources=sources), out, seed=seed + k).to_dict()
+            report = run_scan(dict(base, room=room, sources=sources, timing=timing), out,
+                              seed=seed + k).to_dict()
         found = [[f["x"], f["y"], f["strength"]] for f in report["sources"]]
         error = (min(float(np.hypot(f[0] - inside[0][0], f[1] - inside[0][1])) for f in found)
                  if inside and found else None)
         runs.append({"seed": seed + k, "truth": sources, "status": report["verdict"]["status"],
                      "found": found, "external": report.get("external_field", []),
                      "error_m": error, "passes": 1 + len(report["extra_passes"]),
-                     "robot_s": report["duration_s"], "s": report["timing_s"].get("decide", 0.0)})
+                     "robot_s": report["duration_s"], "s": report["timing_s"].get("decide", 0.0),
+                     "first_alarm_s": report.get("sequential", {}).get("first_alarm_s")})
     tally = _tally(runs)
-    return {"case": name, "runs": runs, **tally,
+    alarms = [r["first_alarm_s"] for r in runs if r["first_alarm_s"] is not None]
+    return {"case": name, "timing": timing, "runs": runs, **tally,
+            "mean_first_alarm_s": float(np.mean(alarms)) if alarms else None,
+            "p90_robot_s": float(np.percentile([r["robot_s"] for r in runs], 90)) if runs else None,
             "median_passes": float(np.median([r["passes"] for r in runs])) if runs else None,
             "median_robot_s": float(np.median([r["robot_s"] for r in runs])) if runs else None}
 
@@ -229,19 +239,21 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
                       r.get("status", f"exit {r['exit']}"), _f(r.get("error_m"), 3)]
                      for r in rows]))
     chosen = (args.mission_cases.split(",") if args.mission_cases is not None
-              else list(MISSION_CASES))
+              else [c for c in MISSION_CASES if c != "clean"])
     unknown = sorted(set(chosen) - set(MISSION_CASES))
     if unknown:
         raise SystemExit(f"unknown mission case(s) {', '.join(unknown)}; "
                          f"known: {', '.join(MISSION_CASES)}")
-    missions = [mission_case(name, args.missions, args.seed) for name in chosen
-                if args.missions > 0]
+    missions = [mission_case(name, args.missions, args.seed, args.mission_timing)
+                for name in chosen if args.missions > 0]
     if missions:
-        print(table(["mission case", "missions", "clean", "contam.", "undet.", "external east",
-                     "within 5 cm", "median passes", "median robot s"],
-                    [[m["case"], m["rooms"], m["clean"], m["contaminated"], m["undetermined"],
-                      m["external_east"], m["within_5cm"], m["median_passes"],
-                      f"{m['median_robot_s']:.0f}"] for m in missions]))
+        print(table(["mission case", "timing", "missions", "clean", "contam.", "undet.",
+                     "external east", "within 5 cm", "median passes", "median robot s",
+                     "p90 robot s", "first alarm s"],
+                    [[m["case"], m["timing"], m["rooms"], m["clean"], m["contaminated"],
+                      m["undetermined"], m["external_east"], m["within_5cm"], m["median_passes"],
+                      f"{m['median_robot_s']:.0f}", f"{m['p90_robot_s']:.0f}",
+                      _f(m["mean_first_alarm_s"], 0)] for m in missions]))
     return {"suite": "rooms", "trigger": TRIGGER, "bounds": INNER, "seed": args.seed,
             "cases": results, "sizes": rows, "missions": missions}
 

@@ -47,3 +47,14 @@ def test_a_mission_next_to_the_patient_is_tallied_with_its_passes() -> None:
     assert case["median_passes"] == run["passes"]
     # the field through the east wall is named as such, never taken for a source inside
     assert case["external_east"] == 1 and run["found"] == []
+
+
+def test_an_adaptive_mission_over_a_spill_is_tallied_with_its_first_alarm() -> None:
+    case = rooms.mission_case("1.5 x trigger", 1, seed=7, timing="adaptive")
+    (run,) = case["runs"]
+    assert case["timing"] == "adaptive" and case["rooms"] == 1
+    assert run["status"] == "contaminated" and run["error_m"] is not None
+    # the sequential test's alarm comes during the mission, and is the mean of one run
+    assert 0 < run["first_alarm_s"] < run["robot_s"]
+    assert case["mean_first_alarm_s"] == run["first_alarm_s"]
+    assert case["p90_robot_s"] == case["median_robot_s"] == run["robot_s"]
