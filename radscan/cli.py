@@ -43,6 +43,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 def _parser() -> argparse.ArgumentParser:
     from radscan import __version__
+    from radscan.mcaplog import log_path
 
     parser = argparse.ArgumentParser(prog="radscan", description=(
         "Scan a room for radioactive contamination with the radscan robot (simulated by "
@@ -64,7 +65,7 @@ def _parser() -> argparse.ArgumentParser:
                       help="continue the mission kept in DIR after it was killed (a "
                       "department's: from the room it was in)")
     scan.add_argument("--quiet", action="store_true", help="no progress line")
-    scan.add_argument("--log", type=_mcap_path, metavar="FILE.mcap", help="also write the run "
+    scan.add_argument("--log", type=log_path, metavar="FILE.mcap", help="also write the run "
                       "as an MCAP log (poses, route, room, dose map, counts, events) for "
                       "Foxglove or Lichtblick")
     scan.add_argument("--robot", type=Path, metavar="FILE", help="drive the real robot of this "
@@ -110,15 +111,6 @@ def _positive(text: str) -> float:
     if not value > 0 or value == float("inf"):
         raise argparse.ArgumentTypeError(f"must be a positive number, got {text!r}")
     return value
-
-
-def _mcap_path(text: str) -> Path:
-    path = Path(text)
-    if path.suffix != ".mcap":
-        raise argparse.ArgumentTypeError(f"must be a file name ending in .mcap, got {text!r}")
-    if not path.parent.is_dir():
-        raise argparse.ArgumentTypeError(f"folder {str(path.parent)!r} does not exist")
-    return path
 
 
 def _no_web(reason: str) -> int:

@@ -57,6 +57,25 @@ INFO, WARNING, ERROR = 2, 3, 4
 
 
 # --- the schemas: Foxglove's field names, as jsonschema -----------------------------------------
+def log_path(text: str) -> Path:
+    """``--log FILE.mcap`` checked (an argparse type): a name ending in ``.mcap`` in a folder
+    that exists.
+
+    Examples
+    --------
+    >>> log_path("run.mcap").name
+    'run.mcap'
+    """
+    import argparse
+
+    path = Path(text)
+    if path.suffix != ".mcap":
+        raise argparse.ArgumentTypeError(f"must be a file name ending in .mcap, got {text!r}")
+    if not path.parent.is_dir():
+        raise argparse.ArgumentTypeError(f"folder {str(path.parent)!r} does not exist")
+    return path
+
+
 def _obj(title: str | None, props: dict[str, Any]) -> dict[str, Any]:
     out: dict[str, Any] = {"type": "object", "properties": props, "required": list(props)}
     if title is not None:

@@ -304,7 +304,7 @@ def clicked_room(
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """The options of ``radscan serve``."""
-    from radscan.cli import _mcap_path  # the check of ``scan --log``
+    from radscan.mcaplog import log_path
 
     parser.add_argument("--sim", action="store_true", help="drive the simulated robot")
     parser.add_argument("--host", default="127.0.0.1",
@@ -318,7 +318,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", type=Path, default=Path("radscan-runs"),
                         help="folder that receives one sub-folder per scan")
     parser.add_argument("--seed", type=int, help="seed of the simulation")
-    parser.add_argument("--log", type=_mcap_path, metavar="FILE.mcap",
+    parser.add_argument("--log", type=log_path, metavar="FILE.mcap",
                         help="write each mission's MCAP log (poses, route, room, dose map, "
                         "counts, events) for Foxglove or Lichtblick: the first mission to "
                         "FILE.mcap, the next to FILE-2.mcap, FILE-3.mcap, ...; an existing "
