@@ -30,8 +30,9 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from numba import njit
 from numpy.typing import ArrayLike, NDArray
-from scipy import optimize, stats
+from scipy import stats
 
 from radmap.detector import Decay, Detector
 from radmap.errors import InputError, RadmapError
@@ -203,14 +204,36 @@ class Information:
     def efficiency(self, tau: FloatArray, fade: FloatArray) -> FloatArray:
         """The efficient share of the strength's information at timing ``tau`` (s per segment),
         the sources' strength ``fade`` times the reference on each segment."""
-        ss = self.ss @ (tau * fade**2)
-        sb = self.sb @ (tau * fade)
-        bb = self.bb @ tau
-        return np.clip(1.0 - sb**2 / np.maximum(ss * bb, 1e-300), EFFICIENCY_FLOOR, 1.0)
+        return _efficient_share(self.ss @ (tau * fade**2), self.sb @ (tau * fade),
+                                self.bb @ tau)
 
     def efficient(self, tau: FloatArray, fade: FloatArray) -> FloatArray:
         """The efficient information about the strength per place."""
         return (self.ss @ (tau * fade**2)) * self.efficiency(tau, fade)
+
+
+def _near(nodes: Nodes, bx: FloatArray, by: FloatArray) -> NDArray[np.intp]:
+    """The nodes in the box of the places ``(bx, by)`` widened by :data:`INFO_REACH_M`, and a
+    hair more: a node whose distance rounds to the reach exactly is inside it."""
+    reach = INFO_REACH_M + 1e-9
+    return np.flatnonzero((nodes.x >= bx.min() - reach) & (nodes.x <= bx.max() + reach)
+                          & (nodes.y >= by.min() - reach) & (nodes.y <= by.max() + reach))
+
+
+def _node_rates(nodes: Nodes, det: Detector, trigger: float, bx: FloatArray, by: FloatArray
+                ) -> tuple[NDArray[np.intp], tuple[FloatArray, FloatArray, FloatArray]]:
+    """The nodes within reach of the block of places ``(bx, by)`` and, per such node (rows) and
+    place, its share of the information rates about strength, strength and background, and
+    background (zero beyond :data:`INFO_REACH_M`)."""
+    bg = max(det.background_usv_h, 1e-6)
+    near = _near(nodes, bx, by)
+    dx = nodes.x[near, None] - bx[None, :]
+    dy = nodes.y[near, None] - by[None, :]
+    r2 = dx * dx + dy * dy
+    k = 1.0 / (r2 + det.height_m**2)
+    inv = np.where(r2 <= INFO_REACH_M**2,
+                   nodes.w[near, None] * det.cps_per_usv_h / (bg + trigger * k), 0.0)
+    return near, (inv * k * k, inv * k, inv)
 
 
 def _information(nodes: Nodes, det: Detector, trigger: float, px: FloatArray, py: FloatArray,
@@ -219,32 +242,77 @@ def _information(nodes: Nodes, det: Detector, trigger: float, px: FloatArray, py
     from the nodes within reach of it only."""
     from scipy import sparse
 
-    bg = max(det.background_usv_h, 1e-6)
-    eps = det.cps_per_usv_h
     segments = nodes.starts.size
     parts: list[list[Any]] = [[], [], []]
     for lo in range(0, px.size, PLACE_BLOCK):
-        bx, by = px[lo:lo + PLACE_BLOCK], py[lo:lo + PLACE_BLOCK]
-        near = np.flatnonzero((nodes.x >= bx.min() - INFO_REACH_M)
-                              & (nodes.x <= bx.max() + INFO_REACH_M)
-                              & (nodes.y >= by.min() - INFO_REACH_M)
-                              & (nodes.y <= by.max() + INFO_REACH_M))
-        dx = nodes.x[near, None] - bx[None, :]
-        dy = nodes.y[near, None] - by[None, :]
-        r2 = dx * dx + dy * dy
-        k = 1.0 / (r2 + det.height_m**2)
-        inv = np.where(r2 <= INFO_REACH_M**2, nodes.w[near, None] * eps / (bg + trigger * k),
-                       0.0)
+        near, rates = _node_rates(nodes, det, trigger, px[lo:lo + PLACE_BLOCK],
+                                  py[lo:lo + PLACE_BLOCK])
         summing = sparse.csr_matrix((np.ones(near.size), (nodes.interval[near],
                                                            np.arange(near.size))),
                                     shape=(segments, near.size))
-        for i, values in enumerate((inv * k * k, inv * k, inv)):
+        for i, values in enumerate(rates):
             parts[i].append(sparse.csr_matrix((summing @ values).T))
     return Information(*(sparse.vstack(p, format="csr") for p in parts))
 
 
-#: Places the covering LP starts with (evenly spread); the rest join only when violated.
-FIRST_ROWS = 200
+def _efficient_at(nodes: Nodes, det: Detector, trigger: float, px: FloatArray, py: FloatArray,
+                  tau: FloatArray, fade: FloatArray) -> FloatArray:
+    """:meth:`Information.efficient` of the places at timing ``tau``, summed node by node
+    (each node weighted by its segment's time) without building the sparse rows: the
+    verification's many places need only this number. The places go in square tiles of
+    :data:`VERIFY_TILE_M`, each against the nodes within reach of its tile."""
+    on_node = [w[nodes.interval] * nodes.w for w in (tau * fade**2, tau * fade, tau)]
+    tile = np.floor(np.column_stack([px, py]) / VERIFY_TILE_M).astype(np.int64)
+    order = np.lexsort((tile[:, 1], tile[:, 0]))
+    cuts = np.flatnonzero(np.any(np.diff(tile[order], axis=0) != 0, axis=1)) + 1
+    rates = np.empty((3, px.size))
+    for group in np.split(order, cuts):
+        bx, by = px[group], py[group]
+        near = _near(nodes, bx, by)
+        rates[:, group] = _information_sums(
+            nodes.x[near], nodes.y[near], on_node[0][near], on_node[1][near], on_node[2][near],
+            bx, by, det.height_m**2, det.cps_per_usv_h, max(det.background_usv_h, 1e-6),
+            trigger, INFO_REACH_M**2)
+    return rates[0] * _efficient_share(*rates)
+
+
+#: Side of the square tiles the verification's places are summed in, m.
+VERIFY_TILE_M = 0.25
+
+
+@njit(cache=True)
+def _information_sums(nx: FloatArray, ny: FloatArray, w_ss: FloatArray, w_sb: FloatArray,
+                      w_bb: FloatArray, px: FloatArray, py: FloatArray, h2: float, eps: float,
+                      bg: float, trigger: float, reach2: float) -> FloatArray:
+    """Per place, the information about strength, strength and background, and background
+    that nodes at ``(nx, ny)`` with weights ``w_*`` (seconds, times the sources' fade) give
+    within ``sqrt(reach2)``: the sums :func:`_node_rates` and the segment times make, fused."""
+    out = np.zeros((3, px.size))
+    for j in range(px.size):
+        ss = sb = bb = 0.0
+        for i in range(nx.size):
+            dx, dy = nx[i] - px[j], ny[i] - py[j]
+            r2 = dx * dx + dy * dy
+            if r2 <= reach2:
+                k = 1.0 / (r2 + h2)
+                inv = eps / (bg + trigger * k)
+                ss += w_ss[i] * inv * k * k
+                sb += w_sb[i] * inv * k
+                bb += w_bb[i] * inv
+        out[0, j], out[1, j], out[2, j] = ss, sb, bb
+    return out
+
+
+def _efficient_share(ss: FloatArray, sb: FloatArray, bb: FloatArray) -> FloatArray:
+    """The share ``1 - sb^2 / (ss bb)`` of the strength's information left once the background
+    is estimated from the same counts, at least :data:`EFFICIENCY_FLOOR`."""
+    return np.clip(1.0 - sb**2 / np.maximum(ss * bb, 1e-300), EFFICIENCY_FLOOR, 1.0)
+
+
+#: Places the covering LP starts with (evenly spread); the rest join only when violated, at
+#: most ``ADDED_ROWS`` at a time, the most violated first (about 2x faster than all at once on
+#: the 8 x 6 m room's programmes; 100 at a time was faster still, its plan 2.5 % longer).
+FIRST_ROWS, ADDED_ROWS = 200, 300
 
 #: Share of a place's largest information rate under which a segment's is left out of the
 #: covering programme.
@@ -256,22 +324,41 @@ def _covering_times(g: Any, need: FloatArray, least: FloatArray) -> FloatArray:
     collects ``g[p] @ t >= need``: the covering LP, solved by row generation.
 
     Most places are covered once their neighbours are, so the LP starts with
-    :data:`FIRST_ROWS` of them and adds every violated place until none is: the same optimum
-    as the LP over all places, without its places x pieces constraint matrix (10 x 8 m at
-    0.1 m: 7296 x 1420) in HiGHS.
+    :data:`FIRST_ROWS` of them and adds the :data:`ADDED_ROWS` most violated places until none
+    is: a timing that covers every place, without the places x pieces constraint matrix (10 x 8
+    m at 0.1 m: 7296 x 1420) in HiGHS. The rows are added to one HiGHS model, whose dual
+    simplex goes on from the last optimal basis (the added rows are what makes it infeasible).
+    A place's row in the programme is sparsified (:func:`_sparsified`, a little conservative),
+    the check of the places not yet in it is not, so the fewer rows join, the less time the
+    timing takes: adding the most violated ones only is both faster and shorter.
     """
+    import highspy
+
+    h = highspy.Highs()
+    h.setOptionValue("output_flag", False)
+    h.setOptionValue("threads", 1)
+    h.setOptionValue("simplex_strategy", 1)  # dual: it warm-starts after rows are added
+    h.addVars(least.size, least, np.full(least.size, highspy.kHighsInf))
+    h.changeColsCost(least.size, np.arange(least.size, dtype=np.int32), np.ones(least.size))
+    sparse_g = _sparsified(g)
     rows = np.zeros(g.shape[0], dtype=bool)
-    rows[np.linspace(0, g.shape[0] - 1, min(FIRST_ROWS, g.shape[0])).astype(int)] = True
-    bounds = np.column_stack([least, np.full(least.size, np.inf)])
+    new = np.linspace(0, g.shape[0] - 1, min(FIRST_ROWS, g.shape[0])).astype(int)
     while True:
-        res = optimize.linprog(np.ones(least.size), A_ub=-_sparsified(g[np.flatnonzero(rows)]),
-                               b_ub=-need[rows], bounds=bounds, method="highs-ds")
-        if res.status != 0:
-            raise RadmapError(f"the covering LP failed: {res.message}")
-        violated = (g @ res.x < need * (1 - 1e-9)) & ~rows
-        if not violated.any():
-            return np.asarray(res.x)
-        rows |= violated
+        block = sparse_g[new]
+        h.addRows(new.size, need[new], np.full(new.size, highspy.kHighsInf), block.nnz,
+                  block.indptr[:-1].astype(np.int32), block.indices.astype(np.int32),
+                  block.data)
+        rows[new] = True
+        h.run()
+        if h.getModelStatus() != highspy.HighsModelStatus.kOptimal:
+            status = h.modelStatusToString(h.getModelStatus())
+            raise RadmapError(f"the covering LP failed: {status}")
+        x = np.maximum(np.asarray(h.getSolution().col_value), least)
+        ratio = np.divide(g @ x, need, out=np.full(need.size, np.inf), where=need > 0)
+        new = np.flatnonzero((ratio < 1 - 1e-9) & ~rows)
+        if not new.size:
+            return x
+        new = new[np.argsort(ratio[new], kind="stable")[:ADDED_ROWS]]
 
 
 def _sparsified(a: Any) -> Any:
@@ -574,12 +661,12 @@ def _short_places(nodes: Nodes, det: Detector, trigger: float, fx: FloatArray, f
     least = math.inf
     for lo in range(0, fx.size, VERIFY_BLOCK):
         bx, by = fx[lo:lo + VERIFY_BLOCK], fy[lo:lo + VERIFY_BLOCK]
-        block = _information(nodes, det, trigger, bx, by)
-        ratio = block.efficient(tau, fade) / need
+        ratio = _efficient_at(nodes, det, trigger, bx, by, tau, fade) / need
         least = min(least, float(np.sqrt(ratio.min())))
         short = ratio < 1.0 - 1e-6
         if short.any():
-            found.append((block.rows(short), bx[short], by[short]))
+            found.append((_information(nodes, det, trigger, bx[short], by[short]), bx[short],
+                          by[short]))
     if not found:
         return None, least
     info = found[0][0]
