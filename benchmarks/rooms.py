@@ -48,6 +48,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         "but clean)")
     parser.add_argument("--mission-timing", choices=("survey", "adaptive"), default="survey",
                         help="the missions' first-pass timing (default: survey)")
+    parser.add_argument("--mission-speed", type=float, metavar="M_S",
+                        help="the missions' speed_mps, the most the robot drives (default: the "
+                        "thesis room's 0.05 m/s)")
 
 
 def _profile(f: Any) -> radmap.BackgroundMap:
@@ -167,19 +170,23 @@ MISSION_CASES: dict[str, Any] = {
 }
 
 
-def mission_case(name: str, missions: int, seed: int, timing: str = "survey") -> dict[str, Any]:
+def mission_case(name: str, missions: int, seed: int, timing: str = "survey",
+                 speed_mps: float | None = None) -> dict[str, Any]:
     """Whole missions (``radscan.run_scan``, the simulated robot, later passes as the mission
     plans them) of the shipped thesis room, its verdict over the bounds 0.3 m in from the walls,
     with the case's sources (the patient cases: 53 uSv/h at 1 m 1.5 m beyond the east wall, a
-    tenth through) and the first pass timed by ``timing`` (the scenario's ``"timing"``): each
-    mission's verdict, passes, robot time, first alarm (adaptive timing) and found sources."""
+    tenth through), the first pass timed by ``timing`` (the scenario's ``"timing"``) and driven at
+    most at ``speed_mps`` (None: the room's): each mission's verdict, passes, robot time, first
+    alarm (adaptive timing) and found sources."""
     import tempfile
 
     from radscan import load_scenario, run_scan
 
     os.environ.setdefault("RADSCAN_PDF", "off")  # the browser's time is no part of a verdict
-    base = load_scenario("thesis-room").data
-    room = dict(base["room"], bounds=list(INNER))
+    thesis = load_scenario("thesis-room")
+    speed = thesis.speed_mps if speed_mps is None else speed_mps
+    base: dict[str, Any] = {**thesis.data, "speed_mps": speed}
+    room = {**base["room"], "bounds": list(INNER)}
     patient = [{"x": PATIENT[0], "y": PATIENT[1], "strength": PATIENT_AT_1M,
                 "transmission": PATIENT_TRANSMISSION}] if name.startswith("patient") else []
     runs = []
@@ -201,7 +208,7 @@ def mission_case(name: str, missions: int, seed: int, timing: str = "survey") ->
                      "first_alarm_s": report.get("sequential", {}).get("first_alarm_s")})
     tally = _tally(runs)
     alarms = [r["first_alarm_s"] for r in runs if r["first_alarm_s"] is not None]
-    return {"case": name, "timing": timing, "runs": runs, **tally,
+    return {"case": name, "timing": timing, "speed_mps": speed, "runs": runs, **tally,
             "mean_first_alarm_s": float(np.mean(alarms)) if alarms else None,
             "p90_robot_s": float(np.percentile([r["robot_s"] for r in runs], 90)) if runs else None,
             "median_passes": float(np.median([r["passes"] for r in runs])) if runs else None,
@@ -244,14 +251,15 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     if unknown:
         raise SystemExit(f"unknown mission case(s) {', '.join(unknown)}; "
                          f"known: {', '.join(MISSION_CASES)}")
-    missions = [mission_case(name, args.missions, args.seed, args.mission_timing)
-                for name in chosen if args.missions > 0]
+    missions = [mission_case(name, args.missions, args.seed, args.mission_timing,
+                             args.mission_speed) for name in chosen if args.missions > 0]
     if missions:
-        print(table(["mission case", "timing", "missions", "clean", "contam.", "undet.",
+        print(table(["mission case", "timing", "m/s", "missions", "clean", "contam.", "undet.",
                      "external east", "within 5 cm", "median passes", "median robot s",
                      "p90 robot s", "first alarm s"],
-                    [[m["case"], m["timing"], m["rooms"], m["clean"], m["contaminated"],
-                      m["undetermined"], m["external_east"], m["within_5cm"], m["median_passes"],
+                    [[m["case"], m["timing"], m["speed_mps"], m["rooms"], m["clean"],
+                      m["contaminated"], m["undetermined"], m["external_east"], m["within_5cm"],
+                      m["median_passes"],
                       f"{m['median_robot_s']:.0f}", f"{m['p90_robot_s']:.0f}",
                       _f(m["mean_first_alarm_s"], 0)] for m in missions]))
     return {"suite": "rooms", "trigger": TRIGGER, "bounds": INNER, "seed": args.seed,

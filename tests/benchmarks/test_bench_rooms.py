@@ -52,7 +52,7 @@ def test_a_mission_next_to_the_patient_is_tallied_with_its_passes() -> None:
 def test_an_adaptive_mission_over_a_spill_is_tallied_with_its_first_alarm() -> None:
     case = rooms.mission_case("1.5 x trigger", 1, seed=7, timing="adaptive")
     (run,) = case["runs"]
-    assert case["timing"] == "adaptive" and case["rooms"] == 1
+    assert case["timing"] == "adaptive" and case["rooms"] == 1 and case["speed_mps"] == 0.05
     assert run["status"] == "contaminated" and run["error_m"] is not None
     # the sequential test's alarm comes during the mission, and is the mean of one run
     assert 0 < run["first_alarm_s"] < run["robot_s"]
