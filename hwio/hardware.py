@@ -231,11 +231,22 @@ class HardwareRobot(Robot):
         return time.monotonic()
 
     def sleep(self, seconds: float) -> None:
+        """Wait ``seconds``, resending a moving command every :data:`KEEPALIVE_S` (the board's
+        watchdog stops the wheels 0.5 s after the last one), then read what the board sent.
+
+        The reports wait in the port's buffer meanwhile (the odometry stream is about 400 B/s):
+        polling the port through the wait woke the process at every byte and every 10 ms read
+        timeout, a sixth of the mission's CPU on the firmware board in the hil benchmark.
+        """
         end = time.monotonic() + seconds
         while (now := time.monotonic()) < end:
-            if now - self._sent_at >= KEEPALIVE_S and self._command != (0, 0):
+            moving = self._command != (0, 0)
+            if moving and now - self._sent_at >= KEEPALIVE_S:
                 self._send()
-            self.board.poll()
+                continue
+            due = min(end, self._sent_at + KEEPALIVE_S) if moving else end
+            time.sleep(max(0.0, due - now))
+        self.board.poll()
 
     def close(self) -> None:
         """Stop the wheels and close the board; switch the URG's laser off (best effort: a failure
