@@ -301,6 +301,7 @@ def _figure(r: dict[str, Any], kind: str) -> str:
         items += _route_layer(r, px)
         items += _points_layer(r, px)
     items += _source_layer(r, px, scale)
+    items += _external_layer(r, px, (xmin, xmax, ymin, ymax))
     items += _axes(xmin, xmax, ymin, ymax, px, height)
     items.append("</svg>")
     return f"<figure>{''.join(items)}{legend}<figcaption>{_e(caption)}</figcaption></figure>"
@@ -460,6 +461,34 @@ def _source_layer(r: dict[str, Any], px: Any, scale: float) -> list[str]:
                      "fill='none' stroke='#e00' stroke-width='1.5'/>")
         items.append(f"<path d='M{cx - 6:.1f},{cy:.1f}h12M{cx:.1f},{cy - 6:.1f}v12' "
                      "stroke='#e00' stroke-width='2'/>")
+    return items
+
+
+def _external_layer(r: dict[str, Any], px: Any, walls: tuple[float, float, float, float]
+                    ) -> list[str]:
+    """Each external source (:func:`_external_table`) as an orange arrow at the wall nearest
+    it, pointing into the room along the line from the source, with the dose rate it adds at
+    the surveyed area's edge: where the field comes in, not contamination."""
+    xmin, xmax, ymin, ymax = walls
+    items = []
+    for e in r.get("external_field", []):
+        wx, wy = min(max(e["x"], xmin), xmax), min(max(e["y"], ymin), ymax)
+        dx, dy = wx - e["x"], wy - e["y"]
+        norm = math.hypot(dx, dy) or 1.0
+        dx, dy = dx / norm, dy / norm
+        length, half = 0.12 * min(xmax - xmin, ymax - ymin), 0.04 * min(xmax - xmin, ymax - ymin)
+        tip = px(wx + dx * length, wy + dy * length)
+        base = [px(wx - dy * half, wy + dx * half), px(wx + dy * half, wy - dx * half)]
+        points = " ".join(f"{x:.1f},{y:.1f}" for x, y in (tip, *base))
+        label_x, label_y = px(wx + dx * length * 1.15, wy + dy * length * 1.15)
+        # the label runs into the room from the arrow's tip
+        anchor = "end" if dx < -0.5 else "start" if dx > 0.5 else "middle"
+        items.append(f"<polygon points='{points}' fill='#e69500' stroke='#333' "
+                     "stroke-width='0.8'/>")
+        items.append(f"<text x='{label_x:.1f}' y='{label_y + 4:.1f}' font-size='11' "
+                     f"text-anchor='{anchor}' fill='#7a4f00' stroke='#fff' stroke-width='3' "
+                     f"paint-order='stroke'>external field ({_e(e['wall'])}): "
+                     f"{e['dose_at_wall_usv_h']:.2g} uSv/h at the edge</text>")
     return items
 
 

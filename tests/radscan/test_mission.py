@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import json
+import re
 import threading
 from contextlib import closing
 from pathlib import Path
@@ -15,6 +16,7 @@ import pytest
 import hwio
 from radscan import Mission, MissionError, Phase, ResumeError, run_scan
 from radscan.files import read_measurements
+from radscan.report import render_html
 from radscan.robots import sim_robot
 
 
@@ -66,6 +68,17 @@ def test_empty_room_is_cleared(tmp_path: Path, tiny: dict[str, Any]) -> None:
     assert report["verdict"]["status"] == "clean"
     assert report["sources"] == []
     assert report["verdict"]["places_cleared"] == report["verdict"]["places"]
+    assert "external field" not in render_html(report)
+    # a field from beyond the east wall is drawn where it comes in: an arrow on that wall,
+    # pointing into the room, with the dose rate it adds at the edge
+    width = tiny["room"]["width_m"]
+    report["external_field"] = [{"wall": "east", "x": width + 1.5, "y": 1.0, "strength": 5.3,
+                                 "dose_at_wall_usv_h": 0.31}]
+    page = render_html(report)
+    assert "external field (east): 0.31 uSv/h at the edge" in page
+    tip, *base = [tuple(map(float, p.split(","))) for p in re.search(
+        r"<polygon points='([^']+)' fill='#e69500'", page)[1].split()]
+    assert base[0][0] == base[1][0] > tip[0]  # the base on the east wall, the tip west of it
 
 
 def test_survey_timed_to_the_detection_limit_clears_in_one_pass(tmp_path: Path,
