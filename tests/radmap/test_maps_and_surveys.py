@@ -167,3 +167,21 @@ def test_plan_survey_for_some_places_only(det) -> None:
     assert part.duration_s < full.duration_s
     with pytest.raises(InputError, match="places"):
         radmap.plan_survey(route, det, bounds, trigger=0.1, places=([0.4], []))
+
+
+def test_the_verification_sums_are_the_information_rows() -> None:
+    """``_efficient_at`` (tiles, numba) gives what the sparse information rows give, places at
+    exactly the reach of a node included."""
+    from radmap import survey
+
+    det = Detector()
+    route = np.array([[0.35, 0.35], [3.35, 0.35], [3.35, 1.35], [0.35, 1.35]])
+    ends, lengths, corners = survey._pieces(route, 0.1)
+    nodes = survey._segment_nodes(ends, corners, det)
+    rng = np.random.default_rng(2)
+    tau = np.r_[lengths / 0.03, rng.uniform(0.0, 3.0, len(corners))]
+    fade = rng.uniform(0.8, 1.0, tau.size)
+    px, py = (v.ravel() for v in np.meshgrid(np.arange(0.0, 5.6, 0.05), np.arange(0.0, 2.2, 0.05)))
+    rows = survey._information(nodes, det, 0.15, px, py).efficient(tau, fade)
+    np.testing.assert_allclose(survey._efficient_at(nodes, det, 0.15, px, py, tau, fade), rows,
+                               rtol=1e-12)

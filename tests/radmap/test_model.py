@@ -161,3 +161,17 @@ def test_the_interval_kernel_in_blocks_is_the_whole_product(
     monkeypatch.setattr(model, "PLACE_BLOCK", 7)  # 300 places: 42 full blocks and a part
     blocks = model.interval_kernel(nodes, px, py, 0.1, weights, lambda k: k**2)
     np.testing.assert_allclose(blocks, whole, rtol=1e-12)
+
+
+def test_the_plain_interval_kernel_in_one_pass_is_the_whole_product() -> None:
+    from radmap import model
+
+    meas = radmap.track_intervals(np.linspace(0, 30, 31), np.linspace(0, 3, 31),
+                                  np.full(31, 1.0), interval_s=1.0)
+    nodes = model.quadrature_nodes(meas, 0.1)
+    rng = np.random.default_rng(1)
+    px, py = rng.uniform(0, 3, 300), rng.uniform(0, 2, 300)
+    weights = rng.uniform(0.5, 1.5, nodes.x.size)
+    whole = nodes.per_interval(weights[:, None] * model.kernel(nodes, px, py, 0.1))
+    np.testing.assert_allclose(model.interval_kernel(nodes, px, py, 0.1, weights), whole,
+                               rtol=1e-12)
