@@ -407,7 +407,12 @@ class MissionRun:
     def finish(self, outcome: Phase) -> None:
         """Fit, map, decide and write the report; then end in ``outcome`` (done or aborted)."""
         p, io = self.p, self._robot_io()
-        self._record(io.pose(), final=True)
+        if p.phase is not Phase.DECIDE:  # aborted: the counts up to the stop are kept
+            self._record(io.pose(), final=True)
+        # else the survey ended with the row its last pass closed: a real robot counts on while
+        # the decision to take no more passes is computed, and a row of those seconds would make
+        # the verdict rest on counts that decision never saw (it could turn undetermined with
+        # no pass left to settle it)
         ok = p.counting.rows >= 2 and p.counting.fault is None
         facts = {"mission_id": self.id, "outcome": outcome.value, "seed": self.config.seed,
                  "started_at": self.folder.info()["created_at"], "finished_at": utc_now(),
