@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 import pytest
@@ -147,16 +148,23 @@ def test_bad_track_and_source() -> None:
         radmap.Source(0, 0, -1.0)
 
 
-def test_the_interval_kernel_in_blocks_is_the_whole_product(
-        monkeypatch: pytest.MonkeyPatch) -> None:
+def _kernel_case(seed: int) -> tuple[Any, np.ndarray, np.ndarray, np.ndarray]:
+    """Nodes of a 30 s track, 300 random places and random node weights."""
     from radmap import model
 
     meas = radmap.track_intervals(np.linspace(0, 30, 31), np.linspace(0, 3, 31),
                                   np.full(31, 1.0), interval_s=1.0)
     nodes = model.quadrature_nodes(meas, 0.1)
-    rng = np.random.default_rng(0)
+    rng = np.random.default_rng(seed)
     px, py = rng.uniform(0, 3, 300), rng.uniform(0, 2, 300)
-    weights = rng.uniform(0.5, 1.5, nodes.x.size)
+    return nodes, px, py, rng.uniform(0.5, 1.5, nodes.x.size)
+
+
+def test_the_interval_kernel_in_blocks_is_the_whole_product(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    from radmap import model
+
+    nodes, px, py, weights = _kernel_case(0)
     whole = nodes.per_interval(weights[:, None] * model.kernel(nodes, px, py, 0.1) ** 2)
     monkeypatch.setattr(model, "PLACE_BLOCK", 7)  # 300 places: 42 full blocks and a part
     blocks = model.interval_kernel(nodes, px, py, 0.1, weights, lambda k: k**2)
@@ -166,12 +174,7 @@ def test_the_interval_kernel_in_blocks_is_the_whole_product(
 def test_the_plain_interval_kernel_in_one_pass_is_the_whole_product() -> None:
     from radmap import model
 
-    meas = radmap.track_intervals(np.linspace(0, 30, 31), np.linspace(0, 3, 31),
-                                  np.full(31, 1.0), interval_s=1.0)
-    nodes = model.quadrature_nodes(meas, 0.1)
-    rng = np.random.default_rng(1)
-    px, py = rng.uniform(0, 3, 300), rng.uniform(0, 2, 300)
-    weights = rng.uniform(0.5, 1.5, nodes.x.size)
+    nodes, px, py, weights = _kernel_case(1)
     whole = nodes.per_interval(weights[:, None] * model.kernel(nodes, px, py, 0.1))
     np.testing.assert_allclose(model.interval_kernel(nodes, px, py, 0.1, weights), whole,
                                rtol=1e-12)
