@@ -132,7 +132,10 @@ class Detector:
             return m / (1.0 - m * tau)
         from scipy.special import lambertw
 
-        return np.real(-lambertw(-m * tau, 0) / tau)
+        z = -m * tau
+        # at the counter's maximum (z = -1/e, where both branches meet) scipy's W is nan
+        w = np.where(z <= -1.0 / math.e + 1e-15, -1.0, np.real(lambertw(z, 0)))
+        return np.asarray(-w / tau)
 
     def calibrated(self, reference_usv_h: float, counts: int, live_s: float) -> Detector:
         """This detector with its sensitivity set from a reading of a known dose rate.

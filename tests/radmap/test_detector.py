@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 import radmap
@@ -17,12 +17,20 @@ taus = st.floats(1e-6, 1e-3)
 
 @settings(max_examples=60)
 @given(tau=taus, n=st.floats(0.0, 1e5), paralysable=st.booleans())
+@example(tau=1e-05, n=100000.0, paralysable=True)  # n tau = 1: the counter's maximum
 def test_dead_time_inversion_round_trips(tau: float, n: float, paralysable: bool) -> None:
     det = Detector(dead_time_s=tau, paralysable=paralysable)
-    if paralysable and n * tau > 1.0:  # the inversion gives the lower branch: n tau <= 1
+    # the inversion gives the lower branch, n tau <= 1; next to its end a recorded rate's last
+    # bit moves the true one by sqrt(1e-16) of itself
+    if paralysable and n * tau > 0.999:
         n = 1.0 / tau * 0.999
     m = det.recorded_rate(n)
     assert float(det.true_rate(m)) == pytest.approx(n, rel=1e-9, abs=1e-9)
+
+
+def test_the_paralysable_counters_maximum_inverts_to_one_over_the_dead_time() -> None:
+    det = Detector(dead_time_s=1e-5, paralysable=True)
+    assert float(det.true_rate(det.recorded_rate(1e5))) == pytest.approx(1e5, rel=1e-6)
 
 
 def test_paralysable_upper_branch_maps_to_the_lower_one() -> None:
