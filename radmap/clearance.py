@@ -31,7 +31,7 @@ from numpy.typing import NDArray
 
 from radmap.detector import Decay, Detector
 from radmap.errors import InputError
-from radmap.likelihood import THRESHOLD_BLOCK, Likelihood, place_lattice
+from radmap.likelihood import Likelihood, Scan, place_lattice
 from radmap.locate import (
     EXTERNAL_M,
     SourceFit,
@@ -177,10 +177,9 @@ def _place_tests(lik: Likelihood, theta: FloatArray, px: FloatArray, py: FloatAr
     the share of a new source's information that the fitted parameters leave (near a found
     source it is small: a new source there only duplicates it).
 
-    Each place's test is its own, so the places go :data:`THRESHOLD_BLOCK` at a time and no
-    intervals x places array is held whole (a 10 x 8 m room: 3283 x 7296)."""
-    parts = [_block_tests(lik, theta, px[lo:lo + THRESHOLD_BLOCK], py[lo:lo + THRESHOLD_BLOCK],
-                          trigger) for lo in range(0, px.size, THRESHOLD_BLOCK)]
+    Each place's test is its own, so the places go block by block
+    (:meth:`Likelihood.scan_blocks`)."""
+    parts = lik.scan_blocks(theta, px, py, lambda _, scan: _block_tests(lik, scan, trigger))
     return tuple(np.concatenate([p[i] for p in parts]) for i in range(4))  # type: ignore[return-value]
 
 
@@ -189,15 +188,13 @@ def _uniform_shift(lik: Likelihood, scan_jac: FloatArray) -> FloatArray:
     return np.asarray(scan_jac[:, :lik.m].sum(axis=1))
 
 
-def _block_tests(lik: Likelihood, theta: FloatArray, px: FloatArray, py: FloatArray,
-                 trigger: float) -> PlaceTests:
-    """:func:`_place_tests` at the places ``(px, py)``, all at once."""
-    scan = lik.scan(theta, px, py)
+def _block_tests(lik: Likelihood, scan: Scan, trigger: float) -> PlaceTests:
+    """:func:`_place_tests` at the places of ``scan``, all at once."""
     base, e, a, c = scan.mu, _uniform_shift(lik, scan.jac), scan.a, lik.counts
     s0 = np.maximum(scan.score(c) * scan.inv_info, 0.0)  # the score's one-step estimate
     s_hat, beta_hat = _maximise(base, e, a, c, s0, free=True)
     ll_free = _loglik(base, e, a, c, beta_hat, s_hat)
-    trig = np.full(px.size, trigger)
+    trig = np.full(scan.info.size, trigger)
     _, beta_t = _maximise(base, e, a, c, trig, free=False, iters=4)
     ll_trigger = _loglik(base, e, a, c, beta_t, trig)
     cleared = (s_hat < trigger) & (2.0 * (ll_free - ll_trigger) > Q95)
@@ -213,12 +210,10 @@ def _block_tests(lik: Likelihood, theta: FloatArray, px: FloatArray, py: FloatAr
     return cleared, s_c, s_d, efficiency
 
 
-def _trigger_loglik(lik: Likelihood, theta: FloatArray, px: FloatArray, py: FloatArray,
-                    trigger: float) -> FloatArray:
-    """Per place: the log-likelihood with a trigger-level source added there, the background
-    profiled."""
-    scan = lik.scan(theta, px, py)
-    trig = np.full(px.size, trigger)
+def _trigger_loglik(lik: Likelihood, scan: Scan, trigger: float) -> FloatArray:
+    """Per place of ``scan``: the log-likelihood with a trigger-level source added there, the
+    background profiled."""
+    trig = np.full(scan.info.size, trigger)
     e = _uniform_shift(lik, scan.jac)
     _, beta = _maximise(scan.mu, e, scan.a, lik.counts, trig, free=False, iters=3)
     return _loglik(scan.mu, e, scan.a, lik.counts, beta, trig)
@@ -274,9 +269,8 @@ def _source_beyond(lik: Likelihood, theta: FloatArray, j: int, trigger: float, r
     # background profiled
     others = np.delete(theta, [s_idx - 2, s_idx - 1, s_idx])
     px, py = place_lattice(region.bounds, spacing_m)
-    ll = np.concatenate([_trigger_loglik(lik, others, px[lo:lo + THRESHOLD_BLOCK],
-                                         py[lo:lo + THRESHOLD_BLOCK], trigger)
-                         for lo in range(0, px.size, THRESHOLD_BLOCK)])
+    ll = np.concatenate(lik.scan_blocks(others, px, py,
+                                        lambda _, scan: _trigger_loglik(lik, scan, trigger)))
     for c in _source_starts(px, py, ll - ll.min(), k=3):
         start = theta.copy()
         start[s_idx - 2 : s_idx] = px[c], py[c]

@@ -19,7 +19,9 @@ products.
 from __future__ import annotations
 
 import copy
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -36,6 +38,8 @@ from radmap.model import (
     kernel,
     quadrature_nodes,
 )
+
+T = TypeVar("T")
 
 #: Places per block of :meth:`Likelihood.null_threshold` (a block's scan: intervals x this).
 THRESHOLD_BLOCK = 1024
@@ -210,11 +214,18 @@ class Likelihood:
         track (a survey planner's slow baseline) is never held whole."""
         mu = self.mu(theta)
         sims = rng.poisson(mu, size=(n_sim, mu.size))
-        best = np.zeros(n_sim)
-        for lo in range(0, px.size, THRESHOLD_BLOCK):
-            block = slice(lo, lo + THRESHOLD_BLOCK)
-            best = np.maximum(best, self.scan(theta, px[block], py[block]).max_statistic(sims))
-        return float(np.quantile(best, 1.0 - alpha))
+        maxima = self.scan_blocks(theta, px, py, lambda _, scan: scan.max_statistic(sims))
+        return float(np.quantile(np.max(maxima, axis=0), 1.0 - alpha))
+
+    def scan_blocks(self, theta: FloatArray, px: FloatArray, py: FloatArray,
+                    use: Callable[[slice, Scan], T]) -> list[T]:
+        """``use(places, scan)`` for the :meth:`scan` of each :data:`THRESHOLD_BLOCK` places
+        (``places``: their slice of ``px``): each place's statistic is its own, and the
+        intervals x places array of a room of real size is never held whole (10 x 8 m:
+        3515 x 7125, 191 MiB), nor two blocks' at once."""
+        return [use(block, self.scan(theta, px[block], py[block]))
+                for block in (slice(lo, lo + THRESHOLD_BLOCK)
+                              for lo in range(0, px.size, THRESHOLD_BLOCK))]
 
     def scan(self, theta: FloatArray, px: FloatArray, py: FloatArray) -> Scan:
         """The efficient score scan of a new source at the places ``(px, py)``."""

@@ -155,13 +155,11 @@ def _source_starts(px: FloatArray, py: FloatArray, t: FloatArray, k: int = 4) ->
     return chosen
 
 
-def _add_source(lik: Likelihood, theta: FloatArray, scan: Scan, px: FloatArray, py: FloatArray,
-                refine: Refine) -> tuple[FloatArray, bool]:
-    """The best joint refit with one more source started at the best-scoring places."""
-    t = scan.statistic(lik.counts[None, :])[0]
-    score = scan.score(lik.counts)
-    fits = [refine(lik, np.concatenate([theta, [px[c], py[c], max(score[c] * scan.inv_info[c],
-                                                                   1e-3)]]))
+def _add_source(lik: Likelihood, theta: FloatArray, t: FloatArray, strength: FloatArray,
+                px: FloatArray, py: FloatArray, refine: Refine) -> tuple[FloatArray, bool]:
+    """The best joint refit with one more source started at the places of the highest
+    statistic ``t``, at the score's one-step ``strength`` there."""
+    fits = [refine(lik, np.concatenate([theta, [px[c], py[c], max(strength[c], 1e-3)]]))
             for c in _source_starts(px, py, t)]
     return min(fits, key=lambda f: lik.nll(f[0]))
 
@@ -222,13 +220,19 @@ def _counts_by_kind(lik: Likelihood, theta: FloatArray, region: Region) -> dict[
 def _source_test(lik: Likelihood, theta: FloatArray, px: FloatArray, py: FloatArray,
                  sims: np.ndarray, alpha: float, refine: Refine, kind: str
                  ) -> tuple[Step, Callable[[], tuple[Likelihood, FloatArray, bool]]]:
-    scan = lik.scan(theta, px, py)
-    observed = float(scan.statistic(lik.counts[None, :])[0].max())
+    t, strength = np.empty(px.size), np.empty(px.size)
+
+    def null_maxima(block: slice, scan: Scan) -> FloatArray:
+        t[block] = scan.statistic(lik.counts[None, :])[0]
+        strength[block] = scan.score(lik.counts) * scan.inv_info
+        return scan.max_statistic(sims)
+
+    null = np.max(lik.scan_blocks(theta, px, py, null_maxima), axis=0)
 
     def apply() -> tuple[Likelihood, FloatArray, bool]:
-        return (lik, *_add_source(lik, theta, scan, px, py, refine))
+        return (lik, *_add_source(lik, theta, t, strength, px, py, refine))
 
-    return _step(kind, observed, scan.max_statistic(sims), alpha), apply
+    return _step(kind, float(t.max()), null, alpha), apply
 
 
 def _background_test(lik: Likelihood, theta: FloatArray, finer: Background, sims: np.ndarray,
