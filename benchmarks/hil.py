@@ -6,11 +6,14 @@ ptys: ``firmware``, the ATmega328P image on simavr; ``fake``, hwio's Python boar
 is ``--room-m`` square with 0.5 m cells and one source of ``--strength`` uSv/h at 1 m. Printed per
 mission: the end state, cells visited of those required, the found source's distance from the
 true one, the verdict and the robot time; and the CPU budget of the scan process, from its own
-counters (``/proc/<pid>/stat``: user + system time of the process itself, not its children, such
-as the browser printing the PDF) sampled every :data:`SAMPLE_S`: CPU seconds per robot second
-over the drive (from entering ``drive`` to leaving the last pass, by the folder's ``state.json``)
-and over the whole process (imports, the 30 s preflight count, plan, drive, report), and its peak
-resident memory (``VmHWM`` of ``/proc/<pid>/status``). A Raspberry Pi 3B core is roughly 8-10x
+counters: CPU seconds per robot second while the robot drives (the passes' own CPU and wall
+seconds, ``cpu_s`` and ``timing_s`` of ``report.json``, from the process's ``time.process_time``);
+over the window from entering ``drive`` to leaving the last pass, which adds the assessments
+between passes, where the robot stands while the next pass is planned (``/proc/<pid>/stat``: user +
+system time of the process itself, not its children, such as the browser printing the PDF,
+sampled every :data:`SAMPLE_S`, by the folder's ``state.json``); and over the whole process
+(imports, the 30 s preflight count, plan, drive, report); and its peak resident memory
+(``VmHWM`` of ``/proc/<pid>/status``). A Raspberry Pi 3B core is roughly 8-10x
 slower than one of a desktop x86: the table scales the drive's figure by :data:`PI_FACTOR`.
 """
 
@@ -163,8 +166,11 @@ def _summary(board: str, seed: int, rc: int, printed: str, out: Path,
     if not driving or not after or not samples:
         raise RuntimeError(f"{board} board, seed {seed}: no drive seen (exit {rc}): {printed}")
     first, end = driving[0], after[0]
-    drive_s = end[0] - first[0]
+    window_s = end[0] - first[0]
     report = json.loads((out / "report.json").read_text())
+    passes = ("drive", "second_pass")
+    drive_cpu = sum(report["cpu_s"].get(k, 0.0) for k in passes)
+    drive_s = sum(report["timing_s"].get(k, 0.0) for k in passes)
     found = [math.dist((s["x"], s["y"]), (source["x"], source["y"])) for s in report["sources"]]
     cov = report["coverage"]
     return {"board": board, "seed": seed, "exit_code": rc, "outcome": report["outcome"],
@@ -172,7 +178,9 @@ def _summary(board: str, seed: int, rc: int, printed: str, out: Path,
             "source_error_m": min(found) if found else None, "sources_found": len(found),
             "verdict": report["verdict"]["status"], "robot_s": report["duration_s"],
             "simulated": report["simulated"], "drive_wall_s": drive_s,
-            "drive_cpu_s": end[1] - first[1], "drive_cpu_per_s": (end[1] - first[1]) / drive_s,
+            "drive_cpu_s": drive_cpu, "drive_cpu_per_s": drive_cpu / drive_s,
+            "assess_cpu_s": report["cpu_s"].get("assess", 0.0),
+            "window_cpu_per_s": (end[1] - first[1]) / window_s,
             "process_wall_s": samples[-1][0], "process_cpu_s": samples[-1][1],
             "process_cpu_per_robot_s": samples[-1][1] / report["duration_s"],
             "peak_rss_mib": samples[-1][2] / 1024.0, "hil_stopped": stopped.strip()}
@@ -193,13 +201,15 @@ def _print(report: dict[str, Any]) -> None:
                      f"{m['cells_visited']}/{m['cells_required']}", err, m["verdict"],
                      f"{m['robot_s']:.0f}", f"{m['drive_cpu_per_s']:.4f}",
                      f"{m['drive_cpu_per_s'] * PI_FACTOR:.3f}",
+                     f"{m['window_cpu_per_s']:.4f}", f"{m['assess_cpu_s']:.1f}",
                      f"{m['process_cpu_per_robot_s']:.4f}", f"{m['peak_rss_mib']:.0f}"])
     print(table(["board", "seed", "end", "cells", "source err m", "verdict", "robot s",
-                 "CPU/robot s drive", f"x{PI_FACTOR:g} (Pi 3B)", "CPU/robot s all",
-                 "peak RSS MiB"], rows))
+                 "CPU/robot s drive", f"x{PI_FACTOR:g} (Pi 3B)", "drive + assess",
+                 "assess CPU s", "CPU/robot s all", "peak RSS MiB"], rows))
     machine = report["machine"]
     print(f"CPU: user + system seconds of the `radscan scan` process itself (/proc/<pid>/stat) "
-          f"per robot second; drive: from entering the drive to leaving the last pass; all: the "
+          f"per robot second; drive: the passes' own seconds; drive + assess: from entering the "
+          f"drive to leaving the last pass, the planning of later passes included; all: the "
           f"whole process (imports, 30 s preflight, plan, report) over the mission's robot time. "
           f"Goals: drive <= {CPU_GOAL:.0%} of one core, peak resident < {RSS_GOAL_MIB:.0f} MiB. "
           f"Machine: {machine['cpu']}, {machine['cores']} cores, load "

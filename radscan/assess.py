@@ -253,7 +253,7 @@ def build_report(scenario: Scenario, p: Progress, legs: list[Leg], verdict: radm
     ``started_at``, ``seed``, ``cells_required``, ``cells_visited``, ``robot`` (its
     capabilities) and ``simulated`` (whether the robot was a simulation).
     """
-    started = time.perf_counter()
+    started, cpu_started = time.perf_counter(), time.process_time()
     s = scenario
     room, grid, d = s.room, s.room.grid, p.drive
     report: dict[str, Any] = {
@@ -293,6 +293,7 @@ def build_report(scenario: Scenario, p: Progress, legs: list[Leg], verdict: radm
         "measurements": {"file": "measurements.csv", "rows": p.counting.rows,
                          "counts": p.counting.counts},
         "timing_s": dict(p.wall),
+        "cpu_s": dict(p.cpu),
         "collisions": d.collisions,
         "incidents": {"stalls_s": [list(span) for span in d.stall.stalls],
                       "fault": p.counting.fault},
@@ -311,6 +312,7 @@ def build_report(scenario: Scenario, p: Progress, legs: list[Leg], verdict: radm
         if meas is not None and legs:
             report["points"] = measurement_points(legs[0].waypoints, meas, verdict, s.detector)
     report["timing_s"]["decide"] = time.perf_counter() - started
+    report["cpu_s"]["decide"] = time.process_time() - cpu_started
     return report
 
 

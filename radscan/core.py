@@ -441,5 +441,6 @@ class Progress:
     driven: list[tuple[float, float]] = field(default_factory=list)
     truth: list[tuple[float, float]] = field(default_factory=list)
     wall: dict[str, float] = field(default_factory=dict)  # wall-clock seconds per phase
+    cpu: dict[str, float] = field(default_factory=dict)  # the process's CPU seconds per phase
     #: The sequential test fed every counting row (adaptive timing; None otherwise)
     sequential: SequentialClearance | None = None

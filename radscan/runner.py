@@ -204,11 +204,13 @@ class MissionRun:
 
     @contextmanager
     def _timed(self, name: str) -> Iterator[None]:
-        t0 = time.perf_counter()
+        t0, cpu0 = time.perf_counter(), time.process_time()
         try:
             yield
         finally:
-            self.p.wall[name] = self.p.wall.get(name, 0.0) + time.perf_counter() - t0
+            p = self.p
+            p.wall[name] = p.wall.get(name, 0.0) + time.perf_counter() - t0
+            p.cpu[name] = p.cpu.get(name, 0.0) + time.process_time() - cpu0
 
     # --- planning -------------------------------------------------------------------------------
     def _plan(self) -> None:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import json
+import os
 import re
 import threading
 from contextlib import closing
@@ -140,7 +141,12 @@ def test_same_seed_same_measurements(tmp_path: Path, tiny: dict[str, Any]) -> No
 def test_phases_in_order_and_live_state(tmp_path: Path, tiny: dict[str, Any]) -> None:
     tiny["sources"] = [{"x": 1.2, "y": 0.8, "strength": 0.3}]
     states: list[Any] = []
-    _scan(tiny, tmp_path, on_state=states.append)
+    report = _scan(tiny, tmp_path, on_state=states.append)
+    # each stage's own seconds, the process's CPU beside the wall clock's
+    assert set(report["cpu_s"]) == set(report["timing_s"]) == {"plan", "drive", "assess", "decide"}
+    cores = os.cpu_count() or 1
+    assert all(0 < report["cpu_s"][k] <= cores * report["timing_s"][k] + 0.05
+               for k in report["cpu_s"])
     phases = [s.phase for s in states]
     firsts = [p for i, p in enumerate(phases) if i == 0 or phases[i - 1] != p]
     assert firsts == [Phase.PLAN, Phase.DRIVE, Phase.DECIDE, Phase.DONE]
