@@ -32,6 +32,11 @@ TAG_SILENT_LIMIT = 20
 """Consecutive reads the Pozyx tag may time out or stay silent before :class:`HardwareRobot`
 raises: 2 s at the thesis's 10 Hz. A tag that answers "no fix" (occlusion, too few anchors) is an
 outage the EKF coasts through, however long; a tag that does not answer at all is a fault."""
+UWB_PERIOD_S = 0.1
+"""Least time between two position fixes :meth:`HardwareRobot.read_uwb` asks the tag for: the
+thesis's 10 Hz, the simulated robot's rate, which the EKF is tuned on. Each fix is a dozen serial
+exchanges with the tag; at the control loop's 25 Hz they were a third of the mission's CPU in
+the hil benchmark."""
 URG_HALF_WIDTH_M = 0.16
 """Half width of the corridor :meth:`HardwareRobot.forward_range` keeps clear: half the thesis
 robot's 0.28 m body width (Table 3.1; the 0.255 m track width is narrower, between the wheels'
@@ -54,6 +59,9 @@ class HardwareRobot(Robot):
         The UWB tag; without one, :meth:`read_uwb` and :meth:`read_ranges` report nothing.
     track_width_m, wheel_diameter_m, steps_per_rev
         Geometry (thesis Table 3.1 by default).
+    uwb_period_s : float
+        Least time between two fixes asked of the tag (:data:`UWB_PERIOD_S`); a read sooner
+        reports None, as a tag whose next fix has not arrived.
     tag_silent_limit : int
         Consecutive tag timeouts (see :data:`TAG_SILENT_LIMIT`) before :meth:`read_uwb` and
         :meth:`read_ranges` raise :class:`~hwio.errors.DeviceTimeoutError`.
@@ -95,6 +103,7 @@ class HardwareRobot(Robot):
         track_width_m: float = THESIS_TRACK_WIDTH_M,
         wheel_diameter_m: float = THESIS_WHEEL_DIAMETER_M,
         steps_per_rev: int = THESIS_STEPS_PER_REV,
+        uwb_period_s: float = UWB_PERIOD_S,
         tag_silent_limit: int = TAG_SILENT_LIMIT,
         urg: URG | None = None,
         urg_half_width_m: float = URG_HALF_WIDTH_M,
@@ -110,6 +119,8 @@ class HardwareRobot(Robot):
         ):
             if not (math.isfinite(value) and value > 0):
                 raise ConfigError(f"{name} must be a finite number > 0, got {value!r}")
+        if not (math.isfinite(uwb_period_s) and uwb_period_s >= 0):
+            raise ConfigError(f"uwb_period_s must be a finite number >= 0, got {uwb_period_s!r}")
         if not 0.0 < urg_half_angle_rad <= math.pi:
             raise ConfigError(f"urg_half_angle_rad must be in (0, pi], got {urg_half_angle_rad!r}")
         self.urg = urg
@@ -120,6 +131,8 @@ class HardwareRobot(Robot):
             self._urg_steps = urg.params.sector(urg_half_angle_rad)
             self._urg_reach_m = urg.params.dmax_mm / 1000.0
             urg.laser_on()
+        self.uwb_period_s = uwb_period_s
+        self._fix_asked = -math.inf
         self.tag_silent_limit = tag_silent_limit
         self.tag_timeouts = 0
         """Consecutive tag reads that timed out (0 after any answer)."""
@@ -183,8 +196,10 @@ class HardwareRobot(Robot):
         return GeigerReading(t, geiger.counts)
 
     def read_uwb(self) -> UwbFix | None:
-        if self.tag is None:
+        now = time.monotonic()
+        if self.tag is None or now - self._fix_asked < self.uwb_period_s:
             return None
+        self._fix_asked = now
         try:
             fix = self.tag.position()
         except HwioError as err:

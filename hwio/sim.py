@@ -31,6 +31,7 @@ body edges, so b = 0.28 - 0.025 = 0.255 m is assumed.
 from __future__ import annotations
 
 import math
+from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -58,6 +59,9 @@ THESIS_UWB_COV_M2 = ((0.0015, 0.0002), (0.0002, 0.0005))
 Box = tuple[float, float, float, float]
 FAULT_KINDS = ("uwb_outage", "uwb_outliers", "board_reset", "link_loss", "gm_silent")
 WATCHDOG_S = 0.5
+#: Anchor ranges :meth:`SimRobot.read_ranges` keeps between two reads, the newest (10 s of
+#: four anchors at 10 Hz).
+RANGES_KEPT = 400
 """The motor board's watchdog (HARDWARE.md): with no command for this long, the wheels stop."""
 
 
@@ -315,7 +319,8 @@ class SimRobot(Robot):
         self._uwb_period_ticks = max(1, round(1.0 / (p.uwb_rate_hz * p.dt_s)))
         self._chol = np.linalg.cholesky(np.asarray(p.uwb_cov_m2) + 1e-15 * np.eye(2))
         self._uwb: UwbFix | None = None
-        self._ranges: list[AnchorRange] = []
+        # the newest only: a mission that fuses the fixes never reads the ranges
+        self._ranges: deque[AnchorRange] = deque(maxlen=RANGES_KEPT)
         self._count_rate = count_rate
         self._dead_time_s = float(dead_time_s)
         self._paralysable = paralysable
@@ -350,8 +355,9 @@ class SimRobot(Robot):
         return fix
 
     def read_ranges(self) -> list[AnchorRange]:
-        """Anchor ranges measured since the last call."""
-        ranges, self._ranges = self._ranges, []
+        """Anchor ranges measured since the last call (the newest :data:`RANGES_KEPT`)."""
+        ranges = list(self._ranges)
+        self._ranges.clear()
         return ranges
 
     def read_geiger(self) -> GeigerReading | None:

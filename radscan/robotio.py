@@ -71,9 +71,7 @@ class RobotIO:
                            collided=robot.take_collision(), paused=paused)
 
     def read_counter(self) -> hwio.GeigerReading | None:
-        """The counter's newest reading (the anchor ranges since the last call are let go: the
-        EKF fuses the fixes)."""
-        self.robot.read_ranges()
+        """The counter's newest reading."""
         return self.robot.read_geiger()
 
     def send(self, command: Command) -> None:

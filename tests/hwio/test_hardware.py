@@ -26,7 +26,8 @@ def test_robot_interface_end_to_end() -> None:
     opened = time.monotonic()  # the clock of HardwareRobot.time
     with FakeMotorBoard() as board_fake, FakePozyx(position_m=(0.67, 0.67, 0.0)) as tag_fake:
         robot: Robot = HardwareRobot(
-            MotorBoard(board_fake.url), Pozyx(tag_fake.url, suppress_warnings=True, timeout_s=1.0)
+            MotorBoard(board_fake.url), Pozyx(tag_fake.url, suppress_warnings=True, timeout_s=1.0),
+            uwb_period_s=0.0,
         )
         with robot:
             # 0.05 m/s on a 0.10 m wheel with 200 steps per turn: 31.8 steps/s
@@ -97,7 +98,8 @@ def test_no_fix_is_info_but_a_silent_tag_warns_and_then_raises(
     with FakeMotorBoard() as board_fake, FakePozyx(position_m=(1.0, 1.0, 0.0)) as tag_fake:
         # each answer comes at once; the silent tag costs three timeouts
         tag = Pozyx(tag_fake.url, suppress_warnings=True, timeout_s=0.5)
-        robot = HardwareRobot(MotorBoard(board_fake.url), tag, tag_silent_limit=3)
+        robot = HardwareRobot(MotorBoard(board_fake.url), tag, uwb_period_s=0.0,
+                              tag_silent_limit=3)
         caplog.set_level(logging.INFO, logger="hwio.hardware")
         anchors = dict(tag_fake.anchors)
         tag_fake.anchors.clear()  # occlusion-like: the tag answers "not enough anchors"
@@ -117,6 +119,22 @@ def test_no_fix_is_info_but_a_silent_tag_warns_and_then_raises(
         fix = robot.read_uwb()
         assert fix is not None and robot.tag_timeouts == 0
         robot.close()
+
+
+def test_the_tag_is_asked_for_a_fix_once_per_uwb_period() -> None:
+    from hwio.fakes import FakePozyx
+    from hwio.pozyx import Pozyx
+
+    with FakeMotorBoard() as board_fake, FakePozyx(position_m=(1.0, 1.0, 0.0)) as tag_fake:
+        tag = Pozyx(tag_fake.url, suppress_warnings=True, timeout_s=1.0)
+        slow = HardwareRobot(MotorBoard(board_fake.url), tag, uwb_period_s=3600.0)
+        assert slow.read_uwb() is not None
+        assert slow.read_uwb() is None  # the next fix is an hour away
+        every_call = HardwareRobot(slow.board, tag, uwb_period_s=0.0)
+        assert every_call.read_uwb() is not None and every_call.read_uwb() is not None
+        with pytest.raises(ConfigError, match="uwb_period_s must be a finite number >= 0"):
+            HardwareRobot(slow.board, tag, uwb_period_s=-1.0)
+        slow.close()
 
 
 # --- the forward range from the URG ------------------------------------------------------------

@@ -23,6 +23,7 @@ import numpy as np
 import pytest
 
 from hwio.fakes.avr import PACKAGES, missing_tools
+from hwio.hardware import UWB_PERIOD_S
 from hwio.motorboard import MsgType
 from hwio.robot import THESIS_STEPS_PER_REV, THESIS_TRACK_WIDTH_M, THESIS_WHEEL_DIAMETER_M
 from radscan import hilboard, preflight, robots
@@ -180,7 +181,10 @@ def test_the_devices_share_one_world(tmp_path: Path) -> None:
             robot.stop()
             robot.sleep(0.2)
             odo, after = robot.read_odometry(), robot.forward_range()
-            fixes = [(f.x, f.y) for f in (robot.read_uwb() for _ in range(30)) if f is not None]
+            fixes = []
+            for _ in range(12):
+                robot.sleep(UWB_PERIOD_S)  # the tag is asked once per period
+                fixes += [(f.x, f.y) for f in [robot.read_uwb()] if f is not None]
         finally:
             robot.close()
         state = hil.state
