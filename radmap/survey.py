@@ -321,44 +321,79 @@ SPARSE_SHARE = 1e-2
 
 def _covering_times(g: Any, need: FloatArray, least: FloatArray) -> FloatArray:
     """The least total time on the pieces (at least ``least`` each) such that every place ``p``
-    collects ``g[p] @ t >= need``: the covering LP, solved by row generation.
+    collects ``g[p] @ t >= need``: one :class:`_CoveringLP` solved once."""
+    return _CoveringLP(g.shape[1]).solve(g, np.ones(g.shape[1]), need, least)
+
+
+class _CoveringLP:
+    """The covering LP of a plan, kept between its solves, each solved by row generation.
 
     Most places are covered once their neighbours are, so the LP starts with
     :data:`FIRST_ROWS` of them and adds the :data:`ADDED_ROWS` most violated places until none
     is: a timing that covers every place, without the places x pieces constraint matrix (10 x 8
-    m at 0.1 m: 7296 x 1420) in HiGHS. The rows are added to one HiGHS model, whose dual
-    simplex goes on from the last optimal basis (the added rows are what makes it infeasible).
-    A place's row in the programme is sparsified (:func:`_sparsified`, a little conservative),
-    the check of the places not yet in it is not, so the fewer rows join, the less time the
-    timing takes: adding the most violated ones only is both faster and shorter.
-    """
-    import highspy
+    m at 0.1 m: 7125 x 1721) in HiGHS. A place's row in the programme is sparsified
+    (:func:`_sparsified`, a little conservative), the check of the places not yet in it is not,
+    so the fewer rows join, the less time the timing takes: adding the most violated ones only
+    is both faster and shorter.
 
-    h = highspy.Highs()
-    h.setOptionValue("output_flag", False)
-    h.setOptionValue("threads", 1)
-    h.setOptionValue("simplex_strategy", 1)  # dual: it warm-starts after rows are added
-    h.addVars(least.size, least, np.full(least.size, highspy.kHighsInf))
-    h.changeColsCost(least.size, np.arange(least.size, dtype=np.int32), np.ones(least.size))
-    sparse_g = _sparsified(g)
-    rows = np.zeros(g.shape[0], dtype=bool)
-    new = np.linspace(0, g.shape[0] - 1, min(FIRST_ROWS, g.shape[0])).astype(int)
-    while True:
-        block = sparse_g[new]
-        h.addRows(new.size, need[new], np.full(new.size, highspy.kHighsInf), block.nnz,
-                  block.indptr[:-1].astype(np.int32), block.indices.astype(np.int32),
-                  block.data)
-        rows[new] = True
-        h.run()
-        if h.getModelStatus() != highspy.HighsModelStatus.kOptimal:
-            status = h.modelStatusToString(h.getModelStatus())
-            raise RadmapError(f"the covering LP failed: {status}")
-        x = np.maximum(np.asarray(h.getSolution().col_value), least)
-        ratio = np.divide(g @ x, need, out=np.full(need.size, np.inf), where=need > 0)
-        new = np.flatnonzero((ratio < 1 - 1e-9) & ~rows)
+    The plan's rounds change the sources' fade on each piece, the places' need and, after the
+    verification, the places: in the programme's variables ``u = scale * t`` (the time weighted
+    by the fade) the rows stay the same, only the costs, the bounds and the needs change, so a
+    later solve starts from the last one's rows and its optimal basis, where HiGHS's dual
+    simplex goes on (10 x 8 m: the plan's five programmes 43 s -> 31 s).
+    """
+
+    def __init__(self, n_pieces: int) -> None:
+        import highspy
+
+        self._inf = highspy.kHighsInf
+        self._optimal = highspy.HighsModelStatus.kOptimal
+        h = self._h = highspy.Highs()
+        h.setOptionValue("output_flag", False)
+        h.setOptionValue("threads", 1)
+        h.setOptionValue("simplex_strategy", 1)  # dual: it warm-starts after rows are added
+        h.addVars(n_pieces, np.zeros(n_pieces), np.full(n_pieces, self._inf))
+        self._rows = np.zeros(0, dtype=np.intp)  # the places in the programme, in its order
+
+    def solve(self, g: Any, scale: FloatArray, need: FloatArray, least: FloatArray
+              ) -> FloatArray:
+        """The least total time ``t`` (at least ``least``) with ``g @ (scale * t) >= need`` at
+        every place (row of ``g``, CSR; a place keeps its row from one solve to the next)."""
+        h, n = self._h, scale.size
+        cols = np.arange(n, dtype=np.int32)
+        h.changeColsCost(n, cols, 1.0 / scale)
+        h.changeColsBounds(n, cols, least * scale, np.full(n, self._inf))
+        if self._rows.size:
+            h.changeRowsBounds(self._rows.size, np.arange(self._rows.size, dtype=np.int32),
+                               need[self._rows], np.full(self._rows.size, self._inf))
+        sparse_g = _sparsified(g)
+        rows = np.zeros(g.shape[0], dtype=bool)
+        rows[self._rows] = True
+        new = (np.zeros(0, dtype=np.intp) if self._rows.size else
+               np.linspace(0, g.shape[0] - 1, min(FIRST_ROWS, g.shape[0])).astype(np.intp))
+        while True:
+            self._add_rows(sparse_g, new, need)
+            rows[new] = True
+            h.run()
+            if h.getModelStatus() != self._optimal:
+                status = h.modelStatusToString(h.getModelStatus())
+                raise RadmapError(f"the covering LP failed: {status}")
+            x = np.maximum(np.asarray(h.getSolution().col_value) / scale, least)
+            ratio = np.divide(g @ (scale * x), need, out=np.full(need.size, np.inf),
+                              where=need > 0)
+            new = np.flatnonzero((ratio < 1 - 1e-9) & ~rows)
+            if not new.size:
+                return x
+            new = new[np.argsort(ratio[new], kind="stable")[:ADDED_ROWS]]
+
+    def _add_rows(self, sparse_g: Any, new: NDArray[np.intp], need: FloatArray) -> None:
         if not new.size:
-            return x
-        new = new[np.argsort(ratio[new], kind="stable")[:ADDED_ROWS]]
+            return
+        block = sparse_g[new]
+        self._h.addRows(new.size, need[new], np.full(new.size, self._inf), block.nnz,
+                        block.indptr[:-1].astype(np.int32), block.indices.astype(np.int32),
+                        block.data)
+        self._rows = np.r_[self._rows, new]
 
 
 def _sparsified(a: Any) -> Any:
@@ -572,9 +607,10 @@ def plan_survey(
                                     limits, dwell)
         return track, _fade(decay, np.r_[mid[:n], mid[n:][corners]]), hold
 
+    programme = _CoveringLP(least.size)
+
     def covering(info: Information, fade: FloatArray, eta: FloatArray) -> FloatArray:
-        return _stops_cut(_covering_times(info.strength_rates(fade**2), need_of(u_plan) / eta,
-                                          least), n)
+        return _stops_cut(programme.solve(info.ss, fade**2, need_of(u_plan) / eta, least), n)
 
     def verified(tau: FloatArray) -> tuple[FloatArray, float]:
         """``tau`` stretched by what is still short on the finer lattice, and its margin."""
