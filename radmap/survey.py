@@ -364,8 +364,9 @@ class _CoveringLP:
         h.changeColsCost(n, cols, 1.0 / scale)
         h.changeColsBounds(n, cols, least * scale, np.full(n, self._inf))
         if self._rows.size:
-            h.changeRowsBounds(self._rows.size, np.arange(self._rows.size, dtype=np.int32),
-                               need[self._rows], np.full(self._rows.size, self._inf))
+            h.changeRowsBounds(  # type: ignore[attr-defined]  # missing from its stubs
+                self._rows.size, np.arange(self._rows.size, dtype=np.int32), need[self._rows],
+                np.full(self._rows.size, self._inf))
         sparse_g = _sparsified(g)
         rows = np.zeros(g.shape[0], dtype=bool)
         rows[self._rows] = True
