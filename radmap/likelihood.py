@@ -41,8 +41,10 @@ from radmap.model import (
 
 T = TypeVar("T")
 
-#: Places per block of :meth:`Likelihood.null_threshold` (a block's scan: intervals x this).
-THRESHOLD_BLOCK = 1024
+#: Entries (intervals x places) of one block's scan in :meth:`Likelihood.scan_blocks`: 16 MiB
+#: of doubles, 600 places of the 10 x 8 m survey's 3515 intervals, 190 of the 11000 of its
+#: constant-speed baseline's.
+SCAN_BLOCK_ENTRIES = 2**21
 
 
 def place_lattice(bounds: Bounds, spacing_m: float) -> tuple[FloatArray, FloatArray]:
@@ -210,7 +212,7 @@ class Likelihood:
     def null_threshold(self, theta: FloatArray, px: FloatArray, py: FloatArray, alpha: float,
                        n_sim: int, rng: np.random.Generator) -> float:
         """``scan(theta, px, py).threshold(alpha, n_sim, rng)``, the same simulated counts,
-        scanned :data:`THRESHOLD_BLOCK` places at a time: the intervals x places scan of a long
+        scanned by blocks of places (:meth:`scan_blocks`): the intervals x places scan of a long
         track (a survey planner's slow baseline) is never held whole."""
         mu = self.mu(theta)
         sims = rng.poisson(mu, size=(n_sim, mu.size))
@@ -219,13 +221,13 @@ class Likelihood:
 
     def scan_blocks(self, theta: FloatArray, px: FloatArray, py: FloatArray,
                     use: Callable[[slice, Scan], T]) -> list[T]:
-        """``use(places, scan)`` for the :meth:`scan` of each :data:`THRESHOLD_BLOCK` places
-        (``places``: their slice of ``px``): each place's statistic is its own, and the
-        intervals x places array of a room of real size is never held whole (10 x 8 m:
-        3515 x 7125, 191 MiB), nor two blocks' at once."""
+        """``use(places, scan)`` for the :meth:`scan` of each block of places (``places``: its
+        slice of ``px``; :data:`SCAN_BLOCK_ENTRIES` intervals x places): each place's statistic
+        is its own, and the intervals x places array of a room of real size is never held whole
+        (10 x 8 m: 3515 x 7125, 191 MiB), nor two blocks' at once."""
+        step = max(1, SCAN_BLOCK_ENTRIES // max(1, self.counts.size))
         return [use(block, self.scan(theta, px[block], py[block]))
-                for block in (slice(lo, lo + THRESHOLD_BLOCK)
-                              for lo in range(0, px.size, THRESHOLD_BLOCK))]
+                for block in (slice(lo, lo + step) for lo in range(0, px.size, step))]
 
     def scan(self, theta: FloatArray, px: FloatArray, py: FloatArray) -> Scan:
         """The efficient score scan of a new source at the places ``(px, py)``."""
