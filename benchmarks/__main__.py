@@ -6,6 +6,7 @@ import argparse
 import importlib
 import json
 import pkgutil
+import signal
 import sys
 from pathlib import Path
 
@@ -24,7 +25,14 @@ def suite_names() -> list[str]:
     )
 
 
+def _terminated(signum: int, frame: object) -> None:
+    # a SIGTERM (``timeout``, a CI job stopped) unwinds as an exception, so the suites' cleanup
+    # runs and no child process outlives the run
+    raise SystemExit(128 + signum)
+
+
 def main(argv: list[str] | None = None) -> int:
+    signal.signal(signal.SIGTERM, _terminated)
     parser = argparse.ArgumentParser(prog="python -m benchmarks", description=__doc__)
     sub = parser.add_subparsers(dest="suite", required=True, metavar="SUITE")
     for name in suite_names():

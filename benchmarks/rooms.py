@@ -150,8 +150,13 @@ def size_case(width: float, height: float) -> dict[str, Any]:
     """Plan and judge a ``width`` x ``height`` room in a child process; its peak memory."""
     child = subprocess.Popen([sys.executable, "-c", _SIZE_CHILD, str(width), str(height)],
                              stdout=subprocess.PIPE, text=True)
-    out = child.stdout.read() if child.stdout else ""
-    _, status, usage = os.wait4(child.pid, 0)
+    try:
+        out = child.stdout.read() if child.stdout else ""
+        _, status, usage = os.wait4(child.pid, 0)
+    except BaseException:  # interrupted (Ctrl-C, SIGTERM): the child is not left behind
+        child.kill()
+        child.wait()
+        raise
     child.returncode = os.waitstatus_to_exitcode(status)
     row: dict[str, Any] = {"room": f"{width:g} x {height:g} m", "area_m2": width * height,
                            "peak_rss_mib": usage.ru_maxrss / 1024.0, "exit": child.returncode}
