@@ -59,10 +59,10 @@ THESIS_UWB_COV_M2 = ((0.0015, 0.0002), (0.0002, 0.0005))
 Box = tuple[float, float, float, float]
 FAULT_KINDS = ("uwb_outage", "uwb_outliers", "board_reset", "link_loss", "gm_silent")
 WATCHDOG_S = 0.5
+"""The motor board's watchdog (HARDWARE.md): with no command for this long, the wheels stop."""
 #: Anchor ranges :meth:`SimRobot.read_ranges` keeps between two reads, the newest (10 s of
 #: four anchors at 10 Hz).
 RANGES_KEPT = 400
-"""The motor board's watchdog (HARDWARE.md): with no command for this long, the wheels stop."""
 
 
 class SimConfigError(ConfigError):

@@ -354,6 +354,8 @@ class _CoveringLP:
         h.setOptionValue("simplex_strategy", 1)  # dual: it warm-starts after rows are added
         h.addVars(n_pieces, np.zeros(n_pieces), np.full(n_pieces, self._inf))
         self._rows = np.zeros(0, dtype=np.intp)  # the places in the programme, in its order
+        self._g: Any = None  # the last solve's rates and their sparsified rows
+        self._sparse_g: Any = None
 
     def solve(self, g: Any, scale: FloatArray, need: FloatArray, least: FloatArray
               ) -> FloatArray:
@@ -367,7 +369,9 @@ class _CoveringLP:
             h.changeRowsBounds(  # type: ignore[attr-defined]  # missing from its stubs
                 self._rows.size, np.arange(self._rows.size, dtype=np.int32), need[self._rows],
                 np.full(self._rows.size, self._inf))
-        sparse_g = _sparsified(g)
+        if g is not self._g:  # the rounds share one information matrix until places join
+            self._g, self._sparse_g = g, _sparsified(g)
+        sparse_g = self._sparse_g
         rows = np.zeros(g.shape[0], dtype=bool)
         rows[self._rows] = True
         new = (np.zeros(0, dtype=np.intp) if self._rows.size else
